@@ -1,1 +1,25 @@
-pub fn hello() {}
+//! shearbox: exact event-driven simulation of dilute gas–solid suspensions in simple shear
+//! (Tsao & Koch, J. Fluid Mech. 1995). Physics reference: `PHYSICS.md` of the project's shared docs.
+//!
+//! Architecture, after DynamO's split of an event-driven engine:
+//! - free flight and its exact integrals: [`trajectory`], [`observe`];
+//! - interactions: [`predict`] (when two spheres touch, via [`root`]) and [`collision`] (what
+//!   happens then);
+//! - globals: [`boundary`] (sliding-brick images) and [`cells`] (neighbourhoods and transits);
+//! - the loop: [`scheduler`] (the calendar) and [`md`] (events in time order);
+//! - around it: [`scenario`] (input), [`init`] (initial states), [`run`] (driving a run and its
+//!   results), [`stats`] (error bars), [`audit`] (independent overlap checks with parry).
+
+pub mod boundary;
+pub mod cells;
+pub mod collision;
+pub mod init;
+pub mod md;
+pub mod observe;
+pub mod predict;
+pub mod root;
+pub mod scheduler;
+pub mod trajectory;
+
+/// The vector type of the engine.
+pub type Vec3 = nalgebra::Vector3<f64>;

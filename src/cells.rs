@@ -1,0 +1,407 @@
+//! Cell lists over the sliding brick, and the cell-transit times of drag-relaxed paths
+//! (PHYSICS.md §3 "cell transits", §4, §11 DynamO's sheared cells).
+//!
+//! Owns which particles may touch which. The grid is fixed in the primary box; a cell's
+//! neighbourhood is the 27 cells around it with the periodic image each is reached through
+//! (unique for grids of three or more cells a side, and still complete for one or two). Across the
+//! sliding y faces the image's x position moves with the shear, so there a cell takes the *whole
+//! x-row* of the opposite layer (three z-rows) as neighbours and the x-image is left to the
+//! predictor: the neighbourhood is then complete for every offset and needs no rebuild while the
+//! offset moves. A grid of one cell a side is therefore the all-pairs-with-images reference.
+//!
+//! Transits: in y and z the crossing of a face is closed form, `t = -tau ln(1 - d/(tau C))`, and
+//! absent when the stopping distance `tau |C|` falls short; in x the motion is not monotone when
+//! drag and shear act together (`x'' = -C_x/tau`), so the first crossing is found by the safe-step
+//! root finder.
+
+use crate::Vec3;
+use crate::boundary::SlidingBrick;
+use crate::root::{Root, Sample, first_root};
+use crate::trajectory::{Drag, Flow};
+
+/// End of a cell's member list.
+const NIL: u32 = u32::MAX;
+
+/// A neighbour cell of some cell, with the image it is seen through.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Neighbour {
+    /// Flat index of the neighbour cell.
+    pub cell: usize,
+    /// Image `(nx, ny, nz)` through which its particles are seen; `nx` is meaningless when
+    /// `any_x_image` is set.
+    pub image: [i32; 3],
+    /// Across a sliding y face: every x-image must be considered by the predictor.
+    pub any_x_image: bool,
+}
+
+/// Where a particle leaves its cell next.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transit {
+    /// Absolute time of the crossing.
+    pub time: f64,
+    /// Axis crossed (0 = x, 1 = y, 2 = z).
+    pub axis: u8,
+    /// Direction: +1 through the upper face, -1 through the lower.
+    pub dir: i8,
+}
+
+/// Outcome of a transit search within a window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Exit {
+    /// The particle leaves its cell.
+    Transit(Transit),
+    /// No exit before this time (window end, or a search left undecided).
+    NotBefore(f64),
+}
+
+/// Uniform cell grid with intrusive doubly linked member lists.
+#[derive(Debug, Clone)]
+pub struct Grid {
+    n: [usize; 3],
+    width: Vec3,
+    half: Vec3,
+    sliding: bool,
+    head: Vec<u32>,
+    next: Vec<u32>,
+    prev: Vec<u32>,
+    cell: Vec<u32>,
+}
+
+impl Grid {
+    /// Grid of `n` cells per axis over `bx` for `particles` particles. Cells must be at least
+    /// one diameter wide; the caller chooses `n` (see [`Grid::cells_for`]).
+    pub fn new(bx: &SlidingBrick, n: [usize; 3], particles: usize) -> Self {
+        let width = Vec3::new(
+            bx.l.x / n[0] as f64,
+            bx.l.y / n[1] as f64,
+            bx.l.z / n[2] as f64,
+        );
+        Grid {
+            n,
+            width,
+            half: bx.l / 2.0,
+            sliding: bx.shear != 0.0,
+            head: vec![NIL; n[0] * n[1] * n[2]],
+            next: vec![NIL; particles],
+            prev: vec![NIL; particles],
+            cell: vec![NIL; particles],
+        }
+    }
+
+    /// Cells per side for boxes of side `l`: as many as fit with width at least
+    /// `max(sigma, spacing)` (PHYSICS.md §11: at low density wide cells beat many empty ones).
+    pub fn cells_for(l: f64, sigma: f64, spacing: f64) -> usize {
+        ((l / sigma.max(spacing)).floor() as usize).max(1)
+    }
+
+    /// Cells per axis.
+    pub fn dims(&self) -> [usize; 3] {
+        self.n
+    }
+
+    /// Flat index of cell coordinates.
+    #[inline]
+    pub fn flat(&self, c: [usize; 3]) -> usize {
+        (c[2] * self.n[1] + c[1]) * self.n[0] + c[0]
+    }
+
+    /// Coordinates of a flat cell index.
+    #[inline]
+    pub fn coords(&self, f: usize) -> [usize; 3] {
+        [
+            f % self.n[0],
+            (f / self.n[0]) % self.n[1],
+            f / (self.n[0] * self.n[1]),
+        ]
+    }
+
+    /// The cell containing `r` (clamped into the grid against rounding at the faces).
+    pub fn locate(&self, r: &Vec3) -> [usize; 3] {
+        let idx =
+            |x: f64, h: f64, w: f64, n: usize| (((x + h) / w).floor().max(0.0) as usize).min(n - 1);
+        [
+            idx(r.x, self.half.x, self.width.x, self.n[0]),
+            idx(r.y, self.half.y, self.width.y, self.n[1]),
+            idx(r.z, self.half.z, self.width.z, self.n[2]),
+        ]
+    }
+
+    /// Cell of particle `p`.
+    #[inline]
+    pub fn cell_of(&self, p: usize) -> usize {
+        self.cell[p] as usize
+    }
+
+    /// Put `p` (not in any cell) into cell `c`.
+    pub fn insert(&mut self, p: usize, c: usize) {
+        let h = self.head[c];
+        self.next[p] = h;
+        self.prev[p] = NIL;
+        if h != NIL {
+            self.prev[h as usize] = p as u32;
+        }
+        self.head[c] = p as u32;
+        self.cell[p] = c as u32;
+    }
+
+    /// Take `p` out of its cell.
+    pub fn remove(&mut self, p: usize) {
+        let (n, pr) = (self.next[p], self.prev[p]);
+        if pr == NIL {
+            self.head[self.cell[p] as usize] = n;
+        } else {
+            self.next[pr as usize] = n;
+        }
+        if n != NIL {
+            self.prev[n as usize] = pr;
+        }
+        self.cell[p] = NIL;
+    }
+
+    /// Move `p` to cell `c`.
+    pub fn relocate(&mut self, p: usize, c: usize) {
+        self.remove(p);
+        self.insert(p, c);
+    }
+
+    /// Members of cell `c`, most recently inserted first.
+    #[inline]
+    pub fn members(&self, c: usize) -> Members<'_> {
+        Members {
+            grid: self,
+            at: self.head[c],
+        }
+    }
+
+    /// Visit every neighbour of cell `c` (itself included) once per image.
+    pub fn neighbours(&self, c: usize, mut visit: impl FnMut(Neighbour)) {
+        let [ix, iy, iz] = self.coords(c).map(|v| v as i64);
+        let n = self.n.map(|v| v as i64);
+        for oz in -1..=1 {
+            let (jz, nz) = wrap_index(iz + oz, n[2]);
+            for oy in -1..=1 {
+                let (jy, ny) = wrap_index(iy + oy, n[1]);
+                if ny != 0 && self.sliding {
+                    for jx in 0..n[0] {
+                        visit(Neighbour {
+                            cell: self.flat([jx as usize, jy, jz]),
+                            image: [0, ny, nz],
+                            any_x_image: true,
+                        });
+                    }
+                    continue;
+                }
+                for ox in -1..=1 {
+                    let (jx, nx) = wrap_index(ix + ox, n[0]);
+                    visit(Neighbour {
+                        cell: self.flat([jx, jy, jz]),
+                        image: [nx, ny, nz],
+                        any_x_image: false,
+                    });
+                }
+            }
+        }
+    }
+
+    /// Coordinates of the cell beyond face `(axis, dir)` of cell `c`, or `None` at the box face.
+    pub fn across(&self, c: usize, axis: u8, dir: i8) -> Option<usize> {
+        let mut k = self.coords(c);
+        let a = axis as usize;
+        let j = k[a] as i64 + dir as i64;
+        if j < 0 || j >= self.n[a] as i64 {
+            return None;
+        }
+        k[a] = j as usize;
+        Some(self.flat(k))
+    }
+
+    /// Lower and upper faces of cell `c`.
+    pub fn faces(&self, c: usize) -> (Vec3, Vec3) {
+        let k = self.coords(c);
+        let lo = Vec3::new(
+            -self.half.x + k[0] as f64 * self.width.x,
+            -self.half.y + k[1] as f64 * self.width.y,
+            -self.half.z + k[2] as f64 * self.width.z,
+        );
+        let mut hi = lo + self.width;
+        // The last cell ends exactly at the box face, not at an accumulated sum.
+        for a in 0..3 {
+            if k[a] + 1 == self.n[a] {
+                hi[a] = self.half[a];
+            }
+        }
+        (lo, hi)
+    }
+
+    /// First exit from cell `c` of a particle at `(r0, c0)` at time `t0`, searched over
+    /// `[t_from, t_end]` (`t_from >= t0`).
+    pub fn exit(
+        &self,
+        flow: &Flow,
+        c: usize,
+        (r0, c0, t0): (&Vec3, &Vec3, f64),
+        t_from: f64,
+        t_end: f64,
+    ) -> Exit {
+        let (lo, hi) = self.faces(c);
+        let mut best = Exit::NotBefore(t_end);
+        for axis in [1u8, 2] {
+            let a = axis as usize;
+            let v = c0[a];
+            if v == 0.0 {
+                continue;
+            }
+            let (face, dir) = if v > 0.0 { (hi[a], 1) } else { (lo[a], -1) };
+            if let Some(dt) = monotone_crossing(flow.drag, face - r0[a], v) {
+                keep_earlier(&mut best, (t0 + dt).max(t_from), axis, dir);
+            }
+        }
+        match x_exit(flow, (r0, c0, t0), lo.x, hi.x, t_from, best.time()) {
+            Exit::Transit(t) => keep_earlier(&mut best, t.time.max(t_from), 0, t.dir),
+            Exit::NotBefore(t) => {
+                if t < best.time() {
+                    best = Exit::NotBefore(t);
+                }
+            }
+        }
+        best
+    }
+}
+
+impl Exit {
+    /// The time this outcome asks to be woken at.
+    #[inline]
+    pub fn time(&self) -> f64 {
+        match *self {
+            Exit::Transit(t) => t.time,
+            Exit::NotBefore(t) => t,
+        }
+    }
+}
+
+#[inline]
+fn keep_earlier(best: &mut Exit, time: f64, axis: u8, dir: i8) {
+    let earlier = match *best {
+        Exit::Transit(t) => time < t.time,
+        Exit::NotBefore(t) => time <= t,
+    };
+    if earlier {
+        *best = Exit::Transit(Transit { time, axis, dir });
+    }
+}
+
+/// Iterator over a cell's members.
+pub struct Members<'a> {
+    grid: &'a Grid,
+    at: u32,
+}
+
+impl Iterator for Members<'_> {
+    type Item = usize;
+    #[inline]
+    fn next(&mut self) -> Option<usize> {
+        if self.at == NIL {
+            return None;
+        }
+        let p = self.at as usize;
+        self.at = self.grid.next[p];
+        Some(p)
+    }
+}
+
+/// Index wrapped into `[0, n)` and the image it wrapped through.
+#[inline]
+fn wrap_index(i: i64, n: i64) -> (usize, i32) {
+    (i.rem_euclid(n) as usize, i.div_euclid(n) as i32)
+}
+
+/// Time for a monotone coordinate with peculiar velocity `v` (no shear advection) to travel
+/// `d` (same sign as `v`, or slightly opposite by rounding), if it ever does.
+#[inline]
+fn monotone_crossing(drag: Drag, d: f64, v: f64) -> Option<f64> {
+    let ratio = d / v;
+    if ratio <= 0.0 {
+        return Some(0.0);
+    }
+    match drag {
+        Drag::None => Some(ratio),
+        Drag::Linear { tau } => {
+            let q = ratio / tau;
+            (q < 1.0).then(|| -tau * (-q).ln_1p())
+        }
+    }
+}
+
+/// First crossing of `x = lo` or `x = hi` over `[t_from, t_end]`.
+fn x_exit(
+    flow: &Flow,
+    (r0, c0, t0): (&Vec3, &Vec3, f64),
+    lo: f64,
+    hi: f64,
+    t_from: f64,
+    t_end: f64,
+) -> Exit {
+    let vx = c0.x + flow.shear * r0.y;
+    let tau = match flow.drag {
+        Drag::None => {
+            // Straight line: constant lab velocity.
+            return match () {
+                _ if vx > 0.0 => transit_or(t0 + ((hi - r0.x) / vx).max(0.0), 1, t_end),
+                _ if vx < 0.0 => transit_or(t0 + ((lo - r0.x) / vx).max(0.0), -1, t_end),
+                _ => Exit::NotBefore(t_end),
+            };
+        }
+        Drag::Linear { tau } => tau,
+    };
+    if flow.shear == 0.0 {
+        let (face, dir) = if c0.x > 0.0 { (hi, 1) } else { (lo, -1) };
+        return match (c0.x != 0.0)
+            .then(|| monotone_crossing(flow.drag, face - r0.x, c0.x))
+            .flatten()
+        {
+            Some(dt) => transit_or(t0 + dt, dir, t_end),
+            None => Exit::NotBefore(t_end),
+        };
+    }
+    // x'' = -C_x / tau; |C_x| is bounded on the rest of the window by the §3 bound.
+    let mut earliest = Exit::NotBefore(t_end);
+    for (dir, sign, face) in [(1i8, 1.0, hi), (-1i8, -1.0, lo)] {
+        let end = earliest.time();
+        let root = first_root(
+            |t| {
+                let k = flow.coefficients(t - t0);
+                let r = k.position(r0, c0);
+                let c = k.velocity(c0);
+                let bound = flow.speed_bound(&c, end - t) / tau;
+                Sample {
+                    value: sign * (face - r.x),
+                    slope: -sign * (c.x + flow.shear * r.y),
+                    curvature: bound,
+                }
+            },
+            t_from,
+            end,
+        );
+        match root {
+            Root::At(t) => {
+                earliest = Exit::Transit(Transit {
+                    time: t,
+                    axis: 0,
+                    dir,
+                })
+            }
+            Root::Undecided(t) => earliest = Exit::NotBefore(t),
+            Root::None => {}
+        }
+    }
+    earliest
+}
+
+#[inline]
+fn transit_or(time: f64, dir: i8, t_end: f64) -> Exit {
+    if time <= t_end {
+        Exit::Transit(Transit { time, axis: 0, dir })
+    } else {
+        Exit::NotBefore(t_end)
+    }
+}

@@ -1,0 +1,170 @@
+//! Contact prediction for a pair on drag-relaxed, sheared paths (PHYSICS.md §3).
+//!
+//! Owns the answer to "when do these two spheres (or a sphere and an image of another) first
+//! touch?". The separation `dr` and peculiar-velocity difference `dC` of a pair evolve by the same
+//! affine flight map as a single particle ([`crate::trajectory`]), so contact is the first falling
+//! root of `h(t) = |dr(t)|^2 - sigma^2`:
+//! - no drag: `h` is quadratic in `t` (closed form);
+//! - drag without shear: `dr` is a straight line in `lambda = tau (1 - e^-t/tau)` (closed form,
+//!   then `t = -tau ln(1 - lambda/tau)`);
+//! - drag with shear: no closed form; safe curvature-bounded steps ([`crate::root`]) with the
+//!   exact bound `h'' = 2|dv|^2 - (2/tau) dr.dC`, `dv = gamma dy e_x + dC`.
+//!
+//! All times are relative to the instant at which `dr0`, `dC0` are given.
+
+use crate::Vec3;
+use crate::root::{Root, Sample, first_root};
+use crate::trajectory::{Drag, Flow};
+
+/// Outcome of a contact prediction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Contact {
+    /// First contact (approaching) at this time; none before it.
+    At(f64),
+    /// No contact within the window.
+    None,
+    /// No contact before this time; after it the search was undecided (recheck then).
+    Recheck(f64),
+}
+
+impl Contact {
+    /// The event time this outcome asks for, if any.
+    #[inline]
+    pub fn time(&self) -> Option<f64> {
+        match *self {
+            Contact::At(t) | Contact::Recheck(t) => Some(t),
+            Contact::None => None,
+        }
+    }
+}
+
+/// Bounds on the relative motion over a window, from PHYSICS.md §3.
+#[derive(Debug, Clone, Copy)]
+struct Bounds {
+    /// `>= |dC(u)|` on the window.
+    speed: f64,
+    /// `>= |d(dr)/du| = |gamma dy(u) e_x + dC(u)|` on the window.
+    velocity: f64,
+}
+
+#[inline]
+fn bounds(flow: &Flow, dr: &Vec3, dc: &Vec3, window: f64) -> Bounds {
+    let speed = flow.speed_bound(dc, window);
+    let dy = dr.y.abs() + flow.reach_bound(dc.y, window);
+    Bounds {
+        speed,
+        velocity: flow.shear.abs() * dy + speed,
+    }
+}
+
+/// First contact in `[0, window]` of a pair with separation `dr0 = r_i - r_j` (image included) and
+/// peculiar-velocity difference `dc0 = C_i - C_j`, spheres of diameter `sigma`.
+///
+/// A pair already overlapping and approaching is reported at `0`; one overlapping and receding
+/// (rounding right after a collision) is searched from when it is clear again. `window` must be
+/// finite when drag and shear act together.
+pub fn contact(flow: &Flow, dr0: &Vec3, dc0: &Vec3, sigma: f64, window: f64) -> Contact {
+    let d0 = dr0.norm();
+    if d0 > sigma {
+        let b = bounds(flow, dr0, dc0, window);
+        if d0 - sigma > window * b.velocity {
+            return Contact::None;
+        }
+    }
+    let sigma2 = sigma * sigma;
+    match flow.drag {
+        Drag::None => {
+            let dv = Vec3::new(dc0.x + flow.shear * dr0.y, dc0.y, dc0.z);
+            match line_contact(dr0, &dv, sigma2) {
+                Some(t) if t <= window => Contact::At(t),
+                _ => Contact::None,
+            }
+        }
+        Drag::Linear { tau } if flow.shear == 0.0 => match line_contact(dr0, dc0, sigma2) {
+            Some(lambda) if lambda < tau => {
+                let t = -tau * (-lambda / tau).ln_1p();
+                if t <= window {
+                    Contact::At(t)
+                } else {
+                    Contact::None
+                }
+            }
+            _ => Contact::None,
+        },
+        Drag::Linear { tau } => {
+            let rate = 2.0 / tau;
+            let root = first_root(
+                |t| {
+                    let k = flow.coefficients(t);
+                    let dr = k.position(dr0, dc0);
+                    let dc = k.velocity(dc0);
+                    let dv = Vec3::new(dc.x + flow.shear * dr.y, dc.y, dc.z);
+                    let rest = window - t;
+                    let b = bounds(flow, &dr, &dc, rest);
+                    let reach = dr.norm() + rest * b.velocity;
+                    Sample {
+                        value: dr.norm_squared() - sigma2,
+                        slope: 2.0 * dr.dot(&dv),
+                        curvature: 2.0 * b.velocity * b.velocity + rate * reach * b.speed,
+                    }
+                },
+                0.0,
+                window,
+            );
+            match root {
+                Root::At(t) => Contact::At(t),
+                Root::None => Contact::None,
+                Root::Undecided(t) => Contact::Recheck(t),
+            }
+        }
+    }
+}
+
+/// First `s >= 0` with `|r + s v|^2 = sigma2` while approaching (`None` if it never happens).
+#[inline]
+fn line_contact(r: &Vec3, v: &Vec3, sigma2: f64) -> Option<f64> {
+    let b = r.dot(v);
+    if b >= 0.0 {
+        return None;
+    }
+    let h = r.norm_squared() - sigma2;
+    if h <= 0.0 {
+        return Some(0.0);
+    }
+    let disc = b * b - v.norm_squared() * h;
+    if disc < 0.0 {
+        return None;
+    }
+    Some(h / (disc.sqrt() - b))
+}
+
+/// First contact over every x-image of a pair across the sliding boundary.
+///
+/// `dr0` is the separation to the image with x-index 0; images `dr0.x - n lx` for all `n` whose
+/// x-separation can come within `sigma` during the window are tried (PHYSICS.md §4: across the y
+/// faces the image's x position slides with the shear, so no single image serves a whole window).
+/// Returns the earliest outcome.
+pub fn contact_any_x_image(
+    flow: &Flow,
+    dr0: &Vec3,
+    dc0: &Vec3,
+    sigma: f64,
+    window: f64,
+    lx: f64,
+) -> Contact {
+    let b = bounds(flow, dr0, dc0, window);
+    let reach = sigma + window * b.velocity;
+    let lo = ((dr0.x - reach) / lx).ceil() as i64;
+    let hi = ((dr0.x + reach) / lx).floor() as i64;
+    let mut best = Contact::None;
+    let mut end = window;
+    for n in lo..=hi {
+        let dr = Vec3::new(dr0.x - n as f64 * lx, dr0.y, dr0.z);
+        let c = contact(flow, &dr, dc0, sigma, end);
+        if let Some(t) = c.time() {
+            end = t;
+            best = c;
+        }
+    }
+    best
+}

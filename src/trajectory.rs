@@ -1,0 +1,165 @@
+//! Exact free flight under linear Stokes drag toward a simple shear flow (PHYSICS.md §2).
+//!
+//! Owns the closed-form propagator shared by every method (MD and DSMC) and by pair and
+//! cell-transit prediction. A particle carries its position `r` and peculiar velocity
+//! `C = v - gamma y e_x`; over a flight of duration `t` the map `(r0, C0) -> (r, C)` is affine, so
+//! the same [`Coefficients`] propagate a single particle or the separation of a pair
+//! (including image pairs across the sliding boundary).
+//!
+//! With `s = t / tau`, `E1 = 1 - e^-s` and `F(s) = s (1 + e^-s) - 2 (1 - e^-s)`:
+//! ```text
+//! x = x0 + gamma y0 t + tau E1 Cx0 + gamma tau^2 F Cy0      Cx = e^-s (Cx0 - gamma t Cy0)
+//! y = y0 + tau E1 Cy0                                       Cy = e^-s Cy0
+//! z = z0 + tau E1 Cz0                                       Cz = e^-s Cz0
+//! ```
+//! The no-drag limit (`tau = inf`: straight lines, `v` constant) is implemented as its own branch
+//! rather than approached numerically; the no-shear limit is simply `gamma = 0`.
+
+use crate::Vec3;
+
+/// Drag law between collisions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Drag {
+    /// Ballistic flight: `dv/dt = 0`.
+    None,
+    /// Linear Stokes drag `dv/dt = -(v - u(r)) / tau` with relaxation time `tau > 0`.
+    Linear { tau: f64 },
+}
+
+/// The imposed flow and drag law: everything free flight depends on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Flow {
+    /// Shear rate `gamma` of `u = gamma y e_x` (0 = quiescent gas).
+    pub shear: f64,
+    /// Drag law.
+    pub drag: Drag,
+}
+
+/// Below this `s = t/tau` the closed form of `F` loses more than ~1e-11 relative to cancellation,
+/// so the Taylor series (accurate to 1e-17 there with the terms kept) is used instead.
+const F_SERIES_BELOW: f64 = 0.05;
+
+/// `F(s) = s (1 + e^-s) - 2 (1 - e^-s)`, accurate for all `s >= 0`.
+pub fn f_shear(s: f64) -> f64 {
+    f_shear_with(s, (-s).exp_m1())
+}
+
+/// `F(s)` given `em1 = e^-s - 1`, so that the flight map evaluates one exponential.
+#[inline]
+fn f_shear_with(s: f64, em1: f64) -> f64 {
+    if s < F_SERIES_BELOW {
+        // s^3/6 - s^4/12 + s^5/40 - s^6/180 + s^7/1008 - s^8/6720, Horner form.
+        let s3 = s * s * s;
+        s3 * (1.0 / 6.0
+            + s * (-1.0 / 12.0
+                + s * (1.0 / 40.0 + s * (-1.0 / 180.0 + s * (1.0 / 1008.0 - s / 6720.0)))))
+    } else {
+        s * (2.0 + em1) + 2.0 * em1
+    }
+}
+
+/// Coefficients of the affine flight map for one duration `t` (see the module formula).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coefficients {
+    /// `gamma t`: the shear advection of `y0` into `x` and of `Cy0` into `Cx`.
+    pub shear_t: f64,
+    /// `tau E1` (`t` without drag): displacement per unit initial peculiar velocity.
+    pub reach: f64,
+    /// `gamma tau^2 F(s)` (0 without drag): the x displacement per unit `Cy0`.
+    pub shear_reach: f64,
+    /// `e^-s` (1 without drag): decay of the peculiar velocity.
+    pub decay: f64,
+}
+
+impl Coefficients {
+    /// Position after the flight.
+    #[inline]
+    pub fn position(&self, r0: &Vec3, c0: &Vec3) -> Vec3 {
+        Vec3::new(
+            r0.x + self.shear_t * r0.y + self.reach * c0.x + self.shear_reach * c0.y,
+            r0.y + self.reach * c0.y,
+            r0.z + self.reach * c0.z,
+        )
+    }
+
+    /// Peculiar velocity after the flight.
+    #[inline]
+    pub fn velocity(&self, c0: &Vec3) -> Vec3 {
+        Vec3::new(
+            self.decay * (c0.x - self.shear_t * c0.y),
+            self.decay * c0.y,
+            self.decay * c0.z,
+        )
+    }
+}
+
+impl Flow {
+    /// Coefficients of the flight map over duration `t >= 0`.
+    #[inline]
+    pub fn coefficients(&self, t: f64) -> Coefficients {
+        let shear_t = self.shear * t;
+        match self.drag {
+            Drag::None => Coefficients {
+                shear_t,
+                reach: t,
+                shear_reach: 0.0,
+                decay: 1.0,
+            },
+            Drag::Linear { tau } => {
+                let s = t / tau;
+                let em1 = (-s).exp_m1();
+                Coefficients {
+                    shear_t,
+                    reach: -tau * em1,
+                    shear_reach: self.shear * tau * tau * f_shear_with(s, em1),
+                    // 1 + em1 would lose all relative accuracy once e^-s is tiny.
+                    decay: if s < 0.5 { 1.0 + em1 } else { (-s).exp() },
+                }
+            }
+        }
+    }
+
+    /// Propagate `(r0, C0)` by `t`; works for a particle or for a pair separation.
+    #[inline]
+    pub fn advance(&self, r0: &Vec3, c0: &Vec3, t: f64) -> (Vec3, Vec3) {
+        let k = self.coefficients(t);
+        (k.position(r0, c0), k.velocity(c0))
+    }
+
+    /// Lab-frame velocity `v = C + gamma y e_x` at position `r` with peculiar velocity `c`.
+    #[inline]
+    pub fn lab_velocity(&self, r: &Vec3, c: &Vec3) -> Vec3 {
+        Vec3::new(c.x + self.shear * r.y, c.y, c.z)
+    }
+
+    /// Drag relaxation rate `1/tau` (0 without drag).
+    #[inline]
+    pub fn drag_rate(&self) -> f64 {
+        match self.drag {
+            Drag::None => 0.0,
+            Drag::Linear { tau } => 1.0 / tau,
+        }
+    }
+
+    /// Bound on `|C(t)|` over `[0, window]` from `C0` (PHYSICS.md §3): since
+    /// `C(t) = e^-s (C0 - gamma t Cy0 e_x)` and `t e^-s <= min(t, tau/e)`,
+    /// `|C(t)| <= |C0| + |gamma| min(window, tau/e) |Cy0|`.
+    #[inline]
+    pub fn speed_bound(&self, c0: &Vec3, window: f64) -> f64 {
+        let growth = match self.drag {
+            Drag::None => window,
+            Drag::Linear { tau } => window.min(tau * std::f64::consts::E.recip()),
+        };
+        c0.norm() + self.shear.abs() * growth * c0.y.abs()
+    }
+
+    /// Bound on the displacement in y (or z) reachable from peculiar velocity component `cy` within
+    /// `window`: `min(window, tau) |cy|` (the stopping distance caps it under drag).
+    #[inline]
+    pub fn reach_bound(&self, c: f64, window: f64) -> f64 {
+        match self.drag {
+            Drag::None => window * c.abs(),
+            Drag::Linear { tau } => window.min(tau) * c.abs(),
+        }
+    }
+}

@@ -1,0 +1,156 @@
+//! The test of record for the neighbour search (PHYSICS.md §4): at every collision of the celled,
+//! sheared engine, an independent all-pairs-with-images scan from the same state must find the
+//! same next collision (pair and time). Comparing step by step from a common state, rather than two
+//! free runs, keeps chaos from amplifying rounding into a different history.
+
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use shearbox::Vec3;
+use shearbox::boundary::SlidingBrick;
+use shearbox::cells::Grid;
+use shearbox::init;
+use shearbox::md::{Record, Setup, Simulation};
+use shearbox::predict::{Contact, contact};
+use shearbox::trajectory::{Drag, Flow};
+
+fn system(n: usize, phi: f64, flow: Flow, temperature: f64, seed: u64) -> Simulation {
+    let sigma = 2.0;
+    let side = (n as f64 * 4.0 / 3.0 * std::f64::consts::PI / phi).cbrt();
+    let bx = SlidingBrick::cube(side, flow.shear);
+    let spacing = side / (n as f64).cbrt();
+    let k = Grid::cells_for(side, sigma, spacing);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let r = init::positions(n, sigma, &bx, &mut rng).unwrap();
+    let c = init::velocities(n, temperature, &mut rng);
+    let setup = Setup {
+        flow,
+        bx,
+        sigma,
+        restitution: 1.0,
+        cells: [k; 3],
+    };
+    Simulation::new(setup, r.into_iter().zip(c).collect(), 0.0)
+}
+
+/// Earliest contact over all pairs and all images within `window` of now, by brute force.
+fn brute_force_next(sim: &Simulation, window: f64) -> Option<(f64, usize, usize)> {
+    let s = *sim.setup();
+    let t = sim.now();
+    let n = sim.particles().len();
+    let states: Vec<(Vec3, Vec3)> = (0..n).map(|p| sim.state_at(p, t)).collect();
+    let mut best: Option<(f64, usize, usize)> = None;
+    let reach_x = if s.flow.shear != 0.0 { 4 } else { 1 };
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let dc = states[i].1 - states[j].1;
+            for ny in -1..=1 {
+                for nz in -1..=1 {
+                    let nx_range = if ny == 0 { -1..=1 } else { -reach_x..=reach_x };
+                    for nx in nx_range {
+                        let dr0 = states[i].0 - states[j].0 - s.bx.image([nx, ny, nz], t);
+                        let end = best.map_or(window, |b| b.0 - t);
+                        if let Contact::At(u) = contact(&s.flow, &dr0, &dc, s.sigma, end) {
+                            best = Some((t + u, i, j));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    best
+}
+
+/// Check `collisions` successive collisions (fewer if the system falls silent: at least `min`).
+fn compare(mut sim: Simulation, collisions: usize, min: usize, window: f64) {
+    let l = sim.setup().bx.l;
+    let shear = sim.setup().flow.shear;
+    // The brute-force x-image range must cover the relative drift within a window.
+    assert!(window * shear.abs() * l.y < 3.0 * l.x);
+    let mut checked = 0;
+    while checked < collisions {
+        let start = sim.now();
+        let expect = brute_force_next(&sim, window);
+        let got = loop {
+            match sim.step() {
+                Some(Record::Collision { t, i, j }) => break Some((t, i.min(j), i.max(j))),
+                Some(Record::Virtual { t }) => {
+                    if let Some((te, _, _)) = expect {
+                        assert!(
+                            t <= te + 1e-9,
+                            "engine passed the brute-force contact at {te} (now {t})"
+                        );
+                    }
+                }
+                None => break None,
+            }
+        };
+        match (expect, got) {
+            (Some((te, i, j)), Some((tg, gi, gj))) => {
+                assert_eq!(
+                    (i, j),
+                    (gi, gj),
+                    "collision {checked}: pair differs at t = {te} vs {tg}"
+                );
+                assert!(
+                    (te - tg).abs() <= 1e-9 * te.abs().max(1.0),
+                    "collision {checked}: {te} vs {tg}"
+                );
+            }
+            (None, Some((tg, _, _))) => assert!(
+                tg >= start + window - 1e-9,
+                "collision {checked}: engine found a contact at {tg} that brute force missed within {window} of {start}"
+            ),
+            (Some(e), None) => {
+                panic!("collision {checked}: engine fell silent, brute force found {e:?}")
+            }
+            (None, None) => break,
+        }
+        checked += 1;
+    }
+    assert!(checked >= min, "only {checked} collisions checked");
+}
+
+#[test]
+fn sheared_drag_dilute_n64() {
+    let flow = Flow {
+        shear: 1.0,
+        drag: Drag::Linear { tau: 10.0 },
+    };
+    compare(system(64, 0.01, flow, 400.0, 11), 3000, 3000, 2.0);
+}
+
+#[test]
+fn sheared_drag_dense_n128() {
+    let flow = Flow {
+        shear: 1.0,
+        drag: Drag::Linear { tau: 5.0 },
+    };
+    compare(system(128, 0.2, flow, 4.0, 12), 3000, 3000, 1.0);
+}
+
+#[test]
+fn sheared_ballistic_n96() {
+    let flow = Flow {
+        shear: 1.0,
+        drag: Drag::None,
+    };
+    compare(system(96, 0.05, flow, 25.0, 13), 3000, 3000, 1.0);
+}
+
+#[test]
+fn quiescent_drag_n64() {
+    let flow = Flow {
+        shear: 0.0,
+        drag: Drag::Linear { tau: 3.0 },
+    };
+    compare(system(64, 0.1, flow, 9.0, 14), 1000, 100, 1.0);
+}
+
+#[test]
+fn sheared_drag_n256() {
+    let flow = Flow {
+        shear: 1.0,
+        drag: Drag::Linear { tau: 10.0 },
+    };
+    compare(system(256, 0.01, flow, 1500.0, 15), 1500, 1500, 0.5);
+}
