@@ -40,12 +40,14 @@ impl SlidingBrick {
     /// Displacement of image `n = (nx, ny, nz)` at time `t`.
     #[inline]
     pub fn image(&self, n: [i32; 3], t: f64) -> Vec3 {
+        self.image_at_offset(n, self.offset(t))
+    }
+
+    /// Displacement of image `n` when the sliding offset is `delta` (see [`SlidingBrick::offset`]).
+    #[inline]
+    pub fn image_at_offset(&self, n: [i32; 3], delta: f64) -> Vec3 {
         let [nx, ny, nz] = n.map(f64::from);
-        Vec3::new(
-            ny * self.offset(t) + nx * self.l.x,
-            ny * self.l.y,
-            nz * self.l.z,
-        )
+        Vec3::new(ny * delta + nx * self.l.x, ny * self.l.y, nz * self.l.z)
     }
 
     /// The image `n` of `r_j` nearest to `r_i` at time `t`, with `r_i - r_j = d`: shift x by the

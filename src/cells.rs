@@ -174,14 +174,32 @@ impl Grid {
     }
 
     /// Visit every neighbour of cell `c` (itself included) once per image.
-    pub fn neighbours(&self, c: usize, mut visit: impl FnMut(Neighbour)) {
+    pub fn neighbours(&self, c: usize, visit: impl FnMut(Neighbour)) {
+        self.visit(c, None, visit);
+    }
+
+    /// Visit the neighbours that cell `c` has and the cell it was entered from, across its face
+    /// `(axis, -dir)`, does not: the layer at offset `dir` along `axis` (for x, the sliding x-rows
+    /// are shared and skipped). Requires three or more cells a side.
+    pub fn new_neighbours(&self, c: usize, axis: u8, dir: i8, visit: impl FnMut(Neighbour)) {
+        self.visit(c, Some((axis, dir as i64)), visit);
+    }
+
+    fn visit(&self, c: usize, only: Option<(u8, i64)>, mut visit: impl FnMut(Neighbour)) {
         let [ix, iy, iz] = self.coords(c).map(|v| v as i64);
         let n = self.n.map(|v| v as i64);
-        for oz in -1..=1 {
+        let range = |axis: u8| match only {
+            Some((a, d)) if a == axis => d..=d,
+            _ => -1..=1,
+        };
+        for oz in range(2) {
             let (jz, nz) = wrap_index(iz + oz, n[2]);
-            for oy in -1..=1 {
+            for oy in range(1) {
                 let (jy, ny) = wrap_index(iy + oy, n[1]);
                 if ny != 0 && self.sliding {
+                    if only.is_some_and(|(a, _)| a == 0) {
+                        continue;
+                    }
                     for jx in 0..n[0] {
                         visit(Neighbour {
                             cell: self.flat([jx as usize, jy, jz]),
@@ -191,7 +209,7 @@ impl Grid {
                     }
                     continue;
                 }
-                for ox in -1..=1 {
+                for ox in range(0) {
                     let (jx, nx) = wrap_index(ix + ox, n[0]);
                     visit(Neighbour {
                         cell: self.flat([jx, jy, jz]),

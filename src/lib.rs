@@ -10,6 +10,7 @@
 //! - around it: [`scenario`] (input), [`init`] (initial states), [`run`] (driving a run and its
 //!   results), [`stats`] (error bars), [`audit`] (independent overlap checks with parry).
 
+pub mod audit;
 pub mod boundary;
 pub mod cells;
 pub mod collision;
@@ -17,8 +18,12 @@ pub mod init;
 pub mod md;
 pub mod observe;
 pub mod predict;
+pub mod report;
 pub mod root;
+pub mod run;
+pub mod scenario;
 pub mod scheduler;
+pub mod stats;
 pub mod trajectory;
 
 /// The vector type of the engine.

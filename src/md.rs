@@ -1,19 +1,25 @@
 //! The event-driven molecular dynamics loop (PHYSICS.md §2–5).
 //!
 //! Owns the system state and the order of events. Design after Smallenburg's EDMD (§11): every
-//! particle holds exactly one pending event (its earliest known collision, cell transit, or
-//! recheck) in the calendar; particles are stored at their own last-update times and propagated
-//! by the exact flight map only when they take part in an event. Whenever a particle's event fires
-//! (valid or stale) it is re-predicted against its whole neighbourhood, and a pair is skipped when
-//! its contact could only come after the partner's own pending event (the partner will find it
-//! then). A collision event is valid only if the partner has not collided since the prediction.
+//! particle has one slot in the calendar, at the earliest of its [`Plan`]: best known contact,
+//! next cell transit, and horizon. Particles are stored at their own last-update times and
+//! propagated by the exact flight map only when they take part in an event.
+//!
+//! Two kinds of prediction keep the plan complete:
+//! - a *full* prediction scans the whole neighbourhood; it happens after a collision, when a
+//!   contact prediction turns out stale, at the horizon, and after a box-face crossing;
+//! - after an interior cell transit only the cells that have just become neighbours are scanned.
+//!
+//! A pair is skipped when its contact could only come after either particle's next full
+//! prediction (that one will find it then), so the windows searched stay short. A contact is
+//! valid only if the partner has not collided since it was predicted.
 //!
 //! Stored states change only at collisions, at box-face crossings and at bin closes, so the run is
 //! a pure function of the scenario and seed.
 
 use crate::Vec3;
 use crate::boundary::SlidingBrick;
-use crate::cells::{Exit, Grid};
+use crate::cells::{Exit, Grid, Neighbour};
 use crate::collision::{approach_speed, collide};
 use crate::observe::{Bin, Observer};
 use crate::predict::{Contact, contact, contact_any_x_image};
@@ -21,7 +27,11 @@ use crate::scheduler::{Calendar, DefaultCalendar};
 use crate::trajectory::Flow;
 
 /// One sphere, stored at its own last-update time.
+///
+/// Exactly one cache line: the neighbour scan reads a partner's state and its next full
+/// prediction time together, in random order, and this keeps that to one memory access.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(64))]
 pub struct Particle {
     /// Position at time `t` (inside the primary box up to rounding).
     pub r: Vec3,
@@ -29,13 +39,13 @@ pub struct Particle {
     pub c: Vec3,
     /// Time of the stored state.
     pub t: f64,
-    /// Collisions so far: a prediction made against this particle is valid while it is unchanged.
-    pub collisions: u32,
+    /// Copy of [`Plan::full_at`] of this particle's plan.
+    full_at: f64,
 }
 
-/// A particle's pending event.
+/// The best contact found for a particle since its last full prediction.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Pending {
+pub enum Interaction {
     /// Contact with `partner`, valid while the partner's collision count equals `stamp`.
     Collision {
         /// The other particle.
@@ -43,17 +53,47 @@ pub enum Pending {
         /// The partner's collision count at prediction.
         stamp: u32,
     },
-    /// Leaves its cell through face `(axis, dir)`.
-    Transit {
-        /// 0 = x, 1 = y, 2 = z.
-        axis: u8,
-        /// +1 upper face, -1 lower face.
-        dir: i8,
-    },
-    /// Re-predict (end of the prediction horizon, or a search left undecided).
+    /// A contact search left undecided: predict afresh then.
     Recheck,
-    /// Nothing pending (e.g. a particle at rest in a quiescent gas).
-    Idle,
+    /// No contact known.
+    Nothing,
+}
+
+/// A particle's pending events; its calendar time is the earliest of the three.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plan {
+    /// Time of `contact`.
+    pub contact_t: f64,
+    /// Best known contact.
+    pub contact: Interaction,
+    /// Time of the next cell transit (infinite if none).
+    pub transit_t: f64,
+    /// Axis (0 = x, 1 = y, 2 = z) and direction (+1, -1) of that transit.
+    pub transit: (u8, i8),
+    /// Time of the next forced full prediction.
+    pub horizon_t: f64,
+}
+
+impl Plan {
+    const EMPTY: Plan = Plan {
+        contact_t: f64::INFINITY,
+        contact: Interaction::Nothing,
+        transit_t: f64::INFINITY,
+        transit: (0, 0),
+        horizon_t: f64::INFINITY,
+    };
+
+    /// When this particle will next be fully predicted.
+    #[inline]
+    pub fn full_at(&self) -> f64 {
+        self.contact_t.min(self.horizon_t)
+    }
+
+    /// When this particle's next event is.
+    #[inline]
+    pub fn next(&self) -> f64 {
+        self.full_at().min(self.transit_t)
+    }
 }
 
 /// What one call of [`Simulation::step`] did.
@@ -112,7 +152,10 @@ pub struct Simulation {
     setup: Setup,
     particles: Vec<Particle>,
     grid: Grid,
-    pending: Vec<(f64, Pending)>,
+    plans: Vec<Plan>,
+    /// Collisions per particle: a contact predicted with a partner is valid while the partner's
+    /// count is unchanged.
+    collisions: Vec<u32>,
     calendar: DefaultCalendar,
     now: f64,
     horizon: f64,
@@ -131,7 +174,7 @@ impl Simulation {
                 r,
                 c,
                 t: t0,
-                collisions: 0,
+                full_at: f64::INFINITY,
             })
             .collect();
         for (p, q) in particles.iter().enumerate() {
@@ -150,7 +193,8 @@ impl Simulation {
             setup,
             particles,
             grid,
-            pending: vec![(f64::INFINITY, Pending::Idle); n],
+            plans: vec![Plan::EMPTY; n],
+            collisions: vec![0; n],
             calendar: DefaultCalendar::with_slots(n),
             now: t0,
             horizon,
@@ -158,7 +202,7 @@ impl Simulation {
             counters: Counters::default(),
         };
         for p in 0..n {
-            sim.predict(p);
+            sim.predict_full(p);
         }
         sim
     }
@@ -228,49 +272,57 @@ impl Simulation {
         let (p, t) = self.calendar.pop()?;
         self.now = t;
         self.counters.events += 1;
-        let (_, ev) = std::mem::replace(&mut self.pending[p], (f64::INFINITY, Pending::Idle));
-        let record = match ev {
-            Pending::Collision { partner, stamp } => {
-                let q = partner as usize;
-                if self.particles[q].collisions != stamp {
-                    self.counters.stale += 1;
-                    self.predict(p);
-                    Record::Virtual { t }
-                } else if self.collide(p, q) {
-                    self.predict(p);
-                    self.predict(q);
-                    Record::Collision { t, i: p, j: q }
-                } else {
-                    self.counters.grazes += 1;
-                    self.predict(p);
-                    self.predict(q);
+        let plan = self.plans[p];
+        if plan.contact_t <= t {
+            return Some(match plan.contact {
+                Interaction::Collision { partner, stamp } => {
+                    let q = partner as usize;
+                    if self.collisions[q] != stamp {
+                        self.counters.stale += 1;
+                        self.predict_full(p);
+                        Record::Virtual { t }
+                    } else if self.collide(p, q) {
+                        self.predict_full(p);
+                        self.predict_full(q);
+                        Record::Collision { t, i: p, j: q }
+                    } else {
+                        self.counters.grazes += 1;
+                        self.predict_full(p);
+                        self.predict_full(q);
+                        Record::Virtual { t }
+                    }
+                }
+                Interaction::Recheck | Interaction::Nothing => {
+                    self.counters.rechecks += 1;
+                    self.predict_full(p);
                     Record::Virtual { t }
                 }
+            });
+        }
+        if plan.transit_t <= t {
+            self.counters.transits += 1;
+            let (axis, dir) = plan.transit;
+            let cell = self.grid.cell_of(p);
+            match self.grid.across(cell, axis, dir) {
+                Some(target) => {
+                    self.grid.relocate(p, target);
+                    self.predict_after_transit(p, axis, dir);
+                }
+                None => {
+                    self.advance(p, t);
+                    let mut r = self.particles[p].r;
+                    self.setup.bx.cross(&mut r, axis, dir, t);
+                    self.particles[p].r = r;
+                    let target = self.grid.flat(self.grid.locate(&r));
+                    self.grid.relocate(p, target);
+                    self.predict_full(p);
+                }
             }
-            Pending::Transit { axis, dir } => {
-                self.counters.transits += 1;
-                let cell = self.grid.cell_of(p);
-                let target = match self.grid.across(cell, axis, dir) {
-                    Some(c) => c,
-                    None => {
-                        self.advance(p, t);
-                        let mut r = self.particles[p].r;
-                        self.setup.bx.cross(&mut r, axis, dir, t);
-                        self.particles[p].r = r;
-                        self.grid.flat(self.grid.locate(&r))
-                    }
-                };
-                self.grid.relocate(p, target);
-                self.predict(p);
-                Record::Virtual { t }
-            }
-            Pending::Recheck | Pending::Idle => {
-                self.counters.rechecks += 1;
-                self.predict(p);
-                Record::Virtual { t }
-            }
-        };
-        Some(record)
+            return Some(Record::Virtual { t });
+        }
+        self.counters.rechecks += 1;
+        self.predict_full(p);
+        Some(Record::Virtual { t })
     }
 
     /// Execute the contact of `p` and `q` now; `false` (nothing done) if they are not approaching.
@@ -292,78 +344,135 @@ impl Simulation {
         let after = 0.5 * (ci.norm_squared() + cj.norm_squared());
         self.observer.collision(&dr, &imp.dp, after - before);
         for (i, c) in [(p, ci), (q, cj)] {
-            let s = &mut self.particles[i];
-            s.c = c;
-            s.collisions = s.collisions.wrapping_add(1);
+            self.particles[i].c = c;
+            self.collisions[i] = self.collisions[i].wrapping_add(1);
         }
         self.counters.collisions += 1;
         true
     }
 
-    /// Find `p`'s earliest event from now and put it in the calendar.
-    fn predict(&mut self, p: usize) {
+    /// Predict everything for `p` afresh: transit, horizon, and contacts over the whole
+    /// neighbourhood.
+    fn predict_full(&mut self, p: usize) {
+        let horizon = self.now + self.horizon;
+        let plan = &mut self.plans[p];
+        plan.horizon_t = horizon;
+        plan.contact_t = f64::INFINITY;
+        plan.contact = Interaction::Nothing;
+        self.predict_transit(p);
+        self.scan(p, None);
+        self.reschedule(p);
+    }
+
+    /// After an interior transit across face `(axis, dir)`: the new transit, and contacts with
+    /// the cells that have just become neighbours (the rest were scanned before, with windows
+    /// that outlast the transit).
+    fn predict_after_transit(&mut self, p: usize, axis: u8, dir: i8) {
+        self.predict_transit(p);
+        let partial = self.grid.dims().iter().all(|&k| k >= 3);
+        self.scan(p, partial.then_some((axis, dir)));
+        self.reschedule(p);
+    }
+
+    fn predict_transit(&mut self, p: usize) {
+        let t = self.now;
+        let me = &self.particles[p];
+        let plan = &mut self.plans[p];
+        match self.grid.exit(
+            &self.setup.flow,
+            self.grid.cell_of(p),
+            (&me.r, &me.c, me.t),
+            t,
+            plan.horizon_t,
+        ) {
+            Exit::Transit(tr) => {
+                plan.transit_t = tr.time;
+                plan.transit = (tr.axis, tr.dir);
+            }
+            Exit::NotBefore(u) => {
+                plan.transit_t = f64::INFINITY;
+                plan.horizon_t = plan.horizon_t.min(u);
+            }
+        }
+    }
+
+    fn reschedule(&mut self, p: usize) {
+        self.particles[p].full_at = self.plans[p].full_at();
+        let next = self.plans[p].next();
+        if next.is_finite() {
+            self.calendar.schedule(p, next);
+        } else {
+            self.calendar.cancel(p);
+        }
+    }
+
+    /// Contacts of `p` with the particles of its cell's neighbourhood, improving `p`'s plan; only
+    /// the newly adjacent layer after a transit across `(axis, dir)` if `entered` is given.
+    fn scan(&mut self, p: usize, entered: Option<(u8, i8)>) {
         let t = self.now;
         let setup = &self.setup;
-        let me = &self.particles[p];
+        let (particles, collisions, grid) = (&self.particles, &self.collisions, &self.grid);
+        let me = &particles[p];
         let (rp, cp) = setup.flow.advance(&me.r, &me.c, t - me.t);
-        let cell = self.grid.cell_of(p);
-        let (mut best_t, mut best) =
-            match self
-                .grid
-                .exit(&setup.flow, cell, (&me.r, &me.c, me.t), t, t + self.horizon)
-            {
-                Exit::Transit(tr) => (
-                    tr.time,
-                    Pending::Transit {
-                        axis: tr.axis,
-                        dir: tr.dir,
-                    },
-                ),
-                Exit::NotBefore(u) if u.is_finite() => (u, Pending::Recheck),
-                Exit::NotBefore(u) => (u, Pending::Idle),
-            };
-        let (particles, pending, grid) = (&self.particles, &self.pending, &self.grid);
-        grid.neighbours(cell, |nb| {
-            let shift = setup.bx.image(nb.image, t);
+        let vp = setup.flow.lab_velocity(&rp, &cp);
+        let wobble_p = setup.flow.acceleration_bound(&cp);
+        let mut plan = self.plans[p];
+        let delta = setup.bx.offset(t);
+        let visit = |nb: Neighbour| {
+            let shift = setup.bx.image_at_offset(nb.image, delta);
             for q in grid.members(nb.cell) {
                 if q == p {
                     continue;
                 }
-                let end = best_t.min(pending[q].0);
+                let end = plan.full_at().min(particles[q].full_at);
                 if end <= t {
                     continue;
                 }
                 let other = &particles[q];
-                let (rq, cq) = setup.flow.advance(&other.r, &other.c, t - other.t);
+                let (w, age) = (end - t, t - other.t);
+                if !nb.any_x_image {
+                    // Screen on straight lines from the stored states before paying for exact
+                    // flights: each path departs from its tangent line by at most
+                    // max|acceleration| s^2 / 2, and the acceleration is -C/tau.
+                    let vq = setup.flow.lab_velocity(&other.r, &other.c);
+                    let line = rp - other.r - age * vq - shift;
+                    let slack = 0.5
+                        * (wobble_p * w * w
+                            + setup.flow.acceleration_bound(&other.c) * (age + w) * (age + w));
+                    if !crate::predict::line_within(&line, &(vp - vq), setup.sigma + slack, w) {
+                        continue;
+                    }
+                }
+                let (rq, cq) = setup.flow.advance(&other.r, &other.c, age);
                 let dr = rp - rq - shift;
                 let dc = cp - cq;
                 let found = if nb.any_x_image {
-                    contact_any_x_image(&setup.flow, &dr, &dc, setup.sigma, end - t, setup.bx.l.x)
+                    contact_any_x_image(&setup.flow, &dr, &dc, setup.sigma, w, setup.bx.l.x)
                 } else {
-                    contact(&setup.flow, &dr, &dc, setup.sigma, end - t)
+                    contact(&setup.flow, &dr, &dc, setup.sigma, w)
                 };
                 match found {
                     Contact::At(u) => {
-                        best_t = t + u;
-                        best = Pending::Collision {
+                        plan.contact_t = t + u;
+                        plan.contact = Interaction::Collision {
                             partner: q as u32,
-                            stamp: other.collisions,
+                            stamp: collisions[q],
                         };
                     }
                     Contact::Recheck(u) => {
-                        best_t = t + u;
-                        best = Pending::Recheck;
+                        plan.contact_t = t + u;
+                        plan.contact = Interaction::Recheck;
                     }
                     Contact::None => {}
                 }
             }
-        });
-        self.pending[p] = (best_t, best);
-        if best_t.is_finite() {
-            self.calendar.schedule(p, best_t);
-        } else {
-            self.calendar.cancel(p);
+        };
+        let cell = grid.cell_of(p);
+        match entered {
+            Some((axis, dir)) => grid.new_neighbours(cell, axis, dir, visit),
+            None => grid.neighbours(cell, visit),
         }
+        self.plans[p] = plan;
     }
 
     /// Process every event up to and including time `t`, then stand at `t`.

@@ -92,6 +92,9 @@ pub fn contact(flow: &Flow, dr0: &Vec3, dc0: &Vec3, sigma: f64, window: f64) -> 
             _ => Contact::None,
         },
         Drag::Linear { tau } => {
+            let Some(t_lo) = nearly_ballistic_bound(flow, tau, dr0, dc0, sigma, window) else {
+                return Contact::None;
+            };
             let rate = 2.0 / tau;
             let root = first_root(
                 |t| {
@@ -108,7 +111,7 @@ pub fn contact(flow: &Flow, dr0: &Vec3, dc0: &Vec3, sigma: f64, window: f64) -> 
                         curvature: 2.0 * b.velocity * b.velocity + rate * reach * b.speed,
                     }
                 },
-                0.0,
+                t_lo,
                 window,
             );
             match root {
@@ -118,6 +121,57 @@ pub fn contact(flow: &Flow, dr0: &Vec3, dc0: &Vec3, sigma: f64, window: f64) -> 
             }
         }
     }
+}
+
+/// Earliest time the pair could touch, from the straight line `dr0 + t dv0` (`None`: never in
+/// the window).
+///
+/// The relative acceleration is exactly `-dC/tau` (the drag law; the shear terms cancel), so
+/// `|dr(t) - dr0 - t dv0| <= E = max|dC| window^2 / (2 tau)`: contact needs the line within
+/// `sigma + E`. Over the short windows of a dense event stream `E` is a small fraction of `sigma`,
+/// which rejects most candidate pairs without a single exponential and starts the safe steps
+/// close to the root.
+#[inline]
+fn nearly_ballistic_bound(
+    flow: &Flow,
+    tau: f64,
+    dr0: &Vec3,
+    dc0: &Vec3,
+    sigma: f64,
+    window: f64,
+) -> Option<f64> {
+    let dv0 = Vec3::new(dc0.x + flow.shear * dr0.y, dc0.y, dc0.z);
+    let wobble = flow.speed_bound(dc0, window) * window * window / (2.0 * tau);
+    let reach = sigma + wobble;
+    let c = dr0.norm_squared() - reach * reach;
+    if c <= 0.0 {
+        return Some(0.0);
+    }
+    let b = dr0.dot(&dv0);
+    if b >= 0.0 {
+        return None;
+    }
+    let disc = b * b - dv0.norm_squared() * c;
+    if disc < 0.0 {
+        return None;
+    }
+    let t = c / (disc.sqrt() - b);
+    (t <= window).then_some(t)
+}
+
+/// Whether the segment `r + s v`, `s` in `[0, window]`, comes within `reach` of the origin.
+#[inline]
+pub fn line_within(r: &Vec3, v: &Vec3, reach: f64, window: f64) -> bool {
+    let r2 = reach * reach;
+    if r.norm_squared() <= r2 {
+        return true;
+    }
+    let b = r.dot(v);
+    if b >= 0.0 {
+        return false;
+    }
+    let s = (-b / v.norm_squared()).min(window);
+    (r + s * v).norm_squared() <= r2
 }
 
 /// First `s >= 0` with `|r + s v|^2 = sigma2` while approaching (`None` if it never happens).

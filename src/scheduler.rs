@@ -25,22 +25,28 @@
 //! * [`IndexedQueue`]: an addressable heap (`priority_queue`) that updates the
 //!   slot's single entry in place.
 //!
-//! [`DefaultCalendar`] is [`LazyHeap`]. In the EDMD "hold" benchmark
-//! (`benches/scheduler.rs`: pop the earliest event, reschedule its slot and
-//! two random partner slots; `cargo bench --bench scheduler`) it was faster at
-//! both sizes that matter:
+//! [`DefaultCalendar`] is [`LazyHeap`], the faster of the two at both sizes
+//! in the EDMD "hold" benchmark (`cargo bench --bench scheduler`: pop the
+//! earliest event, reschedule its slot and two random partner slots). Time
+//! per hold, point estimates of 10 criterion runs each, on a shared 2-core VM
+//! running at load ~4 (hence the spread; compare the implementations, not the
+//! absolute values):
 //!
-//! | slots | `LazyHeap`  | `IndexedQueue` |
-//! |-------|-------------|----------------|
-//! | 1e4   | TODO ns/op  | TODO ns/op     |
-//! | 1e6   | TODO ns/op  | TODO ns/op     |
+//! | slots | `LazyHeap` median (best) | `IndexedQueue` median (best) |
+//! |-------|--------------------------|------------------------------|
+//! | 1e4   | 1.24 µs (0.80 µs)        | 1.28 µs (0.96 µs)            |
+//! | 1e6   | 6.91 µs (4.68 µs)        | 8.60 µs (6.65 µs)            |
 //!
-//! The lazy heap wins because a push is a short sift-up over contiguous
-//! 24-byte entries and a stale entry costs one compare when discarded, while
-//! the indexed queue pays a hash lookup plus scattered writes to its
-//! position table on every update.
+//! At 1e6 the lazy heap is clearly ahead; at 1e4 it leads but within the
+//! noise. It does more sifting (each rescheduled partner leaves a stale
+//! entry, about two extra pops per hold), yet each sift step touches one
+//! contiguous array of 16-byte entries with an integer compare. The indexed
+//! queue's heap holds indices, so every sift step reads priorities through
+//! the map's entry array and rewrites a position table, on top of a hash
+//! lookup per update; those scattered accesses dominate once the arrays no
+//! longer fit in cache.
 
-use std::cmp::{Ordering, Reverse};
+use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 use foldhash::fast::FixedState;
@@ -50,6 +56,8 @@ use priority_queue::PriorityQueue;
 ///
 /// Slots are `0..slots` as given to [`Calendar::with_slots`]; every method that
 /// takes a slot panics if it is out of range.
+// The engine's contract fixes this trait's surface; emptiness is `len() == 0`.
+#[allow(clippy::len_without_is_empty)]
 pub trait Calendar {
     /// Creates an empty calendar for slots `0..slots`.
     fn with_slots(slots: usize) -> Self
@@ -79,35 +87,40 @@ pub trait Calendar {
     fn peek(&mut self) -> Option<(usize, f64)>;
 
     /// Number of slots with a pending event.
-    // The contract fixes this trait's surface; emptiness is `len() == 0`.
-    #[allow(clippy::len_without_is_empty)]
     fn len(&self) -> usize;
 }
 
 /// The calendar the engine uses; chosen by benchmark (see the module docs).
 pub type DefaultCalendar = LazyHeap;
 
-/// Event time ordered by [`f64::total_cmp`], so `Ord` is total and deterministic.
-#[derive(Clone, Copy, Debug)]
-struct Time(f64);
+/// Event time stored as its IEEE-754 total-order key.
+///
+/// Unsigned comparison of the key orders times exactly as [`f64::total_cmp`]
+/// does, deterministic for every bit pattern, and is a single integer compare
+/// inside the heap sifts that dominate both calendars.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct Time(u64);
 
-impl PartialEq for Time {
-    fn eq(&self, other: &Self) -> bool {
-        self.cmp(other) == Ordering::Equal
+impl Time {
+    const SIGN: u64 = 1 << 63;
+
+    fn new(time: f64) -> Self {
+        let bits = time.to_bits();
+        // Negatives reverse order under their magnitude bits, so flip them
+        // all; positives only need to sort above every negative.
+        Self(if bits & Self::SIGN != 0 {
+            !bits
+        } else {
+            bits | Self::SIGN
+        })
     }
-}
 
-impl Eq for Time {}
-
-impl PartialOrd for Time {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-
-impl Ord for Time {
-    fn cmp(&self, other: &Self) -> Ordering {
-        self.0.total_cmp(&other.0)
+    fn get(self) -> f64 {
+        f64::from_bits(if self.0 & Self::SIGN != 0 {
+            self.0 & !Self::SIGN
+        } else {
+            !self.0
+        })
     }
 }
 
@@ -118,11 +131,13 @@ fn debug_check_time(time: f64) {
 
 /// Heap entry of [`LazyHeap`]. Field order is the sort order: time, then slot;
 /// the stamp only makes `Ord` total among entries of the same slot and time.
+/// `u32` fields keep an entry at 16 bytes, which matters once the heap
+/// outgrows the cache.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 struct Entry {
     time: Time,
-    slot: usize,
-    stamp: u64,
+    slot: u32,
+    stamp: u32,
 }
 
 /// Binary heap with lazy deletion through per-slot generation stamps.
@@ -131,14 +146,15 @@ struct Entry {
 /// either are discarded when they reach the top. When stale entries exceed
 /// three per slot the heap is compacted, so it never holds more than
 /// `4 * slots` entries.
+///
+/// [`Calendar::with_slots`] panics if `slots` exceeds `u32::MAX`.
 #[derive(Clone, Debug)]
 pub struct LazyHeap {
     heap: BinaryHeap<Reverse<Entry>>,
     /// Generation per slot. Odd means an event is pending and its heap entry
     /// carries exactly this stamp; every other entry of the slot is stale.
-    /// Keeping "pending" in the parity avoids a second per-slot array. `u64`
-    /// cannot wrap in practice, so a stale stamp can never match again.
-    stamps: Vec<u64>,
+    /// Keeping "pending" in the parity avoids a second per-slot array.
+    stamps: Vec<u32>,
     pending: usize,
 }
 
@@ -146,17 +162,44 @@ impl LazyHeap {
     /// Drops stale entries off the top and returns the live minimum, if any.
     fn live_top(&mut self) -> Option<Entry> {
         while let Some(&Reverse(top)) = self.heap.peek() {
-            if self.stamps[top.slot] == top.stamp {
+            if self.stamps[top.slot as usize] == top.stamp {
                 return Some(top);
             }
             self.heap.pop();
         }
         None
     }
+
+    /// Removes every stale entry.
+    fn compact(&mut self) {
+        let stamps = &self.stamps;
+        self.heap
+            .retain(|Reverse(e)| stamps[e.slot as usize] == e.stamp);
+    }
+
+    /// Moves `slot` to a new generation, making all its current entries stale.
+    fn advance(&mut self, slot: usize, step: u32) -> u32 {
+        // 2^32 is even, so wrapping keeps the pending parity.
+        let (stamp, wrapped) = self.stamps[slot].overflowing_add(step);
+        self.stamps[slot] = stamp;
+        if wrapped {
+            // The counter now revisits stamps that buried entries of `slot`
+            // may carry, so drop those by slot, not by stamp. They are all
+            // stale: callers push the new entry only after advancing.
+            let stamps = &self.stamps;
+            self.heap
+                .retain(|Reverse(e)| e.slot as usize != slot && stamps[e.slot as usize] == e.stamp);
+        }
+        stamp
+    }
 }
 
 impl Calendar for LazyHeap {
     fn with_slots(slots: usize) -> Self {
+        assert!(
+            u32::try_from(slots).is_ok(),
+            "LazyHeap stores slots as u32; {slots} slots do not fit"
+        );
         Self {
             heap: BinaryHeap::with_capacity(slots),
             stamps: vec![0; slots],
@@ -170,46 +213,44 @@ impl Calendar for LazyHeap {
             self.cancel(slot);
             return;
         }
-        let stamp = &mut self.stamps[slot];
         // Step to the next odd stamp: +1 from idle, +2 when replacing.
-        if *stamp % 2 == 0 {
-            *stamp += 1;
+        let stamp = if self.stamps[slot] % 2 == 0 {
             self.pending += 1;
+            self.advance(slot, 1)
         } else {
-            *stamp += 2;
-        }
+            self.advance(slot, 2)
+        };
         self.heap.push(Reverse(Entry {
-            time: Time(time),
-            slot,
-            stamp: *stamp,
+            time: Time::new(time),
+            // Lossless: `with_slots` checked that every slot fits in `u32`.
+            slot: slot as u32,
+            stamp,
         }));
         // Only pushes grow the heap, so checking here bounds memory. A sweep
         // costs O(heap) and happens after >= 3 * slots stale entries piled
         // up, i.e. amortised O(1) per schedule.
         if self.heap.len() > self.pending + 3 * self.stamps.len() {
-            let stamps = &self.stamps;
-            self.heap.retain(|Reverse(e)| stamps[e.slot] == e.stamp);
+            self.compact();
         }
     }
 
     fn cancel(&mut self, slot: usize) {
-        let stamp = &mut self.stamps[slot];
-        if *stamp % 2 == 1 {
-            *stamp += 1;
+        if self.stamps[slot] % 2 == 1 {
             self.pending -= 1;
+            self.advance(slot, 1);
         }
     }
 
     fn pop(&mut self) -> Option<(usize, f64)> {
         let top = self.live_top()?;
         self.heap.pop();
-        self.stamps[top.slot] += 1;
         self.pending -= 1;
-        Some((top.slot, top.time.0))
+        self.advance(top.slot as usize, 1);
+        Some((top.slot as usize, top.time.get()))
     }
 
     fn peek(&mut self) -> Option<(usize, f64)> {
-        self.live_top().map(|e| (e.slot, e.time.0))
+        self.live_top().map(|e| (e.slot as usize, e.time.get()))
     }
 
     fn len(&self) -> usize {
@@ -271,7 +312,7 @@ impl Calendar for IndexedQueue {
         self.queue.push(
             slot,
             Reverse(Key {
-                time: Time(time),
+                time: Time::new(time),
                 slot,
             }),
         );
@@ -285,13 +326,13 @@ impl Calendar for IndexedQueue {
     fn pop(&mut self) -> Option<(usize, f64)> {
         self.queue
             .pop()
-            .map(|(slot, Reverse(key))| (slot, key.time.0))
+            .map(|(slot, Reverse(key))| (slot, key.time.get()))
     }
 
     fn peek(&mut self) -> Option<(usize, f64)> {
         self.queue
             .peek()
-            .map(|(&slot, Reverse(key))| (slot, key.time.0))
+            .map(|(&slot, Reverse(key))| (slot, key.time.get()))
     }
 
     fn len(&self) -> usize {
@@ -410,6 +451,32 @@ mod tests {
                 }
             }
         }
+    }
+
+    proptest! {
+        #[test]
+        fn time_key_is_total_cmp(a in any::<f64>(), b in any::<f64>()) {
+            prop_assert_eq!(Time::new(a).cmp(&Time::new(b)), a.total_cmp(&b));
+            prop_assert_eq!(Time::new(a).get().to_bits(), a.to_bits());
+        }
+    }
+
+    #[test]
+    fn lazy_heap_survives_stamp_wraparound() {
+        let mut lazy = LazyHeap::with_slots(1);
+        lazy.schedule(0, 5.0);
+        lazy.schedule(0, 1.0);
+        assert_eq!(lazy.pop(), Some((0, 1.0)));
+        // A stale entry (5.0, stamp 1) is still buried in the heap. Jump the
+        // idle counter to just before the wrap; after it, the counter passes
+        // stamp 1 again, which must not revive that entry.
+        assert_eq!(lazy.heap.len(), 1);
+        lazy.stamps[0] = u32::MAX - 1;
+        lazy.schedule(0, 7.0);
+        lazy.schedule(0, 8.0);
+        assert_eq!(lazy.stamps[0], 1);
+        assert_eq!(lazy.pop(), Some((0, 8.0)));
+        assert_eq!(lazy.pop(), None);
     }
 
     #[test]

@@ -153,6 +153,22 @@ impl Flow {
         c0.norm() + self.shear.abs() * growth * c0.y.abs()
     }
 
+    /// Bound on the lab-frame acceleration `|dv/dt| = |C|/tau` for all future times of a particle
+    /// (or pair) with peculiar velocity `c` now: `(|C| + |gamma| tau |Cy| / e) / tau`, with the
+    /// 1-norm bounding `|C|` to avoid a square root. Zero without drag.
+    #[inline]
+    pub fn acceleration_bound(&self, c: &Vec3) -> f64 {
+        match self.drag {
+            Drag::None => 0.0,
+            Drag::Linear { tau } => {
+                (c.x.abs()
+                    + c.y.abs() * (1.0 + self.shear.abs() * tau * std::f64::consts::E.recip())
+                    + c.z.abs())
+                    / tau
+            }
+        }
+    }
+
     /// Bound on the displacement in y (or z) reachable from peculiar velocity component `cy` within
     /// `window`: `min(window, tau) |cy|` (the stopping distance caps it under drag).
     #[inline]

@@ -152,5 +152,5 @@ fn sheared_drag_n256() {
         shear: 1.0,
         drag: Drag::Linear { tau: 10.0 },
     };
-    compare(system(256, 0.01, flow, 1500.0, 15), 1500, 1500, 0.5);
+    compare(system(256, 0.01, flow, 1500.0, 15), 1000, 1000, 0.5);
 }

@@ -1,0 +1,184 @@
+//! The command line as a user meets it: shipped scenarios run, mistakes get one clear line and
+//! exit code 2, and nothing half-written is left behind.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn shearbox(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_shearbox"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("binary runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("shearbox-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A user error: exit code 2, one line naming `needle`, no panic, no result files.
+fn refused(o: &Output, needle: &str, out: &Path) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "stderr: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    assert!(err.contains(needle), "{needle:?} not in: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        !out.join("summary.json").exists(),
+        "a result file was written"
+    );
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+const GOOD: &str = "(method: MD, particles: 200, volume_fraction: 0.05, shear_rate: 1.0,
+  drag_time: Some(5.0), initial_temperature: 50.0, seed: 1, warmup: 0.5, measure: 2.0)";
+
+#[test]
+fn runs_a_scenario_and_writes_results() {
+    let dir = scratch("good");
+    let sc = write(&dir, "s.ron", GOOD);
+    let out = dir.join("out");
+    let o = shearbox(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "seed=4",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["seed"], 4);
+    assert_eq!(summary["partial"], false);
+    for key in [
+        "temperature",
+        "temperature_stderr",
+        "stress",
+        "stress_kinetic",
+        "stress_collisional",
+        "stress_stderr",
+        "compressibility",
+        "collision_rate",
+        "viscosity_ratio",
+        "n1",
+        "n2",
+        "energy_balance",
+        "stokes",
+        "state",
+        "events",
+        "collisions",
+        "events_per_second",
+        "collisions_per_second",
+        "wall_seconds",
+        "partial",
+        "version",
+        "seed",
+        "scenario",
+    ] {
+        assert!(summary.get(key).is_some(), "summary lacks {key}");
+    }
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    assert!(csv.lines().count() > 10);
+    assert!(
+        !std::fs::read_dir(&out).unwrap().any(|e| e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .contains("partial"))
+    );
+}
+
+#[test]
+fn mistyped_field_is_named() {
+    let dir = scratch("typo");
+    let sc = write(
+        &dir,
+        "s.ron",
+        &GOOD.replace("volume_fraction", "volume_fracton"),
+    );
+    let out = dir.join("out");
+    let o = shearbox(&["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    refused(&o, "volume_fracton", &out);
+    assert!(stderr(&o).contains("volume_fraction"), "no suggestion");
+}
+
+#[test]
+fn unphysical_values_are_refused() {
+    let dir = scratch("range");
+    let sc = write(&dir, "s.ron", GOOD);
+    let out = dir.join("out");
+    for (set, field) in [
+        ("volume_fraction=0.0", "volume_fraction"),
+        ("volume_fraction=0.6", "volume_fraction"),
+        ("volume_fraction=-0.1", "volume_fraction"),
+        ("particles=1", "particles"),
+        ("drag_time=Some(-1.0)", "drag_time"),
+        ("voluem_fraction=0.1", "voluem_fraction"),
+        ("particles=many", "particles"),
+    ] {
+        let o = shearbox(&[
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            set,
+        ]);
+        refused(&o, field, &out);
+    }
+}
+
+#[test]
+fn unparsable_ron_is_located() {
+    let dir = scratch("syntax");
+    let sc = write(
+        &dir,
+        "s.ron",
+        "(method: MD, particles: 200,, volume_fraction: 0.05",
+    );
+    let out = dir.join("out");
+    let o = shearbox(&["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    refused(&o, "s.ron:1:", &out);
+}
+
+#[test]
+fn missing_scenario_file_is_named() {
+    let dir = scratch("missing");
+    let out = dir.join("out");
+    let o = shearbox(&["run", "no/such/file.ron", "--out", out.to_str().unwrap()]);
+    refused(&o, "no/such/file.ron", &out);
+}
+
+#[test]
+fn unwritable_output_is_refused_before_running() {
+    let dir = scratch("unwritable");
+    let sc = write(&dir, "s.ron", GOOD);
+    // A regular file where the output folder should be: no user can write under it, root included.
+    let blocker = write(&dir, "blocker", "");
+    let out = blocker.join("out");
+    let o = shearbox(&["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    refused(&o, "blocker", &out);
+}
+
+#[test]
+fn shipped_scenarios_are_valid() {
+    for name in ["quickstart.ron", "equilibrium.ron"] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenarios")
+            .join(name);
+        shearbox::scenario::Scenario::load(&path, &[]).unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+}
