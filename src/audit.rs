@@ -6,7 +6,8 @@
 //! shares no code with the engine on purpose: the broad phase is a private uniform grid
 //! written here, and the narrow phase is parry's generic [`query::contact`] on two
 //! [`Ball`]s. A bug in the engine's cell list or collision arithmetic therefore cannot
-//! hide itself by being repeated in the checker. parry is used nowhere else in the crate.
+//! hide itself by being repeated in the checker. This module is meant to stay the crate's
+//! only user of parry.
 //!
 //! # Geometry
 //!
@@ -30,19 +31,21 @@
 //!   positive `tol` forgives rounding at contact, and a negative `tol` flags gaps narrower
 //!   than `-tol`. Decisions within a few ulps of the threshold are not guaranteed.
 //! * Positions need not be wrapped into the primary box: every lattice image is considered,
-//!   so a particle just outside the box is audited as its periodic equivalent. Reported
-//!   image labels refer to the positions exactly as given.
+//!   so a particle outside the box (say, drifted past a face between wraps) is audited as
+//!   its periodic equivalent. Reported image labels refer to the positions exactly as
+//!   given, so they must fit in `i32`.
 //! * All functions panic on non-finite input, a non-positive radius or non-positive box
 //!   lengths: an audit of a corrupt state must not pass silently.
 //!
 //! # Cost
 //!
-//! parry's `contact` on two balls dispatches through `dyn Shape` and computes the full
-//! contact (normals, points, pose transforms), which is why it stays out of the engine's hot
-//! loop. Measured with the test `timing_parry_vs_plain` (opt-level 3, one shared core):
-//! about 21 ns per pair for parry against about 1.5 ns for a plain `|d|^2 < sigma^2` test.
-//! [`check_all`] visits O(N) candidate pairs for roughly uniform densities, so a full audit
-//! of a few thousand spheres stays well under a millisecond.
+//! parry's `contact` on two balls dispatches through `dyn Shape` and computes a full
+//! contact (points, normals, pose transforms), which is why it stays out of the engine's hot
+//! loop. The test `timing_parry_vs_plain` (best of 30 passes over 10^4 pairs, opt-level 3,
+//! shared 2-core machine) measured about 60 ns per pair for parry against about 2 ns for a
+//! plain `|d|^2 < sigma^2` test. [`check_all`] visits O(N) candidate pairs for roughly
+//! uniform densities; a whole audit took about 1.5 to 3 us per particle at volume
+//! fractions 0.05 to 0.2 (5000 and 20000 spheres).
 
 use crate::Vec3;
 use parry3d_f64::math::{Pose, Vector};
@@ -269,7 +272,7 @@ impl Auditor {
 fn image_range(d: f64, len: f64, reach: f64) -> std::ops::RangeInclusive<i32> {
     let lo = ((-reach - d) / len - SLACK).ceil();
     let hi = ((reach - d) / len + SLACK).floor();
-    // Saturating casts; the validated inputs keep these small.
+    // Saturating casts: labels beyond i32 cannot be reported anyway (see the module docs).
     (lo as i32)..=(hi as i32)
 }
 
@@ -563,8 +566,18 @@ mod tests {
         let mut found = Vec::new();
         while positions.len() < n {
             let candidate = random_in_box(rng, l);
+            // The candidate has no index yet; usize::MAX cannot alias a placed particle.
             for (j, rj) in positions.iter().enumerate() {
-                brute_force_pair((0, j), &candidate, rj, l, offset, R, 0.0, &mut found);
+                brute_force_pair(
+                    (usize::MAX, j),
+                    &candidate,
+                    rj,
+                    l,
+                    offset,
+                    R,
+                    0.0,
+                    &mut found,
+                );
             }
             if found.is_empty() {
                 positions.push(candidate);
@@ -606,11 +619,25 @@ mod tests {
             let tol = [0.0, 0.05, -0.03][case % 3];
             let positions: Vec<Vec3> = (0..n).map(|_| random_in_box(&mut rng, &l)).collect();
             let context = format!("case {case}: n {n} phi {phi:.3} l {l:?} offset {offset:.3}");
+            let audit = check_all(&positions, &l, offset, R, tol);
             assert_agree(
-                check_all(&positions, &l, offset, R, tol),
+                audit.clone(),
                 brute_force(&positions, &l, offset, R, tol),
                 &context,
             );
+            // Moving particles by lattice vectors changes nothing but the image labels.
+            let unwrapped: Vec<Vec3> = positions
+                .iter()
+                .map(|r| r + image_shift(&l, offset, [0; 3].map(|_| rng.random_range(-2..=2))))
+                .collect();
+            match (check_all(&unwrapped, &l, offset, R, tol), audit) {
+                (Ok(()), Ok(())) => {}
+                (Err(m), Err(a)) => assert!(
+                    (m.i, m.j) == (a.i, a.j) && (m.depth - a.depth).abs() < 1e-9,
+                    "{context}, unwrapped: {m:?} vs {a:?}"
+                ),
+                other => panic!("{context}, unwrapped: {other:?}"),
+            }
         }
     }
 
@@ -675,11 +702,18 @@ mod tests {
             }
             positions[a] = ra;
             positions[b] = rb;
-            let overlaps = brute_force_all(positions, l, offset, R, 0.0);
+            // The rest of the packing is overlap-free, so only pairs with a or b can overlap.
+            let mut overlaps = Vec::new();
+            for (k, rk) in positions.iter().enumerate() {
+                brute_force_pair((a, k), &ra, rk, l, offset, R, 0.0, &mut overlaps);
+                if k != a {
+                    brute_force_pair((b, k), &rb, rk, l, offset, R, 0.0, &mut overlaps);
+                }
+            }
             let only_planted = if ignore_offset {
                 overlaps.is_empty()
             } else {
-                overlaps.len() == 1 && (overlaps[0].i, overlaps[0].j) == (a.min(b), a.max(b))
+                overlaps.len() == 1 && (overlaps[0].i, overlaps[0].j) == (a, b)
             };
             if only_planted {
                 return n;
@@ -886,35 +920,43 @@ mod tests {
         assert_eq!(found.image, [-2, 4, -1]);
     }
 
-    /// Run with `--nocapture` to read the timing note quoted in the module docs.
+    /// Best of several passes over `pairs`, in ns per pair (a busy machine inflates the
+    /// best pass least), and the number of pairs `hit` accepts.
+    fn best_ns_per_pair(
+        pairs: &[(Vec3, Vec3)],
+        hit: impl Fn(&Vec3, &Vec3) -> bool,
+    ) -> (f64, usize) {
+        let mut best = f64::INFINITY;
+        let mut hits = 0;
+        for _ in 0..30 {
+            let start = Instant::now();
+            hits = pairs
+                .iter()
+                .filter(|(ri, rj)| std::hint::black_box(hit(ri, rj)))
+                .count();
+            best = best.min(start.elapsed().as_nanos() as f64 / pairs.len() as f64);
+        }
+        (best, hits)
+    }
+
+    /// Run alone with `--nocapture` to read the timing note quoted in the module docs.
     #[test]
     fn timing_parry_vs_plain() {
         let mut rng = rng(6);
-        let pairs: Vec<(Vec3, Vec3)> = (0..200_000)
+        let pairs: Vec<(Vec3, Vec3)> = (0..10_000)
             .map(|_| {
                 let ri = random_in_box(&mut rng, &Vec3::repeat(10.0));
                 (ri, ri + random_in_box(&mut rng, &Vec3::repeat(3.0)))
             })
             .collect();
         let ball = Ball::new(R);
-
-        let start = Instant::now();
-        let parry_hits = pairs
-            .iter()
-            .filter(|(ri, rj)| {
-                let c = query::contact(&pose(ri), &ball, &pose(rj), &ball, 0.0);
-                std::hint::black_box(c).expect(BALLS_SUPPORTED).is_some()
-            })
-            .count();
-        let parry_ns = start.elapsed().as_nanos() as f64 / pairs.len() as f64;
-
-        let start = Instant::now();
-        let plain_hits = pairs
-            .iter()
-            .filter(|(ri, rj)| std::hint::black_box((rj - ri).norm_squared() < SIGMA * SIGMA))
-            .count();
-        let plain_ns = start.elapsed().as_nanos() as f64 / pairs.len() as f64;
-
+        let (parry_ns, parry_hits) = best_ns_per_pair(&pairs, |ri, rj| {
+            query::contact(&pose(ri), &ball, &pose(rj), &ball, 0.0)
+                .expect(BALLS_SUPPORTED)
+                .is_some()
+        });
+        let (plain_ns, plain_hits) =
+            best_ns_per_pair(&pairs, |ri, rj| (rj - ri).norm_squared() < SIGMA * SIGMA);
         println!("ns per pair: parry contact {parry_ns:.1}, plain |d|^2 {plain_ns:.1}");
         assert_eq!(parry_hits, plain_hits);
         assert!(parry_hits > 1000, "the sample must contain overlaps");

@@ -89,9 +89,17 @@ impl Grid {
     }
 
     /// Cells per side for boxes of side `l`: as many as fit with width at least
-    /// `max(sigma, spacing)` (PHYSICS.md §11: at low density wide cells beat many empty ones).
-    pub fn cells_for(l: f64, sigma: f64, spacing: f64) -> usize {
-        ((l / sigma.max(spacing)).floor() as usize).max(1)
+    /// `max(sigma, width)` (cells narrower than a diameter would miss contacts).
+    pub fn cells_for(l: f64, sigma: f64, width: f64) -> usize {
+        ((l / sigma.max(width)).floor() as usize).max(1)
+    }
+
+    /// Bytes held on the heap.
+    pub fn heap_bytes(&self) -> usize {
+        4 * (self.head.capacity()
+            + self.next.capacity()
+            + self.prev.capacity()
+            + self.cell.capacity())
     }
 
     /// Cells per axis.

@@ -54,9 +54,13 @@ fn random_addition(
     bx: &SlidingBrick,
     rng: &mut Xoshiro256PlusPlus,
 ) -> Vec<Vec3> {
-    // A private grid of bins at least sigma wide: a new centre is tested against 27 bins only.
-    let bins = [bx.l.x, bx.l.y, bx.l.z].map(|l| ((l / sigma).floor() as usize).max(1));
-    let mut members: Vec<Vec<u32>> = vec![Vec::new(); bins[0] * bins[1] * bins[2]];
+    // A private grid of bins at least sigma wide and about one particle each, as intrusive lists:
+    // a new centre is tested against 27 bins, and memory stays O(N) however dilute.
+    let spacing = (bx.volume() / n as f64).cbrt().max(sigma);
+    let bins = [bx.l.x, bx.l.y, bx.l.z].map(|l| ((l / spacing).floor() as usize).max(1));
+    const NIL: u32 = u32::MAX;
+    let mut head = vec![NIL; bins[0] * bins[1] * bins[2]];
+    let mut next: Vec<u32> = Vec::with_capacity(n);
     let bin_of = |r: &Vec3| -> [usize; 3] {
         let f = |x: f64, l: f64, b: usize| {
             (((x / l + 0.5) * b as f64).floor().max(0.0) as usize).min(b - 1)
@@ -85,7 +89,8 @@ fn random_addition(
                         (b[1] as i64 + dy).rem_euclid(bins[1] as i64) as usize,
                         (b[2] as i64 + dz).rem_euclid(bins[2] as i64) as usize,
                     ];
-                    for &j in &members[flat(nb)] {
+                    let mut j = head[flat(nb)];
+                    while j != NIL {
                         // Positions are placed at t = 0, when the sliding offset is zero.
                         let mut d = r - out[j as usize];
                         d.x -= (d.x / bx.l.x).round() * bx.l.x;
@@ -95,12 +100,15 @@ fn random_addition(
                             clear = false;
                             break 'scan;
                         }
+                        j = next[j as usize];
                     }
                 }
             }
         }
         if clear {
-            members[flat(b)].push(out.len() as u32);
+            let f = flat(b);
+            next.push(head[f]);
+            head[f] = out.len() as u32;
             out.push(r);
         }
     }

@@ -40,16 +40,17 @@ enum Command {
     },
 }
 
-/// A failure and whether the user caused it (exit code 2) or the program did (1).
+/// A failure and its exit code: 2 for the user's mistakes, 1 for the program's, 130 when
+/// interrupted.
 struct Failure {
     message: String,
-    user: bool,
+    code: u8,
 }
 
 impl From<RunError> for Failure {
     fn from(e: RunError) -> Self {
         Failure {
-            user: e.is_user_error(),
+            code: if e.is_user_error() { 2 } else { 1 },
             message: e.to_string(),
         }
     }
@@ -68,7 +69,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
             eprintln!("error: {}", f.message);
-            ExitCode::from(if f.user { 2 } else { 1 })
+            ExitCode::from(f.code)
         }
     }
 }
@@ -84,7 +85,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
         } => {
             let sc = Scenario::load(&scenario, &set).map_err(|e| Failure {
                 message: e.to_string(),
-                user: true,
+                code: 2,
             })?;
             run::prepare_output(&out)?;
             let control = Control {
@@ -93,12 +94,19 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 ..Control::default()
             };
             let stop = control.stop.clone();
-            // A second Ctrl-C while the partial summary is written falls through to the default.
-            let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
+            let flag = stop.clone();
+            // If the handler cannot be installed, Ctrl-C simply ends the process as usual.
+            let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
             let outcome = run::execute(&sc, &control)?;
             let files = run::write_outcome(&out, &outcome)?;
             let s = &outcome.summary;
             let partial = s["partial"].as_bool().unwrap_or(false);
+            if s["steady"] == false {
+                eprintln!(
+                    "warning: the measured temperature drifts (not steady after warmup = {}); lengthen warmup",
+                    s["warmup_used"]
+                );
+            }
             eprintln!(
                 "{}T = {} ± {}, collisions = {}, {:.3e} collisions/s; wrote {}",
                 if partial {
@@ -116,6 +124,12 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                     .collect::<Vec<_>>()
                     .join(", ")
             );
+            if stop.load(Ordering::Relaxed) {
+                return Err(Failure {
+                    message: "interrupted: the files above hold what was measured so far".into(),
+                    code: 130,
+                });
+            }
             Ok(())
         }
     }

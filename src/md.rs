@@ -22,9 +22,9 @@ use crate::boundary::SlidingBrick;
 use crate::cells::{Exit, Grid, Neighbour};
 use crate::collision::{approach_speed, collide};
 use crate::observe::{Bin, Observer};
-use crate::predict::{Contact, contact, contact_any_x_image};
+use crate::predict::{Contact, contact, contact_any_x_image, line_within};
 use crate::scheduler::{Calendar, DefaultCalendar};
-use crate::trajectory::Flow;
+use crate::trajectory::{Drag, Flow};
 
 /// One sphere, stored at its own last-update time.
 ///
@@ -227,6 +227,15 @@ impl Simulation {
         &self.particles
     }
 
+    /// Bytes of simulation state on the heap: particles, plans, cells and calendar.
+    pub fn state_bytes(&self) -> usize {
+        self.particles.capacity() * std::mem::size_of::<Particle>()
+            + self.plans.capacity() * std::mem::size_of::<Plan>()
+            + self.collisions.capacity() * std::mem::size_of::<u32>()
+            + self.grid.heap_bytes()
+            + self.calendar.heap_bytes()
+    }
+
     /// Time of the next pending event.
     pub fn next_time(&mut self) -> Option<f64> {
         self.calendar.peek().map(|(_, t)| t)
@@ -415,7 +424,6 @@ impl Simulation {
         let me = &particles[p];
         let (rp, cp) = setup.flow.advance(&me.r, &me.c, t - me.t);
         let vp = setup.flow.lab_velocity(&rp, &cp);
-        let wobble_p = setup.flow.acceleration_bound(&cp);
         let mut plan = self.plans[p];
         let delta = setup.bx.offset(t);
         let visit = |nb: Neighbour| {
@@ -436,10 +444,14 @@ impl Simulation {
                     // max|acceleration| s^2 / 2, and the acceleration is -C/tau.
                     let vq = setup.flow.lab_velocity(&other.r, &other.c);
                     let line = rp - other.r - age * vq - shift;
-                    let slack = 0.5
-                        * (wobble_p * w * w
-                            + setup.flow.acceleration_bound(&other.c) * (age + w) * (age + w));
-                    if !crate::predict::line_within(&line, &(vp - vq), setup.sigma + slack, w) {
+                    let slack = if setup.flow.drag == Drag::None {
+                        0.0
+                    } else {
+                        let span = age + w;
+                        0.5 * (setup.flow.acceleration_bound(&cp, w) * w * w
+                            + setup.flow.acceleration_bound(&other.c, span) * span * span)
+                    };
+                    if !line_within(&line, &(vp - vq), setup.sigma + slack, w) {
                         continue;
                     }
                 }

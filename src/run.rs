@@ -29,6 +29,10 @@ use crate::trajectory::{Drag, Flow};
 pub const RADIUS: f64 = 1.0;
 /// Overlap deeper than this (in radii) stops an audited run.
 pub const OVERLAP_TOLERANCE: f64 = 1e-9;
+/// Cell width in mean interparticle spacings (never below a diameter). Measured at phi = 0.01,
+/// St = 10, N = 10^4: 1.0 -> 1.6e4, 0.7 -> 3.3e4, 0.5 -> 3.4e4 collisions/s; narrower cells
+/// trade fewer candidate pairs for more transits.
+const CELL_WIDTH_PER_SPACING: f64 = 0.7;
 /// Events between whole-system audits under `--check` (pairs are audited at every collision).
 const AUDIT_EVERY: u64 = 20_000;
 
@@ -82,7 +86,7 @@ pub fn setup(sc: &Scenario) -> Setup {
     let n = sc.particles as f64;
     let side = (n * 4.0 / 3.0 * std::f64::consts::PI * RADIUS.powi(3) / sc.volume_fraction).cbrt();
     let spacing = side / n.cbrt();
-    let k = Grid::cells_for(side, sigma, spacing);
+    let k = Grid::cells_for(side, sigma, CELL_WIDTH_PER_SPACING * spacing);
     Setup {
         flow: Flow {
             shear: sc.shear_rate,
@@ -318,7 +322,8 @@ fn outcome(
         "box_side": sim.setup().bx.l.x,
         "cells_per_side": sim.setup().cells[0],
         "peak_memory_bytes": peak_memory(),
-        "bytes_per_particle": peak_memory().map(|m| m as f64 / n as f64),
+        "state_bytes_per_particle": sim.state_bytes() as f64 / n as f64,
+        "peak_memory_per_particle": peak_memory().map(|m| m as f64 / n as f64),
     });
     if !measured.is_empty() {
         let est = estimate(&measured, n, &flow, sc.volume_fraction, sc.blocks);

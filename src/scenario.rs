@@ -152,7 +152,8 @@ pub enum ScenarioError {
     },
     /// A value that is valid RON but not of the field's type.
     #[error(
-        "{at}: field `{field}` has the wrong type ({problem}); it must be {expects}, e.g. `{field}: {example}`"
+        "{at}: field `{field}` has the wrong type ({problem}); it must be {expects}, e.g. `{}`",
+        assignment(.at, .field, .example)
     )]
     WrongType {
         /// Where the offending value starts.
@@ -188,6 +189,14 @@ pub enum ScenarioError {
 
 fn did_you_mean(suggestion: &Option<&'static str>) -> String {
     suggestion.map_or_else(String::new, |name| format!(" (did you mean `{name}`?)"))
+}
+
+/// `example` assigned to `field` in the syntax of the place the user wrote it.
+fn assignment(at: &Location, field: &str, example: &str) -> String {
+    match at {
+        Location::File { .. } => format!("{field}: {example}"),
+        Location::Override(_) => format!("{field}={example}"),
+    }
 }
 
 fn field_list() -> String {
@@ -929,14 +938,17 @@ mod tests {
             ("seed: 1", "seed: [1]", "seed"),
         ];
         for (from, to, field) in cases {
-            let text = QUICKSTART.replace(from, to);
-            let line = 1 + text.lines().position(|l| l.contains(to)).unwrap();
+            let text = QUICKSTART.replace(&format!("\n    {from},"), &format!("\n    {to},"));
+            let line = 1 + text
+                .lines()
+                .position(|l| l.trim_start() == format!("{to},"))
+                .unwrap();
             let col = 5 + field.len() + 2;
             let msg = message(
                 Scenario::from_ron_str(&text, "x.ron"),
                 &format!("x.ron:{line}:{col}: field `{field}` has the wrong type"),
             );
-            assert!(msg.contains("it must be"), "{msg}");
+            assert!(msg.contains(&format!("e.g. `{field}: ")), "{msg}");
         }
     }
 
@@ -999,6 +1011,7 @@ mod tests {
             parse_with(QUICKSTART, &["particles=lots"]),
             "override `particles=lots`: field `particles` has the wrong type",
         );
+        message(parse_with(QUICKSTART, &["seed=1.5"]), "e.g. `seed=1`");
         message(parse_with(QUICKSTART, &["seed=\"a\nb\""]), "seed");
     }
 

@@ -88,6 +88,9 @@ pub trait Calendar {
 
     /// Number of slots with a pending event.
     fn len(&self) -> usize;
+
+    /// Bytes this calendar holds on the heap (its share of the memory per particle).
+    fn heap_bytes(&self) -> usize;
 }
 
 /// The calendar the engine uses; chosen by benchmark (see the module docs).
@@ -256,6 +259,11 @@ impl Calendar for LazyHeap {
     fn len(&self) -> usize {
         self.pending
     }
+
+    fn heap_bytes(&self) -> usize {
+        self.heap.capacity() * std::mem::size_of::<Reverse<Entry>>()
+            + self.stamps.capacity() * std::mem::size_of::<u32>()
+    }
 }
 
 /// Priority of [`IndexedQueue`]: time, then slot, so ties go to the smaller
@@ -337,6 +345,12 @@ impl Calendar for IndexedQueue {
 
     fn len(&self) -> usize {
         self.queue.len()
+    }
+
+    fn heap_bytes(&self) -> usize {
+        // Items and priorities, plus the queue's two index tables and the hash map's control bytes.
+        self.queue.capacity()
+            * (std::mem::size_of::<(usize, Reverse<Key>)>() + 2 * std::mem::size_of::<usize>() + 1)
     }
 }
 

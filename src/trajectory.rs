@@ -143,9 +143,13 @@ impl Flow {
 
     /// Bound on `|C(t)|` over `[0, window]` from `C0` (PHYSICS.md §3): since
     /// `C(t) = e^-s (C0 - gamma t Cy0 e_x)` and `t e^-s <= min(t, tau/e)`,
-    /// `|C(t)| <= |C0| + |gamma| min(window, tau/e) |Cy0|`.
+    /// `|C(t)| <= |C0| + |gamma| min(window, tau/e) |Cy0|`. Finite for an infinite window
+    /// whenever the shear term vanishes or drag caps it.
     #[inline]
     pub fn speed_bound(&self, c0: &Vec3, window: f64) -> f64 {
+        if self.shear == 0.0 {
+            return c0.norm();
+        }
         let growth = match self.drag {
             Drag::None => window,
             Drag::Linear { tau } => window.min(tau * std::f64::consts::E.recip()),
@@ -153,19 +157,13 @@ impl Flow {
         c0.norm() + self.shear.abs() * growth * c0.y.abs()
     }
 
-    /// Bound on the lab-frame acceleration `|dv/dt| = |C|/tau` for all future times of a particle
-    /// (or pair) with peculiar velocity `c` now: `(|C| + |gamma| tau |Cy| / e) / tau`, with the
-    /// 1-norm bounding `|C|` to avoid a square root. Zero without drag.
+    /// Bound on the lab-frame acceleration `|dv/dt| = |C|/tau` over `[0, window]` from peculiar
+    /// velocity `c` (zero without drag: then paths are straight).
     #[inline]
-    pub fn acceleration_bound(&self, c: &Vec3) -> f64 {
+    pub fn acceleration_bound(&self, c: &Vec3, window: f64) -> f64 {
         match self.drag {
             Drag::None => 0.0,
-            Drag::Linear { tau } => {
-                (c.x.abs()
-                    + c.y.abs() * (1.0 + self.shear.abs() * tau * std::f64::consts::E.recip())
-                    + c.z.abs())
-                    / tau
-            }
+            Drag::Linear { tau } => self.speed_bound(c, window) / tau,
         }
     }
 

@@ -138,6 +138,15 @@ fn sheared_ballistic_n96() {
 }
 
 #[test]
+fn quiescent_ballistic_n64() {
+    let flow = Flow {
+        shear: 0.0,
+        drag: Drag::None,
+    };
+    compare(system(64, 0.2, flow, 1.0, 16), 2000, 2000, 1.0);
+}
+
+#[test]
 fn quiescent_drag_n64() {
     let flow = Flow {
         shear: 0.0,

@@ -182,3 +182,34 @@ fn shipped_scenarios_are_valid() {
         shearbox::scenario::Scenario::load(&path, &[]).unwrap_or_else(|e| panic!("{name}: {e}"));
     }
 }
+
+#[test]
+fn interrupt_leaves_a_partial_summary() {
+    let dir = scratch("interrupt");
+    let sc = write(
+        &dir,
+        "s.ron",
+        &GOOD.replace("measure: 2.0", "measure: 1000000.0"),
+    );
+    let out = dir.join("out");
+    let child = Command::new(env!("CARGO_BIN_EXE_shearbox"))
+        .args(["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["partial"], true);
+    assert!(
+        summary["temperature"].as_f64().is_some(),
+        "nothing measured: {summary}"
+    );
+}

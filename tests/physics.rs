@@ -138,7 +138,7 @@ fn runs_are_deterministic() {
             "events_per_second",
             "collisions_per_second",
             "peak_memory_bytes",
-            "bytes_per_particle",
+            "peak_memory_per_particle",
         ] {
             v.as_object_mut().unwrap().remove(k);
         }
