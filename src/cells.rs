@@ -398,11 +398,10 @@ fn x_exit(
                 let k = flow.coefficients(t - t0);
                 let r = k.position(r0, c0);
                 let c = k.velocity(c0);
-                let bound = flow.speed_bound(&c, end - t) / tau;
                 Sample {
                     value: sign * (face - r.x),
                     slope: -sign * (c.x + flow.shear * r.y),
-                    curvature: bound,
+                    curvature: move |span: f64| flow.speed_bound(&c, span) / tau,
                 }
             },
             t_from,

@@ -102,13 +102,15 @@ pub fn contact(flow: &Flow, dr0: &Vec3, dc0: &Vec3, sigma: f64, window: f64) -> 
                     let dr = k.position(dr0, dc0);
                     let dc = k.velocity(dc0);
                     let dv = Vec3::new(dc.x + flow.shear * dr.y, dc.y, dc.z);
-                    let rest = window - t;
-                    let b = bounds(flow, &dr, &dc, rest);
-                    let reach = dr.norm() + rest * b.velocity;
+                    let dist = dr.norm();
                     Sample {
                         value: dr.norm_squared() - sigma2,
                         slope: 2.0 * dr.dot(&dv),
-                        curvature: 2.0 * b.velocity * b.velocity + rate * reach * b.speed,
+                        curvature: move |span: f64| {
+                            let b = bounds(flow, &dr, &dc, span);
+                            2.0 * b.velocity * b.velocity
+                                + rate * (dist + span * b.velocity) * b.speed
+                        },
                     }
                 },
                 t_lo,

@@ -12,13 +12,13 @@
 
 /// One evaluation of the function being searched.
 #[derive(Debug, Clone, Copy)]
-pub struct Sample {
+pub struct Sample<B: Fn(f64) -> f64> {
     /// `f(t)`.
     pub value: f64,
     /// `f'(t)`.
     pub slope: f64,
-    /// An upper bound on `|f''|` over `[t, t_end]`.
-    pub curvature: f64,
+    /// `curvature(span)` is an upper bound on `|f''|` over `[t, t + span]`.
+    pub curvature: B,
 }
 
 /// Outcome of a first-root search.
@@ -32,18 +32,31 @@ pub enum Root {
     Undecided(f64),
 }
 
-/// Iteration cap: transversal roots need ~10-30 steps; this is reached only by roots that are
-/// tangent to within rounding, which are then rechecked rather than guessed.
+/// Iteration cap: transversal roots need ~10-30 steps. It is reached by near-tangent passes,
+/// whose steps shrink geometrically around the minimum; those are rechecked, not guessed.
 const MAX_STEPS: usize = 400;
+
+/// Steps after which the curvature bound is tightened locally: transversal roots converge
+/// before this, so the common case pays nothing for it.
+const TIGHTEN_AFTER: usize = 12;
 
 /// Relative step below which the safe iterate is taken as the root (its distance to the true
 /// root is then of the order of the step squared).
 const CONVERGED: f64 = 1e-14;
 
 /// Earliest `t` in `[t0, t_end]` where `f(t) = 0` with `f` falling, by safe curvature-bounded steps.
-pub fn first_root(mut sample: impl FnMut(f64) -> Sample, t0: f64, t_end: f64) -> Root {
+///
+/// Steps use the bound over the rest of the window. Past `TIGHTEN_AFTER` steps (a near-tangent
+/// pass, where steps shrink) the bound is also tightened over a span a few steps long while that
+/// lengthens the step: the bound over a long window can exceed the local `|f''|` by orders of
+/// magnitude, which would crawl past shallow minima.
+pub fn first_root<B: Fn(f64) -> f64>(
+    mut sample: impl FnMut(f64) -> Sample<B>,
+    t0: f64,
+    t_end: f64,
+) -> Root {
     let mut t = t0;
-    for _ in 0..MAX_STEPS {
+    for step in 0..MAX_STEPS {
         let s = sample(t);
         if s.value <= 0.0 && s.slope < 0.0 {
             return Root::At(t);
@@ -51,7 +64,20 @@ pub fn first_root(mut sample: impl FnMut(f64) -> Sample, t0: f64, t_end: f64) ->
         // A slightly negative value with a rising slope is a pair that has just separated
         // (rounding at contact): search from where it is clear again.
         let h = s.value.max(0.0);
-        let u = safe_step(h, s.slope, s.curvature);
+        let rest = t_end - t;
+        let mut u = safe_step(h, s.slope, (s.curvature)(rest));
+        for _ in 0..if step < TIGHTEN_AFTER { 0 } else { 4 } {
+            let span = 4.0 * u;
+            if span.partial_cmp(&rest) != Some(std::cmp::Ordering::Less) {
+                break;
+            }
+            // Valid: the tighter bound holds on [t, t + span] and the step stays inside it.
+            let v = safe_step(h, s.slope, (s.curvature)(span)).min(span);
+            if v <= u {
+                break;
+            }
+            u = v;
+        }
         if !(u.is_finite()) {
             return Root::None;
         }
@@ -92,21 +118,21 @@ fn safe_step(h: f64, g: f64, curvature: f64) -> f64 {
 mod tests {
     use super::*;
 
-    fn cubic(a: f64, b: f64, c: f64, d: f64, t_end: f64) -> impl FnMut(f64) -> Sample {
-        move |t: f64| {
-            let m = (6.0 * a * t_end).abs() + (2.0 * b).abs() + (6.0 * a * t).abs();
-            Sample {
-                value: ((a * t + b) * t + c) * t + d,
-                slope: (3.0 * a * t + 2.0 * b) * t + c,
-                curvature: m,
-            }
+    /// `f = a t^3 + b t^2 + c t + d` sampled at `t`, with its exact curvature bound.
+    fn cubic([a, b, c, d]: [f64; 4], t: f64) -> Sample<impl Fn(f64) -> f64> {
+        Sample {
+            value: ((a * t + b) * t + c) * t + d,
+            slope: (3.0 * a * t + 2.0 * b) * t + c,
+            curvature: move |span: f64| {
+                (6.0 * a * (t + span)).abs().max((6.0 * a * t).abs()) + (2.0 * b).abs()
+            },
         }
     }
 
     #[test]
     fn finds_first_of_two_roots() {
         // (t - 1)(t - 2) = t^2 - 3t + 2: first root 1.
-        match first_root(cubic(0.0, 1.0, -3.0, 2.0, 10.0), 0.0, 10.0) {
+        match first_root(|t| cubic([0.0, 1.0, -3.0, 2.0], t), 0.0, 10.0) {
             Root::At(t) => assert!((t - 1.0).abs() < 1e-12, "{t}"),
             r => panic!("{r:?}"),
         }
@@ -115,7 +141,7 @@ mod tests {
     #[test]
     fn grazing_root_not_skipped() {
         // (t - 1)^2 - 1e-12 dips below zero only on |t - 1| < 1e-6.
-        match first_root(cubic(0.0, 1.0, -2.0, 1.0 - 1e-12, 5.0), 0.0, 5.0) {
+        match first_root(|t| cubic([0.0, 1.0, -2.0, 1.0 - 1e-12], t), 0.0, 5.0) {
             Root::At(t) => assert!((t - (1.0 - 1e-6)).abs() < 1e-10, "{t}"),
             r => panic!("{r:?}"),
         }
@@ -123,22 +149,34 @@ mod tests {
 
     #[test]
     fn near_miss_reports_none() {
-        match first_root(cubic(0.0, 1.0, -2.0, 1.0 + 1e-9, 5.0), 0.0, 5.0) {
+        match first_root(|t| cubic([0.0, 1.0, -2.0, 1.0 + 1e-9], t), 0.0, 5.0) {
             Root::None | Root::Undecided(_) => {}
             r => panic!("{r:?}"),
         }
     }
 
     #[test]
+    fn loose_window_bound_does_not_stall_at_a_shallow_minimum() {
+        // f = (t - 1)^2 + 1e-6, with a bound that is exact over short spans but grows with the
+        // span, as the pair bounds do over long windows: the pass must be decided, not rechecked.
+        let f = |t: f64| Sample {
+            value: (t - 1.0) * (t - 1.0) + 1e-6,
+            slope: 2.0 * (t - 1.0),
+            curvature: move |span: f64| 2.0 + 1e4 * span,
+        };
+        assert_eq!(first_root(f, 0.0, 100.0), Root::None);
+    }
+
+    #[test]
     fn starts_at_zero() {
         // f = t (t - 3) starts at zero and falls: contact now.
         assert_eq!(
-            first_root(cubic(0.0, 1.0, -3.0, 0.0, 5.0), 0.0, 5.0),
+            first_root(|t| cubic([0.0, 1.0, -3.0, 0.0], t), 0.0, 5.0),
             Root::At(0.0)
         );
         // f = t (t + 1) starts at zero and rises (a pair that just separated): no root ahead.
         assert_eq!(
-            first_root(cubic(0.0, 1.0, 1.0, 0.0, 5.0), 0.0, 5.0),
+            first_root(|t| cubic([0.0, 1.0, 1.0, 0.0], t), 0.0, 5.0),
             Root::None
         );
     }

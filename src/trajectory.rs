@@ -36,7 +36,8 @@ pub struct Flow {
 }
 
 /// Below this `s = t/tau` the closed form of `F` loses more than ~1e-11 relative to cancellation,
-/// so the Taylor series (accurate to 1e-17 there with the terms kept) is used instead.
+/// so the Taylor series is used instead; with the terms kept (to `s^10`) its relative error there
+/// is below 1e-15.
 const F_SERIES_BELOW: f64 = 0.05;
 
 /// `F(s) = s (1 + e^-s) - 2 (1 - e^-s)`, accurate for all `s >= 0`.
@@ -48,11 +49,14 @@ pub fn f_shear(s: f64) -> f64 {
 #[inline]
 fn f_shear_with(s: f64, em1: f64) -> f64 {
     if s < F_SERIES_BELOW {
-        // s^3/6 - s^4/12 + s^5/40 - s^6/180 + s^7/1008 - s^8/6720, Horner form.
+        // sum_n (-1)^n (2 - n) s^n / n! for n = 3..=10, Horner form.
         let s3 = s * s * s;
         s3 * (1.0 / 6.0
             + s * (-1.0 / 12.0
-                + s * (1.0 / 40.0 + s * (-1.0 / 180.0 + s * (1.0 / 1008.0 - s / 6720.0)))))
+                + s * (1.0 / 40.0
+                    + s * (-1.0 / 180.0
+                        + s * (1.0 / 1008.0
+                            + s * (-1.0 / 6720.0 + s * (1.0 / 51840.0 - s / 453600.0)))))))
     } else {
         s * (2.0 + em1) + 2.0 * em1
     }
