@@ -77,20 +77,6 @@ impl SlidingBrick {
             _ => r.z -= d * self.l.z,
         }
     }
-
-    /// Wrap position `r` at time `t` into the box; returns the image index it was moved by
-    /// (the particle is now at `r - image(n, t)`). Velocities need no change (see module doc).
-    #[inline]
-    pub fn wrap(&self, r: &mut Vec3, t: f64) -> [i32; 3] {
-        let ny = (r.y / self.l.y).round();
-        let nz = (r.z / self.l.z).round();
-        r.y -= ny * self.l.y;
-        r.z -= nz * self.l.z;
-        r.x -= ny * self.offset(t);
-        let nx = (r.x / self.l.x).round();
-        r.x -= nx * self.l.x;
-        [nx as i32, ny as i32, nz as i32]
-    }
 }
 
 #[cfg(test)]
@@ -98,15 +84,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn wrap_matches_image() {
+    fn crossing_a_face_lands_on_the_image() {
         let b = SlidingBrick::cube(10.0, 1.3);
         let t = 2.7;
-        let inside = Vec3::new(1.0, -4.0, 3.0);
-        for n in [[0, 1, 0], [1, -1, 0], [-2, 1, 1], [0, 0, -1]] {
+        // The image of an inside point, once across the face, comes back onto that point.
+        for (axis, dir, n) in [
+            (0u8, 1i8, [1, 0, 0]),
+            (1, 1, [0, 1, 0]),
+            (1, -1, [0, -1, 0]),
+            (2, -1, [0, 0, -1]),
+        ] {
+            let inside = Vec3::new(1.0, -4.0, 3.0);
             let mut r = inside + b.image(n, t);
-            let m = b.wrap(&mut r, t);
-            assert_eq!(m, n);
-            assert!((r - inside).norm() < 1e-12);
+            b.cross(&mut r, axis, dir, t);
+            assert!((r - inside).norm() < 1e-12, "{axis} {dir}: {r:?}");
         }
     }
 

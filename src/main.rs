@@ -103,7 +103,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             let partial = s["partial"].as_bool().unwrap_or(false);
             if s["steady"] == false {
                 eprintln!(
-                    "warning: the measured temperature drifts (not steady after warmup = {}); lengthen warmup",
+                    "warning: the temperature differs between the two halves of the measurement (steady = false, warmup = {}); lengthen warmup or measure",
                     s["warmup_used"]
                 );
             }

@@ -255,13 +255,6 @@ impl Simulation {
             .collect()
     }
 
-    /// Peculiar kinetic energy `sum C^2 / 2` at the current time.
-    pub fn kinetic_energy(&self) -> f64 {
-        (0..self.particles.len())
-            .map(|p| 0.5 * self.state_at(p, self.now).1.norm_squared())
-            .sum()
-    }
-
     /// Bring particle `p`'s stored state to `t`, recording its flight.
     #[inline]
     fn advance(&mut self, p: usize, t: f64) {

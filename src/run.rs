@@ -170,10 +170,10 @@ pub fn execute(sc: &Scenario, control: &Control) -> Result<Outcome, RunError> {
         let keep_going = |s: &Simulation| {
             if let Some(b) = &bar {
                 b.set_position((s.now() * 1000.0) as u64);
-                let c = s.counters().collisions as f64;
+                let rate = s.counters().collisions as f64 / started.elapsed().as_secs_f64();
                 b.set_message(format!(
-                    "{:.3e} coll/s",
-                    c / started.elapsed().as_secs_f64()
+                    "t = {:.2} of {total}, {rate:.3e} collisions/s",
+                    s.now()
                 ));
             }
             let under_limit = sc.max_events.is_none_or(|m| s.counters().events < m);
@@ -207,11 +207,12 @@ pub fn execute(sc: &Scenario, control: &Control) -> Result<Outcome, RunError> {
     ))
 }
 
+/// Progress in simulated time (thousandths of a time unit, so short runs still move the bar).
 fn progress_bar(total: f64) -> indicatif::ProgressBar {
     let bar = indicatif::ProgressBar::new((total * 1000.0) as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {wide_bar} t = {pos}/{len} (x1e-3)  {msg}  ETA {eta}",
+            "{spinner} [{elapsed_precise}] {wide_bar} {msg}, ETA {eta}",
         )
         .expect("valid template"),
     );
@@ -243,11 +244,7 @@ fn run_audited(
                 RADIUS,
                 OVERLAP_TOLERANCE,
             )
-            .map_err(|overlap| RunError::Overlap {
-                event: sim.counters().events,
-                time: t,
-                overlap,
-            })?;
+            .map_err(overlap_at(sim))?;
         }
         *audited += 1;
         if *audited % AUDIT_EVERY == 0 {
@@ -270,11 +267,17 @@ fn audit_all(sim: &Simulation) -> Result<(), RunError> {
         RADIUS,
         OVERLAP_TOLERANCE,
     )
-    .map_err(|overlap| RunError::Overlap {
-        event: sim.counters().events,
-        time: t,
+    .map_err(overlap_at(sim))
+}
+
+/// Wrap an overlap found now into the error that stops the run.
+fn overlap_at(sim: &Simulation) -> impl FnOnce(audit::Overlap) -> RunError {
+    let (event, time) = (sim.counters().events, sim.now());
+    move |overlap| RunError::Overlap {
+        event,
+        time,
         overlap,
-    })
+    }
 }
 
 /// Peak resident memory of this process, from `/proc/self/status` (Linux), in bytes.
