@@ -1,0 +1,285 @@
+//! What can be wrong with the user's input, and how each mistake is said in one line.
+
+use std::fmt;
+
+use super::*;
+
+/// Where a piece of user input came from, for error messages.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Location {
+    /// A position in a scenario file: 1-based line and column, columns
+    /// counted in characters as ron counts them.
+    File {
+        path: String,
+        line: usize,
+        col: usize,
+    },
+    /// A command-line override as typed, control characters escaped.
+    Override(String),
+}
+
+impl fmt::Display for Location {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Location::File { path, line, col } => write!(f, "{path}:{line}:{col}"),
+            Location::Override(text) => write!(f, "override `{text}`"),
+        }
+    }
+}
+
+/// Everything that can be wrong with the user's input.
+///
+/// Contract: `Display` is a single line (control characters in user text are
+/// escaped) naming the file or override and the field, and saying how to fix
+/// it. String fields hold text as displayed.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The scenario file could not be read.
+    #[error("{path}: cannot read scenario file: {reason}; check the path and its permissions")]
+    Unreadable {
+        path: String,
+        reason: std::io::Error,
+    },
+    /// The text is not valid RON, or not shaped like a scenario; `message` is ron's.
+    #[error("{at}: {message}")]
+    Syntax { at: Location, message: String },
+    /// A field name that `Scenario` does not have, in the file or an override.
+    #[error(
+        "{at}: unknown field `{found}`{}; fields are: {}",
+        did_you_mean(.suggestion),
+        field_list()
+    )]
+    UnknownField {
+        at: Location,
+        found: String,
+        /// The closest field name by edit distance, if any is close.
+        suggestion: Option<&'static str>,
+    },
+    /// The file gives the same field twice.
+    #[error("{at}: field `{field}` is given more than once; keep only one")]
+    DuplicateField { at: Location, field: &'static str },
+    /// A required field is in neither the file nor the overrides.
+    #[error(
+        "{path}: missing field `{field}`; add a line `{field}: {example},` or pass the override `{field}={example}`"
+    )]
+    MissingField {
+        path: String,
+        field: &'static str,
+        example: &'static str,
+    },
+    /// A value that is valid RON but not of the field's type.
+    #[error(
+        "{at}: field `{field}` has the wrong type ({problem}); it must be {expects}, e.g. `{}`",
+        assignment(.at, .field, .example)
+    )]
+    WrongType {
+        /// Where the offending value starts.
+        at: Location,
+        field: &'static str,
+        /// ron's description of the mismatch.
+        problem: String,
+        expects: &'static str,
+        example: &'static str,
+    },
+    /// ron rejected the scenario at no particular field.
+    #[error("{path}: {message}")]
+    Rejected { path: String, message: String },
+    /// A command-line override without `=`, or with an empty side.
+    #[error(
+        "override `{text}` is not of the form field=value; write e.g. `particles=500` or `drag_time=Some(5.0)`"
+    )]
+    MalformedOverride { text: String },
+    /// A value of the right type outside its allowed range.
+    #[error("{field} = {value} is out of range: it must be {allowed}")]
+    OutOfRange {
+        field: &'static str,
+        value: String,
+        allowed: String,
+    },
+    /// Fewer than two particles: nothing would ever collide.
+    #[error("particles = {particles}: need at least 2 particles")]
+    TooFewParticles { particles: usize },
+    /// A method that is declared but not implemented.
+    #[error("method: {method:?} is not available yet; use MD")]
+    MethodUnavailable { method: Method },
+}
+
+pub(super) fn did_you_mean(suggestion: &Option<&'static str>) -> String {
+    suggestion.map_or_else(String::new, |name| format!(" (did you mean `{name}`?)"))
+}
+
+/// `example` assigned to `field` in the syntax of the place the user wrote it.
+pub(super) fn assignment(at: &Location, field: &str, example: &str) -> String {
+    match at {
+        Location::File { .. } => format!("{field}: {example}"),
+        Location::Override(_) => format!("{field}={example}"),
+    }
+}
+
+pub(super) fn field_list() -> String {
+    let names: Vec<&str> = FIELDS.iter().map(|spec| spec.name).collect();
+    names.join(", ")
+}
+
+/// What the user may write for a field, for error messages. Must list the
+/// fields of `Scenario` in declaration order (a test checks this against
+/// serde).
+pub(super) struct FieldSpec {
+    pub(super) name: &'static str,
+    pub(super) expects: &'static str,
+    /// A valid RON value for the field.
+    pub(super) example: &'static str,
+}
+
+pub(super) const FIELDS: [FieldSpec; 13] = [
+    FieldSpec {
+        name: "method",
+        expects: "the method MD",
+        example: "MD",
+    },
+    FieldSpec {
+        name: "particles",
+        expects: "a whole number >= 2",
+        example: "1000",
+    },
+    FieldSpec {
+        name: "volume_fraction",
+        expects: "a number in (0, 0.6)",
+        example: "0.01",
+    },
+    FieldSpec {
+        name: "shear_rate",
+        expects: "a number >= 0",
+        example: "1.0",
+    },
+    FieldSpec {
+        name: "drag_time",
+        expects: "a number > 0, Some(number) or None",
+        example: "Some(10.0)",
+    },
+    FieldSpec {
+        name: "initial_temperature",
+        expects: "a number >= 0",
+        example: "1.0",
+    },
+    FieldSpec {
+        name: "seed",
+        expects: "a whole number >= 0",
+        example: "1",
+    },
+    FieldSpec {
+        name: "warmup",
+        expects: "a number >= 0",
+        example: "20.0",
+    },
+    FieldSpec {
+        name: "measure",
+        expects: "a number > 0",
+        example: "60.0",
+    },
+    FieldSpec {
+        name: "restitution",
+        expects: "a number in (0, 1]",
+        example: "1.0",
+    },
+    FieldSpec {
+        name: "sample_interval",
+        expects: "a number > 0, Some(number) or None",
+        example: "None",
+    },
+    FieldSpec {
+        name: "blocks",
+        expects: "a whole number in 4..=10000",
+        example: "20",
+    },
+    FieldSpec {
+        name: "max_events",
+        expects: "a whole number >= 1, Some(number) or None",
+        example: "None",
+    },
+];
+
+pub(super) fn field_spec(name: &str) -> Option<&'static FieldSpec> {
+    FIELDS.iter().find(|spec| spec.name == name)
+}
+
+/// The field the user most likely meant: the nearest by edit distance
+/// (ignoring case) if it is close, or one that contains the typed name (or
+/// vice versa), so that `temperature` still finds `initial_temperature`.
+pub(super) fn closest_field(found: &str) -> Option<&'static str> {
+    let found = found.to_lowercase();
+    let limit = (found.chars().count() / 3).max(1);
+    FIELDS
+        .iter()
+        .filter_map(|spec| {
+            let distance = edit_distance(&found, spec.name);
+            let contained = found.len() >= 3
+                && (spec.name.contains(found.as_str()) || found.contains(spec.name));
+            (distance <= limit || contained).then_some((distance, spec.name))
+        })
+        .min()
+        .map(|(_, name)| name)
+}
+
+/// Levenshtein distance over characters.
+pub(super) fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut previous: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut current = Vec::with_capacity(b.len() + 1);
+        current.push(i + 1);
+        for (j, &cb) in b.iter().enumerate() {
+            let substitute = previous[j] + usize::from(ca != cb);
+            current.push(substitute.min(previous[j + 1] + 1).min(current[j] + 1));
+        }
+        previous = current;
+    }
+    previous[b.len()]
+}
+
+/// Escapes control characters (and Unicode line breaks) so that user text
+/// cannot split an error message over several lines.
+pub(super) fn one_line(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        if c.is_control() || matches!(c, '\u{2028}' | '\u{2029}') {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// 1-based line and character column of byte `offset` in `text`, counted
+/// the way ron counts them.
+pub(super) fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let (mut line, mut col) = (1, 1);
+    for (i, c) in text.char_indices() {
+        if i >= offset {
+            break;
+        }
+        if c == '\n' {
+            line += 1;
+            col = 1;
+        } else {
+            col += 1;
+        }
+    }
+    (line, col)
+}
+
+/// Byte offset of `part` in `text`; `part` must be a slice of `text`, which
+/// holds for everything ron borrows from its input.
+pub(super) fn offset_in(text: &str, part: &str) -> usize {
+    (part.as_ptr() as usize).saturating_sub(text.as_ptr() as usize)
+}
+
+pub(super) fn file_location(path: &str, text: &str, part: &str) -> Location {
+    let (line, col) = line_col(text, offset_in(text, part));
+    Location::File {
+        path: path.to_owned(),
+        line,
+        col,
+    }
+}
