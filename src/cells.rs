@@ -371,10 +371,12 @@ fn x_exit(
     let tau = match flow.drag {
         Drag::None => {
             // Straight line: constant lab velocity.
-            return match () {
-                _ if vx > 0.0 => transit_or(t0 + ((hi - r0.x) / vx).max(0.0), 1, t_end),
-                _ if vx < 0.0 => transit_or(t0 + ((lo - r0.x) / vx).max(0.0), -1, t_end),
-                _ => Exit::NotBefore(t_end),
+            return if vx > 0.0 {
+                transit_or(t0 + ((hi - r0.x) / vx).max(0.0), 1, t_end)
+            } else if vx < 0.0 {
+                transit_or(t0 + ((lo - r0.x) / vx).max(0.0), -1, t_end)
+            } else {
+                Exit::NotBefore(t_end)
             };
         }
         Drag::Linear { tau } => tau,

@@ -437,6 +437,8 @@ impl Simulation {
                     // max|acceleration| s^2 / 2, and the acceleration is -C/tau.
                     let vq = setup.flow.lab_velocity(&other.r, &other.c);
                     let line = rp - other.r - age * vq - shift;
+                    // Straight paths need no slack; and windows are unbounded there without shear,
+                    // where the product below would be 0 * inf.
                     let slack = if setup.flow.drag == Drag::None {
                         0.0
                     } else {

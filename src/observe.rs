@@ -113,9 +113,8 @@ pub struct Bin {
     pub collisional: Sym,
     /// Number of collisions.
     pub collisions: u64,
-    /// Peculiar kinetic energy gained in collisions.
-    pub collision_energy: f64,
-    /// Energy lost to inelasticity: `-(collision_energy) - gamma sum (r (x) dp)_xy` summed.
+    /// Energy lost to inelasticity: per collision, the peculiar kinetic energy that the shear
+    /// work `-gamma (r (x) dp)_xy` does not account for.
     pub inelastic_loss: f64,
     /// Peculiar kinetic energy `sum C^2 / 2` at `t0`.
     pub energy_start: f64,
@@ -185,7 +184,6 @@ impl Observer {
         let s = outer_sym(rij, dp);
         add(&mut self.current.collisional, &s, 1.0);
         self.current.collisions += 1;
-        self.current.collision_energy += energy_change;
         self.current.inelastic_loss += -energy_change - self.flow.shear * s[XY];
     }
 

@@ -307,6 +307,7 @@ fn outcome(
     let flow = sim.setup().flow;
     let measured: Vec<Bin> = bins.iter().filter(|b| !b.0).map(|b| b.1).collect();
     let counters = sim.counters();
+    let peak = peak_memory();
     let mut summary = json!({
         "version": env!("CARGO_PKG_VERSION"),
         "seed": sc.seed,
@@ -324,9 +325,9 @@ fn outcome(
         "measured_time": measured.iter().map(Bin::duration).sum::<f64>(),
         "box_side": sim.setup().bx.l.x,
         "cells_per_side": sim.setup().cells[0],
-        "peak_memory_bytes": peak_memory(),
+        "peak_memory_bytes": peak,
         "state_bytes_per_particle": sim.state_bytes() as f64 / n as f64,
-        "peak_memory_per_particle": peak_memory().map(|m| m as f64 / n as f64),
+        "peak_memory_per_particle": peak.map(|m| m as f64 / n as f64),
     });
     if !measured.is_empty() {
         let est = estimate(&measured, n, &flow, sc.volume_fraction, sc.blocks);
@@ -341,7 +342,7 @@ fn outcome(
             .iter()
             .map(|b| report::Moments::of(&[b], n, &flow).temperature())
             .collect();
-        let steady = temps.len() >= 8 && stats::is_steady(&temps);
+        let steady = stats::is_steady(&temps);
         let residual: f64 = measured.iter().map(|b| b.energy_residual(&flow)).sum();
         let scale: f64 = measured
             .iter()
