@@ -9,6 +9,7 @@
 //! - the loop: [`scheduler`] (the calendar) and [`md`] (events in time order);
 //! - around it: [`scenario`] (input), [`init`] (initial states), [`run`] (driving a run and its
 //!   results), [`stats`] (error bars), [`audit`] (independent overlap checks with parry).
+//! - beside it: [`theory`] (the paper's moment theory, printed and re-derived, to plot against).
 
 pub mod audit;
 pub mod boundary;
@@ -24,6 +25,7 @@ pub mod run;
 pub mod scenario;
 pub mod scheduler;
 pub mod stats;
+pub mod theory;
 pub mod trajectory;
 
 /// The vector type of the engine.

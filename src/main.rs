@@ -4,9 +4,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 
-use clap::{Parser, Subcommand};
+use clap::{Parser, Subcommand, ValueEnum};
 use shearbox::run::{self, Control, RunError};
 use shearbox::scenario::Scenario;
+use shearbox::theory::table::{self, Axes, Sweep, TableKind};
+use shearbox::theory::{Coefficients, TheoryError};
 
 #[derive(Parser)]
 #[command(
@@ -38,6 +40,49 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Print the paper's moment theory (Tsao & Koch 1995, sections 3-6) as a table.
+    Theory {
+        /// Which table: ignited (St, Theta, T, N1, N2, stresses), quenched (stresses, tau_c), roots
+        /// (the quartic's positive roots), critical (St_c1, St_c2 over phi), nonlinear (drag (6.2)).
+        kind: Kind,
+        /// Stokes numbers: VALUE, START:STOP:COUNT or START:STOP:logCOUNT.
+        #[arg(long, value_name = "RANGE")]
+        st: Option<String>,
+        /// Volume fractions, same syntax as --st.
+        #[arg(long, value_name = "RANGE")]
+        phi: Option<String>,
+        /// Particle to gas density ratio rho_p/rho_f (nonlinear only; default 1000).
+        #[arg(long, value_name = "RATIO")]
+        density_ratio: Option<f64>,
+        /// Use the coefficients as printed in the paper instead of the re-derived ones.
+        #[arg(long)]
+        published: bool,
+        /// Write CSV to stdout instead of aligned columns.
+        #[arg(long)]
+        csv: bool,
+    },
+}
+
+/// The tables of `shearbox theory`.
+#[derive(Clone, Copy, ValueEnum)]
+enum Kind {
+    Ignited,
+    Quenched,
+    Roots,
+    Critical,
+    Nonlinear,
+}
+
+impl From<Kind> for TableKind {
+    fn from(k: Kind) -> Self {
+        match k {
+            Kind::Ignited => TableKind::Ignited,
+            Kind::Quenched => TableKind::Quenched,
+            Kind::Roots => TableKind::Roots,
+            Kind::Critical => TableKind::Critical,
+            Kind::Nonlinear => TableKind::Nonlinear,
+        }
+    }
 }
 
 /// A failure and its exit code: 2 for the user's mistakes, 1 for the program's, 130 when
@@ -49,6 +94,15 @@ struct Failure {
 
 impl From<RunError> for Failure {
     fn from(e: RunError) -> Self {
+        Failure {
+            code: if e.is_user_error() { 2 } else { 1 },
+            message: e.to_string(),
+        }
+    }
+}
+
+impl From<TheoryError> for Failure {
+    fn from(e: TheoryError) -> Self {
         Failure {
             code: if e.is_user_error() { 2 } else { 1 },
             message: e.to_string(),
@@ -130,6 +184,29 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                     code: 130,
                 });
             }
+            Ok(())
+        }
+        Command::Theory {
+            kind,
+            st,
+            phi,
+            density_ratio,
+            published,
+            csv,
+        } => {
+            let sweep = |s: Option<String>| s.map(|s| s.parse::<Sweep>()).transpose();
+            let axes = Axes {
+                st: sweep(st)?,
+                phi: sweep(phi)?,
+                density_ratio,
+            };
+            let coeffs = if published {
+                Coefficients::Published
+            } else {
+                Coefficients::Rederived
+            };
+            let t = table::table(kind.into(), &axes, coeffs)?;
+            print!("{}", if csv { t.to_csv() } else { t.to_text() });
             Ok(())
         }
     }
