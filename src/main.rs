@@ -5,9 +5,11 @@ use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use shearbox::run::{self, Control, RunError};
+use shearbox::figures;
+use shearbox::run::{self, Control, Progress, RunError};
 use shearbox::scenario::Scenario;
-use shearbox::theory::table::{self, Axes, Sweep, TableKind};
+use shearbox::sweep::{Sweep, SweepControl};
+use shearbox::theory::table::{self, Axes, TableKind};
 use shearbox::theory::{Coefficients, TheoryError};
 
 #[derive(Parser)]
@@ -60,6 +62,35 @@ enum Command {
         /// Write CSV to stdout instead of aligned columns.
         #[arg(long)]
         csv: bool,
+    },
+    /// Run a sweep of scenarios (in parallel, or as a ramp) and write sweep.csv, each point's
+    /// results and, when the Stokes number varies, figures 1-2. Rerunning skips finished points.
+    Sweep {
+        /// Sweep file (RON).
+        sweep: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "out/sweep")]
+        out: PathBuf,
+        /// Worker threads (default: every core).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Folder for the figures (default: the output folder).
+        #[arg(long)]
+        figures: Option<PathBuf>,
+        /// Audit every run for overlaps.
+        #[arg(long)]
+        check: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Draw figures 1-2 (PNG and SVG) from a sweep's output folder.
+    Plot {
+        /// A sweep's output folder (holding sweep.csv).
+        dir: PathBuf,
+        /// Folder for the figures (default: the sweep's folder).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
 }
 
@@ -144,7 +175,11 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             run::prepare_output(&out)?;
             let control = Control {
                 check,
-                progress: !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()),
+                progress: if !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+                    Progress::Bar
+                } else {
+                    Progress::Hidden
+                },
                 ..Control::default()
             };
             let stop = control.stop.clone();
@@ -172,11 +207,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 s["temperature_stderr"],
                 s["collisions"],
                 s["collisions_per_second"].as_f64().unwrap_or(0.0),
-                files
-                    .iter()
-                    .map(|p| p.display().to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                shown(&files)
             );
             if stop.load(Ordering::Relaxed) {
                 return Err(Failure {
@@ -194,7 +225,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             published,
             csv,
         } => {
-            let sweep = |s: Option<String>| s.map(|s| s.parse::<Sweep>()).transpose();
+            let sweep = |s: Option<String>| s.map(|s| s.parse::<table::Sweep>()).transpose();
             let axes = Axes {
                 st: sweep(st)?,
                 phi: sweep(phi)?,
@@ -209,5 +240,80 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             print!("{}", if csv { t.to_csv() } else { t.to_text() });
             Ok(())
         }
+        Command::Sweep {
+            sweep,
+            out,
+            threads,
+            figures,
+            check,
+            quiet,
+        } => {
+            let spec = Sweep::load(&sweep).map_err(user_error)?;
+            if threads == Some(0) {
+                return Err(user_error("--threads must be at least 1"));
+            }
+            let control = SweepControl {
+                threads,
+                progress: !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()),
+                check,
+                ..SweepControl::default()
+            };
+            let flag = control.stop.clone();
+            let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+            let report = shearbox::sweep::run(&spec, &out, &control)?;
+            eprintln!(
+                "{} of {} points finished ({} runs now, {} found done) in {:.1} s; wrote {}",
+                report.finished.len(),
+                report.points,
+                report.ran,
+                report.skipped,
+                report.wall_seconds,
+                shown(&report.files)
+            );
+            let stokes: Vec<f64> = report
+                .finished
+                .iter()
+                .filter_map(|(_, s)| s["stokes"].as_f64())
+                .collect();
+            if stokes.iter().any(|&s| s != stokes[0]) {
+                let dir = figures.unwrap_or_else(|| out.clone());
+                run::prepare_output(&dir)?;
+                let files = figures::rheology(&out, &dir).map_err(user_error)?;
+                eprintln!("figures: {}", shown(&files));
+            }
+            if control.stop.load(Ordering::Relaxed) {
+                return Err(Failure {
+                    message: format!(
+                        "interrupted: finished points are kept in {}; rerun the same command to finish the rest",
+                        out.display()
+                    ),
+                    code: 130,
+                });
+            }
+            Ok(())
+        }
+        Command::Plot { dir, out } => {
+            let target = out.unwrap_or_else(|| dir.clone());
+            run::prepare_output(&target)?;
+            let files = figures::rheology(&dir, &target).map_err(user_error)?;
+            eprintln!("wrote {}", shown(&files));
+            Ok(())
+        }
     }
+}
+
+/// A mistake the user can fix: exit code 2.
+fn user_error(e: impl std::fmt::Display) -> Failure {
+    Failure {
+        message: e.to_string(),
+        code: 2,
+    }
+}
+
+fn shown(files: &[PathBuf]) -> String {
+    files
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }

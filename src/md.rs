@@ -116,7 +116,7 @@ pub enum Record {
 }
 
 /// Event counters.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Counters {
     /// All events popped from the calendar.
     pub events: u64,
@@ -130,6 +130,18 @@ pub struct Counters {
     pub stale: u64,
     /// Predicted contacts found not approaching when executed (rounding), skipped.
     pub grazes: u64,
+}
+
+impl Counters {
+    /// Add another run's counts (replicas of one sweep point).
+    pub fn add(&mut self, other: &Counters) {
+        self.events += other.events;
+        self.collisions += other.collisions;
+        self.transits += other.transits;
+        self.rechecks += other.rechecks;
+        self.stale += other.stale;
+        self.grazes += other.grazes;
+    }
 }
 
 /// Physical and numerical setup of an MD system.

@@ -101,7 +101,7 @@ fn add(acc: &mut Sym, s: &Sym, w: f64) {
 }
 
 /// Sums over one time bin.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Bin {
     /// Start time.
     pub t0: f64,

@@ -117,7 +117,7 @@ impl Scenario {
     /// override of a field wins. Overrides are checked (form, field name,
     /// RON syntax) before the file is read, since they are typed by hand too.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Self, ScenarioError> {
-        let overrides = overrides
+        let checked = overrides
             .iter()
             .map(|text| parse_override(text))
             .collect::<Result<Vec<_>, _>>()?;
@@ -126,7 +126,23 @@ impl Scenario {
             path: one_line(&shown),
             reason,
         })?;
-        let scenario = parse(&text, &shown, &overrides)?;
+        let scenario = parse(&text, &shown, &checked)?;
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
+    /// Like [`Scenario::load`] for scenario text already in memory (a sweep's base scenario):
+    /// parses `text` (named `origin` in messages), applies `overrides`, and validates.
+    pub fn from_ron_with(
+        text: &str,
+        origin: &str,
+        overrides: &[String],
+    ) -> Result<Self, ScenarioError> {
+        let checked = overrides
+            .iter()
+            .map(|text| parse_override(text))
+            .collect::<Result<Vec<_>, _>>()?;
+        let scenario = parse(text, origin, &checked)?;
         scenario.validate()?;
         Ok(scenario)
     }

@@ -1,29 +1,33 @@
 //! Driving one MD run from a scenario to its result files (issue 2, items 7–9).
 //!
 //! Owns the run protocol: build the system (box from `particles` and `volume_fraction`, cells,
-//! initial state), warm up, measure in bins, optionally audit overlaps, show progress, stop
-//! cleanly on request, and reduce and write the results. A run stopped early still writes a
-//! summary of what it measured, marked `partial`.
+//! initial state, or the final state of a previous run), warm up, measure in bins, optionally
+//! audit overlaps, show progress, stop cleanly on request, and reduce ([`summary`]) and write
+//! the results. A run stopped early still writes a summary of what it measured, marked
+//! `partial`.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
-use serde_json::json;
+use serde::{Deserialize, Serialize};
 
+use crate::Vec3;
 use crate::audit;
 use crate::boundary::SlidingBrick;
 use crate::cells::Grid;
 use crate::init::{self, InitError};
-use crate::md::{Record, Setup, Simulation};
+use crate::md::{Counters, Record, Setup, Simulation};
 use crate::observe::Bin;
-use crate::report::{self, TIMESERIES_HEADER, estimate, matrix};
+use crate::report;
 use crate::scenario::Scenario;
-use crate::stats;
 use crate::trajectory::{Drag, Flow};
+
+mod summary;
+pub use summary::{Outcome, summarize};
 
 /// Particle radius: the unit of length.
 pub const RADIUS: f64 = 1.0;
@@ -50,6 +54,12 @@ pub enum RunError {
         /// OS reason.
         reason: std::io::Error,
     },
+    /// A ramp's previous state does not fit this point's scenario.
+    #[error("cannot continue from the previous point: {reason}")]
+    Continuation {
+        /// What differs.
+        reason: String,
+    },
     /// The overlap audit found interpenetrating spheres: an engine defect, not a user error.
     #[error("overlap audit failed at event {event}, t = {time}: {overlap}")]
     Overlap {
@@ -69,13 +79,25 @@ impl RunError {
     }
 }
 
+/// How a run shows its progress.
+#[derive(Debug, Clone, Default)]
+pub enum Progress {
+    /// Silent.
+    #[default]
+    Hidden,
+    /// Its own progress bar on standard error.
+    Bar,
+    /// Adds its collisions to a counter shared with other runs (one bar for a whole sweep).
+    Shared(Arc<AtomicU64>),
+}
+
 /// How a run is driven.
 #[derive(Debug, Clone, Default)]
 pub struct Control {
     /// Audit with parry after every collision and every `AUDIT_EVERY` events.
     pub check: bool,
-    /// Show a progress bar.
-    pub progress: bool,
+    /// Where progress goes.
+    pub progress: Progress,
     /// Set from outside (Ctrl-C) to stop after the current event.
     pub stop: Arc<AtomicBool>,
 }
@@ -111,13 +133,93 @@ pub fn build(sc: &Scenario) -> Result<Simulation, RunError> {
     Ok(Simulation::new(s, r.into_iter().zip(c).collect(), 0.0))
 }
 
-/// Everything a finished (or stopped) run produced.
-#[derive(Debug, Clone)]
-pub struct Outcome {
-    /// `summary.json` content.
-    pub summary: serde_json::Value,
-    /// `timeseries.csv` content.
-    pub timeseries: String,
+/// The state a run ended in: enough to continue it under another scenario of the same box.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FinalState {
+    /// Time reached; the sliding-brick offset depends on it, so a continuation starts here.
+    pub time: f64,
+    /// Box side.
+    pub box_side: f64,
+    /// Shear rate the offset has been sliding with.
+    pub shear_rate: f64,
+    /// Positions and peculiar velocities at `time`.
+    pub particles: Vec<(Vec3, Vec3)>,
+}
+
+impl FinalState {
+    /// Every particle's state at the simulation's current time.
+    pub fn of(sim: &Simulation) -> Self {
+        let t = sim.now();
+        FinalState {
+            time: t,
+            box_side: sim.setup().bx.l.x,
+            shear_rate: sim.setup().bx.shear,
+            particles: (0..sim.particles().len())
+                .map(|p| sim.state_at(p, t))
+                .collect(),
+        }
+    }
+}
+
+/// The system of scenario `sc` continued from `state` (as a ramp does from the previous point).
+///
+/// The continuation needs the same box (particles and volume fraction) and the same shear rate:
+/// the images' offset has slid with it since time 0 and cannot jump.
+pub fn build_from(sc: &Scenario, state: &FinalState) -> Result<Simulation, RunError> {
+    let s = setup(sc);
+    let same_box = state.particles.len() == sc.particles
+        && (state.box_side - s.bx.l.x).abs() <= 1e-12 * s.bx.l.x;
+    if !same_box {
+        return Err(RunError::Continuation {
+            reason: format!(
+                "the previous point has {} particles in a box of side {}, this one {} in a box of side {}; keep particles and volume_fraction fixed along a ramp",
+                state.particles.len(),
+                state.box_side,
+                sc.particles,
+                s.bx.l.x
+            ),
+        });
+    }
+    if state.shear_rate != sc.shear_rate {
+        return Err(RunError::Continuation {
+            reason: format!(
+                "the previous point sheared at {}, this one at {}; keep shear_rate fixed along a ramp (vary drag_time to change the Stokes number)",
+                state.shear_rate, sc.shear_rate
+            ),
+        });
+    }
+    Ok(Simulation::new(s, state.particles.clone(), state.time))
+}
+
+/// Measurement bins, tagged by phase.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Phased {
+    /// Whether the bin lies in the warm-up.
+    pub warmup: bool,
+    /// The bin.
+    pub bin: Bin,
+}
+
+/// What one run measured, before reduction: the input of [`summarize`], kept on disk by sweeps
+/// so that finished runs need not be repeated and replicas can be reduced together.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Measurement {
+    /// Seed of this run.
+    pub seed: u64,
+    /// Time the run started at.
+    pub start: f64,
+    /// Time the run reached.
+    pub end: f64,
+    /// Bins in time order.
+    pub bins: Vec<Phased>,
+    /// Event counters.
+    pub counters: Counters,
+    /// Stopped before the scenario's end.
+    pub partial: bool,
+    /// Wall-clock seconds.
+    pub wall_seconds: f64,
+    /// Bytes of simulation state.
+    pub state_bytes: usize,
 }
 
 /// Check that `dir` can take the result files before any work is done.
@@ -146,65 +248,95 @@ pub fn write_outcome(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, RunError
     Ok(vec![summary, series])
 }
 
-/// Run a scenario to completion (or until `control.stop`).
+/// Run a scenario from its initial state to completion (or until `control.stop`).
 pub fn execute(sc: &Scenario, control: &Control) -> Result<Outcome, RunError> {
-    let started = Instant::now();
     let mut sim = build(sc)?;
+    let m = measure(sc, &mut sim, control)?;
+    Ok(summarize(sc, sim.setup(), &[m]))
+}
+
+/// Warm up and measure `sim` for scenario `sc`'s durations, starting at the system's current
+/// time; the system is left where the run ended.
+pub fn measure(
+    sc: &Scenario,
+    sim: &mut Simulation,
+    control: &Control,
+) -> Result<Measurement, RunError> {
+    let started = Instant::now();
     let interval = sc.effective_sample_interval();
-    let total = sc.warmup + sc.measure;
-    let bar = control.progress.then(|| progress_bar(total));
-    let mut bins: Vec<(bool, Bin)> = Vec::new();
+    let t_start = sim.now();
+    let (warm_end, end) = (t_start + sc.warmup, t_start + sc.warmup + sc.measure);
+    let bar = matches!(control.progress, Progress::Bar).then(|| progress_bar(end - t_start));
+    let mut bins = Vec::new();
     let mut partial = false;
-    let mut t = 0.0;
+    let mut t = t_start;
     let mut audited = 0u64;
+    let mut reported = sim.counters().collisions;
     if control.check {
-        audit_all(&sim)?;
+        audit_all(sim)?;
     }
-    while t < total && !partial {
+    while t < end && !partial {
         // Bin edges fall on the warm-up end exactly, so no bin straddles it.
-        let edge = if t < sc.warmup {
-            (t + interval).min(sc.warmup)
+        let edge = if t < warm_end {
+            (t + interval).min(warm_end)
         } else {
-            (t + interval).min(total)
+            (t + interval).min(end)
         };
         let keep_going = |s: &Simulation| {
-            if let Some(b) = &bar {
-                b.set_position((s.now() * 1000.0) as u64);
-                let rate = s.counters().collisions as f64 / started.elapsed().as_secs_f64();
-                b.set_message(format!(
-                    "t = {:.2} of {total}, {rate:.3e} collisions/s",
-                    s.now()
-                ));
+            let done = s.counters().collisions;
+            match &control.progress {
+                Progress::Bar => {
+                    if let Some(b) = &bar {
+                        b.set_position(((s.now() - t_start) * 1000.0) as u64);
+                        let rate = done as f64 / started.elapsed().as_secs_f64();
+                        b.set_message(format!(
+                            "t = {:.2} of {:.2}, {rate:.3e} collisions/s",
+                            s.now() - t_start,
+                            end - t_start
+                        ));
+                    }
+                }
+                Progress::Shared(counter) => {
+                    counter.fetch_add(done - reported, Ordering::Relaxed);
+                    reported = done;
+                }
+                Progress::Hidden => {}
             }
             let under_limit = sc.max_events.is_none_or(|m| s.counters().events < m);
             under_limit && !control.stop.load(Ordering::Relaxed)
         };
         let completed = if control.check {
-            run_audited(&mut sim, edge, &mut audited, keep_going)?
+            run_audited(sim, edge, &mut audited, keep_going)?
         } else {
             sim.run_until(edge, keep_going)
         };
         partial = !completed;
-        let in_warmup = t < sc.warmup;
+        let warmup = t < warm_end;
         let bin = sim.close_bin();
         if bin.duration() > 0.0 {
-            bins.push((in_warmup, bin));
+            bins.push(Phased { warmup, bin });
         }
         t = sim.now();
     }
     if control.check {
-        audit_all(&sim)?;
+        audit_all(sim)?;
     }
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    Ok(outcome(
-        sc,
-        &sim,
-        &bins,
+    if let Progress::Shared(counter) = &control.progress {
+        counter.fetch_add(sim.counters().collisions - reported, Ordering::Relaxed);
+    }
+    Ok(Measurement {
+        seed: sc.seed,
+        start: t_start,
+        end: sim.now(),
+        bins,
+        counters: sim.counters(),
         partial,
-        started.elapsed().as_secs_f64(),
-    ))
+        wall_seconds: started.elapsed().as_secs_f64(),
+        state_bytes: sim.state_bytes(),
+    })
 }
 
 /// Progress in simulated time (thousandths of a time unit, so short runs still move the bar).
@@ -286,118 +418,4 @@ pub fn peak_memory() -> Option<u64> {
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
-}
-
-fn finite_or_null(x: f64) -> serde_json::Value {
-    if x.is_finite() {
-        json!(x)
-    } else {
-        serde_json::Value::Null
-    }
-}
-
-fn outcome(
-    sc: &Scenario,
-    sim: &Simulation,
-    bins: &[(bool, Bin)],
-    partial: bool,
-    wall: f64,
-) -> Outcome {
-    let n = sc.particles;
-    let flow = sim.setup().flow;
-    let measured: Vec<Bin> = bins.iter().filter(|b| !b.0).map(|b| b.1).collect();
-    let counters = sim.counters();
-    let peak = peak_memory();
-    let mut summary = json!({
-        "version": env!("CARGO_PKG_VERSION"),
-        "seed": sc.seed,
-        "scenario": sc,
-        "partial": partial,
-        "stokes": sc.stokes(),
-        "events": counters.events,
-        "collisions": counters.collisions,
-        "counters": counters,
-        "wall_seconds": wall,
-        "events_per_second": counters.events as f64 / wall,
-        "collisions_per_second": counters.collisions as f64 / wall,
-        "simulated_time": sim.now(),
-        "warmup_used": sc.warmup.min(sim.now()),
-        "measured_time": measured.iter().map(Bin::duration).sum::<f64>(),
-        "box_side": sim.setup().bx.l.x,
-        "cells_per_side": sim.setup().cells[0],
-        "peak_memory_bytes": peak,
-        "state_bytes_per_particle": sim.state_bytes() as f64 / n as f64,
-        "peak_memory_per_particle": peak.map(|m| m as f64 / n as f64),
-    });
-    if !measured.is_empty() {
-        let est = estimate(&measured, n, &flow, sc.volume_fraction, sc.blocks);
-        let get = |name: &str| {
-            est.scalars
-                .iter()
-                .find(|s| s.0 == name)
-                .expect("known scalar")
-                .1
-        };
-        let temps: Vec<f64> = measured
-            .iter()
-            .map(|b| report::Moments::of(&[b], n, &flow).temperature())
-            .collect();
-        let steady = stats::is_steady(&temps);
-        let residual: f64 = measured.iter().map(|b| b.energy_residual(&flow)).sum();
-        let scale: f64 = measured
-            .iter()
-            .map(|b| {
-                b.shear_work(&flow).abs()
-                    + b.dissipation(&flow)
-                    + (b.energy_end - b.energy_start).abs()
-            })
-            .sum();
-        let t = get("temperature");
-        let state = match (flow.shear, sc.drag_time) {
-            (0.0, _) => "equilibrium",
-            (_, Some(tau)) if get("collision_rate").mean * tau < 1.0 => "quenched",
-            _ => "ignited",
-        };
-        let extra = json!({
-            "temperature": t.mean,
-            "temperature_stderr": t.stderr,
-            "stress": matrix(&est.all.total()),
-            "stress_kinetic": matrix(&est.all.kinetic),
-            "stress_collisional": matrix(&est.all.collisional),
-            "stress_stderr": matrix(&est.stress_stderr).map(|r| r.map(finite_or_null)),
-            "pressure": get("pressure").mean,
-            "compressibility": get("compressibility").mean,
-            "compressibility_stderr": get("compressibility").stderr,
-            "collision_rate": get("collision_rate").mean,
-            "collision_rate_stderr": get("collision_rate").stderr,
-            "viscosity_ratio": finite_or_null(get("viscosity_ratio").mean),
-            "viscosity_ratio_stderr": finite_or_null(get("viscosity_ratio").stderr),
-            "n1": finite_or_null(get("n1").mean),
-            "n1_stderr": finite_or_null(get("n1").stderr),
-            "n2": finite_or_null(get("n2").mean),
-            "n2_stderr": finite_or_null(get("n2").stderr),
-            "energy_balance": finite_or_null(get("energy_balance").mean),
-            "energy_balance_stderr": finite_or_null(get("energy_balance").stderr),
-            "energy_identity_residual": if scale > 0.0 { residual / scale } else { 0.0 },
-            "steady": steady,
-            "state": state,
-            "blocks": est.blocks,
-        });
-        if let (Some(a), Some(b)) = (summary.as_object_mut(), extra.as_object()) {
-            a.extend(b.clone());
-        }
-    }
-    let mut timeseries = String::from(TIMESERIES_HEADER);
-    for (warm, b) in bins {
-        timeseries.push_str(&report::timeseries_row(
-            if *warm { "warmup" } else { "measure" },
-            b,
-            n,
-            &flow,
-        ));
-    }
-    Outcome {
-        summary,
-        timeseries,
-    }
 }

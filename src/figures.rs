@@ -1,0 +1,302 @@
+//! The paper's figures from sweep results: figure 1 (`mu_p/mu_p*` against St) and figure 2
+//! (`N1`, `N2` against St), MD beside the moment theory (PHYSICS.md §8, §9; paper §3).
+//!
+//! Owns reading a sweep's `sweep.csv` back, splitting its points into ignited and quenched ones
+//! (a quenched point is drawn apart, never mixed into the ignited curve), and the theory lines:
+//! the re-derived closed forms, and the printed (3.22b) where it differs (`N2`).
+
+use std::path::{Path, PathBuf};
+
+use plotters::chart::SeriesLabelPosition;
+use plotters::style::RGBColor;
+
+use crate::plot::{self, Curve, Marks, Panel, PlotError};
+use crate::theory::{Coefficients, ignited};
+
+/// A sweep point as read from `sweep.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// Stokes number.
+    pub stokes: f64,
+    /// Volume fraction.
+    pub volume_fraction: f64,
+    /// `ignited`, `quenched` or `equilibrium`.
+    pub state: String,
+    /// `(mean, stderr)` of `mu_p/mu_p*`.
+    pub viscosity_ratio: (f64, f64),
+    /// `(mean, stderr)` of `N1`.
+    pub n1: (f64, f64),
+    /// `(mean, stderr)` of `N2`.
+    pub n2: (f64, f64),
+}
+
+/// Why figures cannot be made.
+#[derive(Debug, thiserror::Error)]
+pub enum FigureError {
+    /// `sweep.csv` cannot be read.
+    #[error("cannot read {path}: {reason}; run `shearbox sweep` into that folder first")]
+    Unreadable {
+        /// File.
+        path: String,
+        /// Reason.
+        reason: String,
+    },
+    /// A needed column is missing or a value is not a number.
+    #[error("{path}: {problem}")]
+    Malformed {
+        /// File.
+        path: String,
+        /// What is wrong.
+        problem: String,
+    },
+    /// No point has a Stokes number.
+    #[error("{path}: no point has a Stokes number (drag and shear); nothing to plot against St")]
+    NoStokes {
+        /// File.
+        path: String,
+    },
+    /// Drawing or writing failed.
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+}
+
+/// Read the rows of a sweep's CSV.
+pub fn read_rows(csv_path: &Path) -> Result<Vec<Row>, FigureError> {
+    let shown = csv_path.display().to_string();
+    let unreadable = |reason: String| FigureError::Unreadable {
+        path: shown.clone(),
+        reason,
+    };
+    let mut reader = csv::Reader::from_path(csv_path).map_err(|e| unreadable(e.to_string()))?;
+    let header = reader
+        .headers()
+        .map_err(|e| unreadable(e.to_string()))?
+        .clone();
+    let column = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| FigureError::Malformed {
+                path: shown.clone(),
+                problem: format!("no column `{name}`; is this a shearbox sweep.csv?"),
+            })
+    };
+    let names = [
+        "stokes",
+        "state",
+        "viscosity_ratio",
+        "viscosity_ratio_stderr",
+        "n1",
+        "n1_stderr",
+        "n2",
+        "n2_stderr",
+        "volume_fraction",
+    ];
+    let idx: Vec<usize> = names.iter().map(|n| column(n)).collect::<Result<_, _>>()?;
+    let mut rows = Vec::new();
+    for (line, record) in reader.records().enumerate() {
+        let record = record.map_err(|e| unreadable(e.to_string()))?;
+        let num = |k: usize| -> Result<f64, FigureError> {
+            let text = record.get(idx[k]).unwrap_or("");
+            if text.is_empty() {
+                return Ok(f64::NAN);
+            }
+            text.parse().map_err(|_| FigureError::Malformed {
+                path: shown.clone(),
+                problem: format!(
+                    "row {}: `{}` = {text:?} is not a number",
+                    line + 2,
+                    names[k]
+                ),
+            })
+        };
+        rows.push(Row {
+            stokes: num(0)?,
+            state: record.get(idx[1]).unwrap_or("").to_owned(),
+            viscosity_ratio: (num(2)?, num(3)?),
+            n1: (num(4)?, num(5)?),
+            n2: (num(6)?, num(7)?),
+            volume_fraction: num(8)?,
+        });
+    }
+    Ok(rows)
+}
+
+const MD: RGBColor = RGBColor(0, 90, 181);
+const MD_N2: RGBColor = RGBColor(220, 50, 32);
+const THEORY: RGBColor = RGBColor(30, 30, 30);
+const PRINTED: RGBColor = RGBColor(150, 150, 150);
+
+/// Theory samples over `[lo, hi]`, log-spaced, where the ignited state exists.
+fn theory_line(
+    lo: f64,
+    hi: f64,
+    phi: f64,
+    coeffs: Coefficients,
+    f: impl Fn(&ignited::IgnitedState) -> f64,
+) -> Vec<(f64, f64)> {
+    let n = 400;
+    (0..=n)
+        .map(|k| lo * (hi / lo).powf(k as f64 / n as f64))
+        .filter_map(|st| ignited::state(st, phi, coeffs).ok().map(|s| (st, f(&s))))
+        .collect()
+}
+
+fn marks(
+    rows: &[&Row],
+    label: &str,
+    color: RGBColor,
+    filled: bool,
+    v: impl Fn(&Row) -> (f64, f64),
+) -> Marks {
+    Marks {
+        label: label.to_owned(),
+        points: rows
+            .iter()
+            .map(|r| {
+                let (m, e) = v(r);
+                (r.stokes, m, if e.is_finite() { e } else { 0.0 })
+            })
+            .filter(|p| p.1.is_finite())
+            .collect(),
+        color,
+        filled,
+    }
+}
+
+/// Render figures 1 and 2 of the sweep whose `sweep.csv` is in `sweep_dir` into `out`
+/// (`fig1.png`, `fig1.svg`, `fig2.png`, `fig2.svg`); the theory lines are at the first point's
+/// volume fraction.
+pub fn rheology(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
+    let csv_path = sweep_dir.join("sweep.csv");
+    let rows = read_rows(&csv_path)?;
+    let with_st: Vec<&Row> = rows.iter().filter(|r| r.stokes.is_finite()).collect();
+    if with_st.is_empty() {
+        return Err(FigureError::NoStokes {
+            path: csv_path.display().to_string(),
+        });
+    }
+    let phi = with_st[0].volume_fraction;
+    let ignited_rows: Vec<&Row> = with_st
+        .iter()
+        .copied()
+        .filter(|r| r.state == "ignited")
+        .collect();
+    let quenched_rows: Vec<&Row> = with_st
+        .iter()
+        .copied()
+        .filter(|r| r.state != "ignited")
+        .collect();
+    let st_min = ignited::st_min();
+    let lo = with_st
+        .iter()
+        .map(|r| r.stokes)
+        .fold(f64::INFINITY, f64::min)
+        .min(st_min);
+    let hi = with_st
+        .iter()
+        .map(|r| r.stokes)
+        .fold(0.0, f64::max)
+        .max(10.0);
+    let (x0, x1) = (0.9 * lo, 1.1 * hi);
+    let line =
+        |coeffs, f: fn(&ignited::IgnitedState) -> f64| theory_line(st_min, x1, phi, coeffs, f);
+
+    let mut fig1 = Panel {
+        title: format!("Particle viscosity, phi = {phi}"),
+        x_label: "Stokes number St".into(),
+        y_label: "mu_p / mu_p*".into(),
+        x: (x0, x1),
+        y: (0.0, 1.3),
+        log_x: true,
+        log_y: false,
+        curves: vec![Curve {
+            label: "moment theory, Theta(St)".into(),
+            points: line(Coefficients::Rederived, |s| s.theta),
+            color: THEORY,
+            dashed: false,
+        }],
+        marks: vec![marks(&ignited_rows, "MD, ignited", MD, true, |r| {
+            r.viscosity_ratio
+        })],
+        legend: SeriesLabelPosition::LowerRight,
+    };
+    if !quenched_rows.is_empty() {
+        fig1.marks
+            .push(marks(&quenched_rows, "MD, quenched", MD, false, |r| {
+                r.viscosity_ratio
+            }));
+    }
+    let mut files = plot::render(&[fig1], &out.join("fig1"))?;
+
+    let positive_n1: Vec<f64> = with_st
+        .iter()
+        .map(|r| r.n1.0)
+        .filter(|v| *v > 0.0)
+        .collect();
+    let n1_lo = positive_n1.iter().copied().fold(1e-2, f64::min) * 0.5;
+    let mut n1 = Panel {
+        title: "First normal stress difference".into(),
+        x_label: "Stokes number St".into(),
+        y_label: "N1 = (P_xx - P_yy) / p".into(),
+        x: (x0, x1),
+        y: (n1_lo, 1.5),
+        log_x: true,
+        log_y: true,
+        curves: vec![Curve {
+            label: "moment theory, 18 / (St^2 Theta + 6)".into(),
+            points: line(Coefficients::Rederived, |s| s.n1),
+            color: THEORY,
+            dashed: false,
+        }],
+        marks: vec![marks(&ignited_rows, "MD, ignited", MD, true, |r| r.n1)],
+        legend: SeriesLabelPosition::UpperRight,
+    };
+    let quenched_n1: Vec<&Row> = quenched_rows
+        .iter()
+        .copied()
+        .filter(|r| r.n1.0 > 0.0)
+        .collect();
+    if !quenched_n1.is_empty() {
+        n1.marks
+            .push(marks(&quenched_n1, "MD, quenched", MD, false, |r| r.n1));
+    }
+    let n2_values = with_st
+        .iter()
+        .map(|r| r.n2.0 - r.n2.1)
+        .filter(|v| v.is_finite());
+    let n2_lo = n2_values.fold(-0.06, f64::min) * 1.1;
+    let mut n2 = Panel {
+        title: "Second normal stress difference".into(),
+        x_label: "Stokes number St".into(),
+        y_label: "N2 = (P_yy - P_zz) / p".into(),
+        x: (x0, x1),
+        y: (n2_lo, 0.02),
+        log_x: true,
+        log_y: false,
+        curves: vec![
+            Curve {
+                label: "theory, re-derived: -(9/7) Theta / (St^2 Theta + 6)".into(),
+                points: line(Coefficients::Rederived, |s| s.n2),
+                color: THEORY,
+                dashed: false,
+            },
+            Curve {
+                label: "theory as printed (3.22b): -(9/7) / (St^2 Theta + 6)".into(),
+                points: line(Coefficients::Published, |s| s.n2),
+                color: PRINTED,
+                dashed: true,
+            },
+        ],
+        marks: vec![marks(&ignited_rows, "MD, ignited", MD_N2, true, |r| r.n2)],
+        legend: SeriesLabelPosition::LowerRight,
+    };
+    if !quenched_rows.is_empty() {
+        n2.marks
+            .push(marks(&quenched_rows, "MD, quenched", MD_N2, false, |r| {
+                r.n2
+            }));
+    }
+    files.extend(plot::render(&[n1, n2], &out.join("fig2"))?);
+    Ok(files)
+}

@@ -1,0 +1,151 @@
+//! Reducing measured runs to `summary.json` and `timeseries.csv` (PHYSICS.md §5).
+//!
+//! Owns the one place where bins become the numbers a user reads. Several independent runs of
+//! the same scenario (replicas with different seeds) reduce together: their measurement bins are
+//! concatenated, so each jackknife block lies within one replica and the blocks stay
+//! independent, and their counters add.
+
+use serde_json::json;
+
+use super::Measurement;
+use crate::md::{Counters, Setup};
+use crate::observe::Bin;
+use crate::report::{self, Moments, TIMESERIES_HEADER, estimate, matrix};
+use crate::scenario::Scenario;
+use crate::stats;
+
+/// Everything a finished (or stopped) run produced.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// `summary.json` content.
+    pub summary: serde_json::Value,
+    /// `timeseries.csv` content.
+    pub timeseries: String,
+}
+
+fn finite_or_null(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        json!(x)
+    } else {
+        serde_json::Value::Null
+    }
+}
+
+/// Reduce `runs` of scenario `sc` (built with `setup`). With more than one run, `seeds` in the
+/// summary lists each run's seed and the time series holds every run's bins in turn.
+pub fn summarize(sc: &Scenario, setup: &Setup, runs: &[Measurement]) -> Outcome {
+    let n = sc.particles;
+    let flow = setup.flow;
+    let measured: Vec<Bin> = runs
+        .iter()
+        .flat_map(|r| r.bins.iter().filter(|b| !b.warmup).map(|b| b.bin))
+        .collect();
+    let mut counters = Counters::default();
+    for r in runs {
+        counters.add(&r.counters);
+    }
+    let wall: f64 = runs.iter().map(|r| r.wall_seconds).sum();
+    let peak = super::peak_memory();
+    let state_bytes = runs.iter().map(|r| r.state_bytes).max().unwrap_or(0);
+    let mut summary = json!({
+        "version": env!("CARGO_PKG_VERSION"),
+        "seed": sc.seed,
+        "scenario": sc,
+        "partial": runs.iter().any(|r| r.partial),
+        "stokes": sc.stokes(),
+        "events": counters.events,
+        "collisions": counters.collisions,
+        "counters": counters,
+        "wall_seconds": wall,
+        "events_per_second": counters.events as f64 / wall,
+        "collisions_per_second": counters.collisions as f64 / wall,
+        "simulated_time": runs.iter().map(|r| r.end - r.start).sum::<f64>(),
+        "warmup_used": runs.iter().map(|r| sc.warmup.min(r.end - r.start)).fold(f64::INFINITY, f64::min),
+        "measured_time": measured.iter().map(Bin::duration).sum::<f64>(),
+        "box_side": setup.bx.l.x,
+        "cells_per_side": setup.cells[0],
+        "peak_memory_bytes": peak,
+        "state_bytes_per_particle": state_bytes as f64 / n as f64,
+        "peak_memory_per_particle": peak.map(|m| m as f64 / n as f64),
+    });
+    if runs.len() > 1 {
+        summary["replicas"] = json!(runs.len());
+        summary["seeds"] = json!(runs.iter().map(|r| r.seed).collect::<Vec<_>>());
+    }
+    if !measured.is_empty() {
+        let est = estimate(&measured, n, &flow, sc.volume_fraction, sc.blocks);
+        let get = |name: &str| {
+            est.scalars
+                .iter()
+                .find(|s| s.0 == name)
+                .expect("known scalar")
+                .1
+        };
+        // Drift is judged within each replica: replicas differ by noise, not by drift.
+        let steady = runs.iter().all(|r| {
+            let temps: Vec<f64> = r
+                .bins
+                .iter()
+                .filter(|b| !b.warmup)
+                .map(|b| Moments::of(&[&b.bin], n, &flow).temperature())
+                .collect();
+            temps.is_empty() || stats::is_steady(&temps)
+        });
+        let residual: f64 = measured.iter().map(|b| b.energy_residual(&flow)).sum();
+        let scale: f64 = measured
+            .iter()
+            .map(|b| {
+                b.shear_work(&flow).abs()
+                    + b.dissipation(&flow)
+                    + (b.energy_end - b.energy_start).abs()
+            })
+            .sum();
+        let t = get("temperature");
+        let state = match (flow.shear, sc.drag_time) {
+            (0.0, _) => "equilibrium",
+            (_, Some(tau)) if get("collision_rate").mean * tau < 1.0 => "quenched",
+            _ => "ignited",
+        };
+        let extra = json!({
+            "temperature": t.mean,
+            "temperature_stderr": t.stderr,
+            "stress": matrix(&est.all.total()),
+            "stress_kinetic": matrix(&est.all.kinetic),
+            "stress_collisional": matrix(&est.all.collisional),
+            "stress_stderr": matrix(&est.stress_stderr).map(|r| r.map(finite_or_null)),
+            "pressure": get("pressure").mean,
+            "compressibility": get("compressibility").mean,
+            "compressibility_stderr": get("compressibility").stderr,
+            "collision_rate": get("collision_rate").mean,
+            "collision_rate_stderr": get("collision_rate").stderr,
+            "viscosity_ratio": finite_or_null(get("viscosity_ratio").mean),
+            "viscosity_ratio_stderr": finite_or_null(get("viscosity_ratio").stderr),
+            "n1": finite_or_null(get("n1").mean),
+            "n1_stderr": finite_or_null(get("n1").stderr),
+            "n2": finite_or_null(get("n2").mean),
+            "n2_stderr": finite_or_null(get("n2").stderr),
+            "energy_balance": finite_or_null(get("energy_balance").mean),
+            "energy_balance_stderr": finite_or_null(get("energy_balance").stderr),
+            "energy_identity_residual": if scale > 0.0 { residual / scale } else { 0.0 },
+            "steady": steady,
+            "state": state,
+            "blocks": est.blocks,
+        });
+        if let (Some(a), Some(b)) = (summary.as_object_mut(), extra.as_object()) {
+            a.extend(b.clone());
+        }
+    }
+    let mut timeseries = String::from(TIMESERIES_HEADER);
+    for b in runs.iter().flat_map(|r| &r.bins) {
+        timeseries.push_str(&report::timeseries_row(
+            if b.warmup { "warmup" } else { "measure" },
+            &b.bin,
+            n,
+            &flow,
+        ));
+    }
+    Outcome {
+        summary,
+        timeseries,
+    }
+}

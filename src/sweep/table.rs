@@ -1,0 +1,108 @@
+//! The sweep's CSV: one row per finished point.
+//!
+//! Columns: `label`, the varied fields as written, `replicas`, `seed`, `stokes`,
+//! `volume_fraction`, `particles`, `state`, `steady`, then every scalar of `summary.json` with its
+//! standard error (`COLUMNS`), the total stress components with theirs, the energy-identity
+//! residual, and the cost (`collisions`, `wall_seconds`).
+
+use serde_json::Value;
+
+use super::Sweep;
+
+/// Summary scalars written with their standard errors, as `name,name_stderr`.
+pub const COLUMNS: [&str; 7] = [
+    "temperature",
+    "viscosity_ratio",
+    "n1",
+    "n2",
+    "compressibility",
+    "collision_rate",
+    "energy_balance",
+];
+
+/// Stress components written, with their indices in the 3x3 `stress` array.
+const STRESS: [(&str, usize, usize); 4] = [
+    ("p_xx", 0, 0),
+    ("p_yy", 1, 1),
+    ("p_zz", 2, 2),
+    ("p_xy", 0, 1),
+];
+
+fn cell(v: &Value) -> String {
+    match v {
+        Value::Null => String::new(),
+        Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+/// The header: fixed columns around the sweep's varied fields.
+fn header(sweep: &Sweep) -> Vec<String> {
+    let mut h = vec!["label".to_owned()];
+    h.extend(sweep.varied.iter().cloned());
+    for c in [
+        "replicas",
+        "seed",
+        "stokes",
+        "volume_fraction",
+        "particles",
+        "state",
+        "steady",
+    ] {
+        h.push(c.to_owned());
+    }
+    for c in COLUMNS {
+        h.push(c.to_owned());
+        h.push(format!("{c}_stderr"));
+    }
+    for (c, _, _) in STRESS {
+        h.push(c.to_owned());
+        h.push(format!("{c}_stderr"));
+    }
+    for c in ["energy_identity_residual", "collisions", "wall_seconds"] {
+        h.push(c.to_owned());
+    }
+    h
+}
+
+/// One point's row, in [`header`]'s order.
+pub fn row(sweep: &Sweep, point: usize, summary: &Value) -> Vec<String> {
+    let p = &sweep.points[point];
+    let mut r = vec![p.label.clone()];
+    for field in &sweep.varied {
+        let written = p.changes.iter().find(|(f, _)| f == field);
+        r.push(written.map(|(_, v)| v.clone()).unwrap_or_default());
+    }
+    r.push(sweep.replicas.to_string());
+    r.push(p.scenario.seed.to_string());
+    r.push(cell(&summary["stokes"]));
+    r.push(p.scenario.volume_fraction.to_string());
+    r.push(p.scenario.particles.to_string());
+    r.push(cell(&summary["state"]));
+    r.push(cell(&summary["steady"]));
+    for c in COLUMNS {
+        r.push(cell(&summary[c]));
+        r.push(cell(&summary[format!("{c}_stderr")]));
+    }
+    for (_, i, j) in STRESS {
+        r.push(cell(&summary["stress"][i][j]));
+        r.push(cell(&summary["stress_stderr"][i][j]));
+    }
+    for c in ["energy_identity_residual", "collisions", "wall_seconds"] {
+        r.push(cell(&summary[c]));
+    }
+    r
+}
+
+/// The whole CSV for the finished points `(index, summary)`.
+pub fn csv(sweep: &Sweep, finished: &[(usize, Value)]) -> String {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(header(sweep))
+        .expect("writing to memory cannot fail");
+    for (p, s) in finished {
+        w.write_record(row(sweep, *p, s))
+            .expect("writing to memory cannot fail");
+    }
+    String::from_utf8(w.into_inner().expect("writing to memory cannot fail"))
+        .expect("CSV of UTF-8 fields is UTF-8")
+}
