@@ -213,3 +213,40 @@ fn interrupt_leaves_a_partial_summary() {
         "nothing measured: {summary}"
     );
 }
+
+#[test]
+fn theory_prints_a_table() {
+    let o = shearbox(&["theory", "ignited", "--st", "5:10:6", "--csv"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = String::from_utf8(o.stdout).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(&header[..6], ["St", "phi", "Theta", "T", "N1", "N2"]);
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 6);
+    // St = 10 (PHYSICS.md section 8): Theta = 0.87158, N1 = 0.1932, N2 = -0.01203.
+    let last = &rows[5];
+    assert_eq!((last[0], last[1]), (10.0, 0.01));
+    assert!((last[2] - 0.87158).abs() < 5e-6 && (last[4] - 0.1932).abs() < 5e-5);
+    assert!((last[5] + 0.01203).abs() < 5e-6);
+}
+
+#[test]
+fn theory_refuses_a_bad_range() {
+    let out = scratch("theory-range");
+    for (args, needle) in [
+        (&["theory", "ignited", "--st", "5:50:x"][..], "5:50:x"),
+        (
+            &["theory", "roots", "--phi", "0:1e-1:log30"][..],
+            "0:1e-1:log30",
+        ),
+        (&["theory", "roots", "--phi", "2"][..], "phi"),
+        (&["theory", "critical", "--st", "10"][..], "--st"),
+    ] {
+        let o = shearbox(args);
+        refused(&o, needle, &out);
+        assert!(o.stdout.is_empty(), "half a table was printed");
+    }
+}

@@ -142,10 +142,11 @@ mod tests {
 
     #[test]
     fn close_pair_is_not_merged() {
-        let p = mul(&[-2.0, 1.0], &[-(2.0 + 1e-9), 1.0]);
+        // Roots 1e-6 apart: rounding in p (~1e-15) moves each by ~1e-15 / |p'| = 1e-9.
+        let p = mul(&[-2.0, 1.0], &[-(2.0 + 1e-6), 1.0]);
         let r = positive_roots(&p);
         assert_eq!(r.len(), 2, "{r:?}");
-        assert!((r[1] - r[0] - 1e-9).abs() < 1e-15);
+        assert!((r[1] - r[0] - 1e-6).abs() < 1e-8, "{r:?}");
     }
 
     #[test]
