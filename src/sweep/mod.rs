@@ -152,7 +152,7 @@ pub enum SweepError {
     },
     /// The base scenario is wrong.
     #[error("{0}")]
-    Base(ScenarioError),
+    Base(Box<ScenarioError>),
     /// A point's changes make a wrong scenario.
     #[error("{path}: point {index} ({changes}): {source}")]
     Point {
@@ -163,7 +163,7 @@ pub enum SweepError {
         /// The point's changes.
         changes: String,
         /// What is wrong.
-        source: ScenarioError,
+        source: Box<ScenarioError>,
     },
     /// A ramp varies a field that a continuation cannot change.
     #[error(
@@ -213,7 +213,7 @@ impl Sweep {
                 varied.push(field.clone());
             }
         }
-        Scenario::from_ron_with(&base, origin, &[]).map_err(SweepError::Base)?;
+        Scenario::from_ron_with(&base, origin, &[]).map_err(|e| SweepError::Base(Box::new(e)))?;
         let mut points = Vec::with_capacity(combos.len());
         for (index, changes) in combos.into_iter().enumerate() {
             let overrides: Vec<String> = changes.iter().map(|(f, v)| format!("{f}={v}")).collect();
@@ -223,7 +223,7 @@ impl Sweep {
                         path: origin.to_owned(),
                         index,
                         changes: overrides.join(", "),
-                        source,
+                        source: Box::new(source),
                     }
                 })?;
             if file.start == Start::Theory {

@@ -3,11 +3,13 @@
 //! Columns: `label`, the varied fields as written, `replicas`, `seed`, `stokes`,
 //! `volume_fraction`, `particles`, `state`, `steady`, then every scalar of `summary.json` with its
 //! standard error (`COLUMNS`), the total stress components with theirs, the energy-identity
-//! residual, and the cost (`collisions`, `wall_seconds`).
+//! residual, the cost (`collisions`, `wall_seconds`), and the ignited moment theory at the point
+//! (`theory_*`, re-derived coefficients, PHYSICS.md §8; empty where that state does not exist).
 
 use serde_json::Value;
 
 use super::Sweep;
+use crate::theory::{Coefficients, ignited};
 
 /// Summary scalars written with their standard errors, as `name,name_stderr`.
 pub const COLUMNS: [&str; 7] = [
@@ -62,8 +64,19 @@ fn header(sweep: &Sweep) -> Vec<String> {
     for c in ["energy_identity_residual", "collisions", "wall_seconds"] {
         h.push(c.to_owned());
     }
+    for c in THEORY {
+        h.push(c.to_owned());
+    }
     h
 }
+
+/// The ignited moment theory at the point (re-derived coefficients), where it exists.
+const THEORY: [&str; 4] = [
+    "theory_temperature",
+    "theory_viscosity_ratio",
+    "theory_n1",
+    "theory_n2",
+];
 
 /// One point's row, in [`header`]'s order.
 pub fn row(sweep: &Sweep, point: usize, summary: &Value) -> Vec<String> {
@@ -90,6 +103,16 @@ pub fn row(sweep: &Sweep, point: usize, summary: &Value) -> Vec<String> {
     }
     for c in ["energy_identity_residual", "collisions", "wall_seconds"] {
         r.push(cell(&summary[c]));
+    }
+    let sc = &p.scenario;
+    let theory = sc
+        .stokes()
+        .and_then(|st| ignited::state(st, sc.volume_fraction, Coefficients::Rederived).ok());
+    match theory {
+        Some(t) => {
+            r.extend([t.t * sc.shear_rate.powi(2), t.theta, t.n1, t.n2].map(|v| v.to_string()))
+        }
+        None => r.extend(THEORY.map(|_| String::new())),
     }
     r
 }

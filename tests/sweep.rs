@@ -1,0 +1,223 @@
+//! `shearbox sweep` and `shearbox plot` as a user meets them: points run and are reduced, replicas
+//! combine, a ramp continues from the previous state, a rerun skips finished work, Ctrl-C keeps
+//! finished points, and bad sweep files get one line and exit code 2.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use shearbox::run;
+use shearbox::scenario::Scenario;
+
+fn shearbox(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_shearbox"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("binary runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("shearbox-sweep-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+const BASE: &str = "base: (method: MD, particles: 120, volume_fraction: 0.01, shear_rate: 1.0,
+    drag_time: Some(10.0), initial_temperature: 3000.0, seed: 3, warmup: 1.0, measure: 4.0)";
+
+fn sweep_file(dir: &Path, rest: &str) -> PathBuf {
+    let p = dir.join("sweep.ron");
+    std::fs::write(&p, format!("Sweep(\n{BASE},\n{rest})\n")).unwrap();
+    p
+}
+
+fn run(file: &Path, out: &Path) -> Output {
+    shearbox(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ])
+}
+
+#[test]
+fn a_sweep_reduces_replicas_writes_csv_and_figures_and_resumes() {
+    let dir = scratch("grid");
+    let file = sweep_file(
+        &dir,
+        r#"grid: { "drag_time": [8.0, 16.0] }, start: Theory, replicas: 2"#,
+    );
+    let out = dir.join("out");
+    let o = run(&file, &out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("2 of 2 points finished (4 runs now, 0 found done)"));
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 3, "{csv}");
+    let header: Vec<&str> = lines[0].split(',').collect();
+    for col in [
+        "drag_time",
+        "stokes",
+        "viscosity_ratio",
+        "viscosity_ratio_stderr",
+        "n1",
+        "n2",
+    ] {
+        assert!(header.contains(&col), "no {col} in {header:?}");
+    }
+    for ext in ["png", "svg"] {
+        for fig in ["fig1", "fig2"] {
+            let f = out.join(format!("{fig}.{ext}"));
+            assert!(std::fs::metadata(&f).unwrap().len() > 1000, "{f:?}");
+        }
+    }
+    // The point's summary is its two replicas reduced together.
+    let point = out.join("points/001_drag_time=16.0");
+    let s = json(&point.join("summary.json"));
+    let r0 = json(&point.join("replica-0.json"));
+    let r1 = json(&point.join("replica-1.json"));
+    assert_eq!(s["seeds"], serde_json::json!([3, 4]));
+    let collisions =
+        |r: &serde_json::Value| r["measurement"]["counters"]["collisions"].as_u64().unwrap();
+    assert_eq!(
+        s["collisions"].as_u64().unwrap(),
+        collisions(&r0) + collisions(&r1)
+    );
+    // Started at the theory's ignited temperature for St = 16, not the base's 3000.
+    let t0 = r0["scenario"]["initial_temperature"].as_f64().unwrap();
+    assert!(t0 > 8000.0 && t0 < 9500.0, "{t0}");
+
+    let again = run(&file, &out);
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert!(
+        stderr(&again).contains("(0 runs now, 4 found done)"),
+        "{}",
+        stderr(&again)
+    );
+    assert_eq!(std::fs::read_to_string(out.join("sweep.csv")).unwrap(), csv);
+
+    // Changing a point's scenario reruns that point only.
+    let file = sweep_file(
+        &dir,
+        r#"grid: { "drag_time": [8.0, 17.0] }, start: Theory, replicas: 2"#,
+    );
+    let changed = run(&file, &out);
+    assert!(
+        stderr(&changed).contains("(2 runs now, 2 found done)"),
+        "{}",
+        stderr(&changed)
+    );
+}
+
+#[test]
+fn a_ramp_continues_each_point_from_the_previous_state() {
+    let dir = scratch("ramp");
+    let file = sweep_file(&dir, r#"grid: { "drag_time": [12.0, 9.0] }, mode: Ramp"#);
+    let out = dir.join("out");
+    let o = run(&file, &out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let first = json(&out.join("points/000_drag_time=12.0/replica-0.json"));
+    let second = json(&out.join("points/001_drag_time=9.0/replica-0.json"));
+    let end = first["measurement"]["end"].as_f64().unwrap();
+    assert_eq!(second["measurement"]["start"].as_f64().unwrap(), end);
+    // Continuing the first point's final state under the second point's scenario reproduces the
+    // second point's measurement bit for bit.
+    let state: run::FinalState = serde_json::from_value(first["final_state"].clone()).unwrap();
+    let sc: Scenario = serde_json::from_value(second["scenario"].clone()).unwrap();
+    let mut sim = run::build_from(&sc, &state).unwrap();
+    let m = run::measure(&sc, &mut sim, &run::Control::default()).unwrap();
+    let stored: run::Measurement = serde_json::from_value(second["measurement"].clone()).unwrap();
+    assert_eq!(m.bins, stored.bins);
+    assert_eq!(m.counters, stored.counters);
+    assert_eq!(
+        stored.end,
+        end + 5.0,
+        "warmup + measure after the first point"
+    );
+}
+
+#[test]
+fn bad_sweeps_get_one_line_and_exit_code_2() {
+    let dir = scratch("bad");
+    for (rest, needle) in [
+        (r#"grid: { "drag_time": [] }"#, "empty"),
+        (r#"grid: { "drag_tme": [5.0] }"#, "drag_tme"),
+        (r#"grid: { "particles": [2.5] }"#, "particles"),
+        (r#"points: []"#, "no points"),
+        (r#"grid: { "seed": [1] }, mode: Rmp"#, "Rmp"),
+    ] {
+        let file = sweep_file(&dir, rest);
+        let out = dir.join("out");
+        let o = run(&file, &out);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{rest}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{rest}: {err}");
+        assert!(err.contains(needle), "{rest}: {needle:?} not in {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(!out.exists(), "{rest}: output written");
+    }
+    let o = shearbox(&["plot", dir.join("nowhere").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("sweep.csv"), "{}", stderr(&o));
+}
+
+#[test]
+fn interrupt_keeps_finished_points_and_a_rerun_finishes() {
+    let dir = scratch("interrupt");
+    // One quick point and one that cannot finish before the interrupt.
+    let file = sweep_file(
+        &dir,
+        r#"points: [{ "measure": 1.0 }, { "measure": 100000.0 }]"#,
+    );
+    let out = dir.join("out");
+    let child = Command::new(env!("CARGO_BIN_EXE_shearbox"))
+        .args([
+            "sweep",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("1 of 2 points finished"),
+        "{}",
+        stderr(&o)
+    );
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 2, "{csv}");
+    assert!(
+        !out.join("points/001_measure=100000.0/replica-0.json")
+            .exists()
+    );
+    // Shorten the long point and rerun: the finished one is skipped.
+    let file = sweep_file(&dir, r#"points: [{ "measure": 1.0 }, { "measure": 2.0 }]"#);
+    let o = run(&file, &out);
+    assert!(
+        stderr(&o).contains("(1 runs now, 1 found done)"),
+        "{}",
+        stderr(&o)
+    );
+}
