@@ -11,6 +11,7 @@ use plotters::chart::SeriesLabelPosition;
 use plotters::style::RGBColor;
 
 use crate::plot::{self, Curve, Marks, Panel, PlotError};
+use crate::report::write_atomic;
 use crate::theory::{Coefficients, ignited};
 
 /// A sweep point as read from `sweep.csv`.
@@ -165,8 +166,8 @@ fn marks(
 }
 
 /// Render figures 1 and 2 of the sweep whose `sweep.csv` is in `sweep_dir` into `out`
-/// (`fig1.png`, `fig1.svg`, `fig2.png`, `fig2.svg`); the theory lines are at the first point's
-/// volume fraction.
+/// (`fig1.png`, `fig1.svg`, `fig2.png`, `fig2.svg`) with their numbers as a Markdown table
+/// (`fig1-2.md`); the theory is at the first point's volume fraction.
 pub fn rheology(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
     let csv_path = sweep_dir.join("sweep.csv");
     let rows = read_rows(&csv_path)?;
@@ -298,5 +299,107 @@ pub fn rheology(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureErro
             }));
     }
     files.extend(plot::render(&[n1, n2], &out.join("fig2"))?);
+    let table = out.join("fig1-2.md");
+    write_atomic(&table, markdown_table(&with_st, phi).as_bytes()).map_err(|reason| {
+        PlotError::Write {
+            path: table.display().to_string(),
+            reason,
+        }
+    })?;
+    files.push(table);
     Ok(files)
+}
+
+/// `mean ± stderr` with the stderr to two significant digits and the mean to match.
+fn pm((mean, err): (f64, f64)) -> String {
+    if !mean.is_finite() {
+        return "–".to_owned();
+    }
+    if !(err.is_finite() && err > 0.0) {
+        return format!("{mean:.4}");
+    }
+    let digits = (1 - err.log10().floor() as i32).max(0) as usize;
+    format!("{mean:.digits$} ± {err:.digits$}")
+}
+
+/// The README's table: St | MD `mu_p/mu_p*` | theory | MD `N1` | theory | MD `N2` | theory
+/// (re-derived) | state, one row per point in St order.
+pub fn markdown_table(rows: &[&Row], phi: f64) -> String {
+    let mut sorted = rows.to_vec();
+    sorted.sort_by(|a, b| a.stokes.total_cmp(&b.stokes));
+    let mut s = String::from(
+        "| St | MD mu_p/mu_p* | theory | MD N1 | theory | MD N2 | theory | state |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in sorted {
+        let theory = ignited::state(r.stokes, phi, Coefficients::Rederived).ok();
+        let th = |f: fn(&ignited::IgnitedState) -> f64| {
+            theory
+                .as_ref()
+                .map_or("–".to_owned(), |t| format!("{:.4}", f(t)))
+        };
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            r.stokes,
+            pm(r.viscosity_ratio),
+            th(|t| t.theta),
+            pm(r.n1),
+            th(|t| t.n1),
+            pm(r.n2),
+            th(|t| t.n2),
+            r.state
+        ));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn values_carry_two_significant_digits_of_their_error() {
+        assert_eq!(pm((0.88712, 0.00312)), "0.8871 ± 0.0031");
+        assert_eq!(pm((0.18303, 0.0021)), "0.1830 ± 0.0021");
+        assert_eq!(pm((12.5, 0.37)), "12.50 ± 0.37");
+        assert_eq!(pm((f64::NAN, 0.1)), "–");
+    }
+
+    #[test]
+    fn the_table_puts_theory_beside_each_point_in_st_order() {
+        let row = |stokes: f64, state: &str| Row {
+            stokes,
+            volume_fraction: 0.01,
+            state: state.to_owned(),
+            viscosity_ratio: (0.9, 0.01),
+            n1: (0.2, 0.01),
+            n2: (-0.01, 0.005),
+        };
+        let (a, b) = (row(10.0, "ignited"), row(4.0, "quenched"));
+        let t = markdown_table(&[&a, &b], 0.01);
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines.len(), 4);
+        assert!(
+            lines[2].starts_with("| 4 |") && lines[2].contains("| – |"),
+            "{t}"
+        );
+        // PHYSICS.md §8 at St = 10: Theta = 0.87158, N1 = 0.1932, N2 = -0.01203.
+        assert!(
+            lines[3].contains("| 0.8716 |") && lines[3].contains("| 0.1932 |"),
+            "{t}"
+        );
+        assert!(
+            lines[3].contains("| -0.0120 |") && lines[3].ends_with("ignited |"),
+            "{t}"
+        );
+    }
+
+    #[test]
+    fn a_csv_without_the_columns_is_refused_by_name() {
+        let dir = std::env::temp_dir().join(format!("shearbox-fig-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("sweep.csv");
+        std::fs::write(&path, "label,stokes\na,5\n").unwrap();
+        let e = read_rows(&path).unwrap_err().to_string();
+        assert!(e.contains("state") && e.contains("sweep.csv"), "{e}");
+    }
 }

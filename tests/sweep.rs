@@ -221,3 +221,25 @@ fn interrupt_keeps_finished_points_and_a_rerun_finishes() {
         stderr(&o)
     );
 }
+
+#[test]
+fn the_figure_sweep_is_valid_and_covers_the_papers_stokes_numbers() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fig1-2.ron");
+    let s = shearbox::sweep::Sweep::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let st: Vec<f64> = s
+        .points
+        .iter()
+        .map(|p| p.scenario.stokes().unwrap())
+        .collect();
+    assert_eq!(st, [5.0, 5.5, 6.0, 7.0, 8.0, 10.0, 15.0, 20.0, 30.0, 50.0]);
+    for p in &s.points {
+        assert_eq!(p.scenario.volume_fraction, 0.01);
+        let theory = shearbox::theory::ignited::state(
+            p.scenario.stokes().unwrap(),
+            0.01,
+            shearbox::theory::Coefficients::Rederived,
+        )
+        .unwrap();
+        assert_eq!(p.scenario.initial_temperature, theory.t, "{}", p.label);
+    }
+}
