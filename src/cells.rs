@@ -22,16 +22,46 @@ use crate::trajectory::{Drag, Flow};
 /// End of a cell's member list.
 const NIL: u32 = u32::MAX;
 
-/// A neighbour cell of some cell, with the image it is seen through.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A run of neighbour cells, consecutive in flat order, all seen through one image.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Neighbour {
-    /// Flat index of the neighbour cell.
-    pub cell: usize,
-    /// Image `(nx, ny, nz)` through which its particles are seen; `nx` is meaningless when
+    /// Flat index of the first cell.
+    pub first: u32,
+    /// Flat index one past the last cell.
+    pub end: u32,
+    /// Image `(nx, ny, nz)` through which their particles are seen; `nx` is meaningless when
     /// `any_x_image` is set.
     pub image: [i32; 3],
     /// Across a sliding y face: every x-image must be considered by the predictor.
     pub any_x_image: bool,
+}
+
+/// Most runs a neighbourhood can have: nine x-rows of up to three runs each (three only when
+/// the grid is one cell wide in x, where every neighbour is the cell itself through an image).
+const MAX_RUNS: usize = 27;
+
+/// The neighbourhood of a cell as runs of cells, in visiting order.
+///
+/// A fixed array reused from scan to scan: filling it is a handful of stores, and the scan then
+/// walks the cells in one tight loop rather than a call per cell.
+#[derive(Debug, Clone, Default)]
+pub struct Neighbourhood {
+    len: usize,
+    runs: [Neighbour; MAX_RUNS],
+}
+
+impl Neighbourhood {
+    /// The runs, in visiting order.
+    #[inline]
+    pub fn runs(&self) -> &[Neighbour] {
+        &self.runs[..self.len]
+    }
+
+    #[inline]
+    fn push(&mut self, run: Neighbour) {
+        self.runs[self.len] = run;
+        self.len += 1;
+    }
 }
 
 /// Where a particle leaves its cell next.
@@ -71,6 +101,10 @@ impl Grid {
     /// Grid of `n` cells per axis over `bx` for `particles` particles. Cells must be at least
     /// one diameter wide; the caller chooses `n` (see [`Grid::cells_for`]).
     pub fn new(bx: &SlidingBrick, n: [usize; 3], particles: usize) -> Self {
+        assert!(
+            u32::try_from(n[0] * n[1] * n[2]).is_ok(),
+            "cell indices are stored as u32"
+        );
         let width = Vec3::new(
             bx.l.x / n[0] as f64,
             bx.l.y / n[1] as f64,
@@ -181,46 +215,67 @@ impl Grid {
         }
     }
 
-    /// Visit every neighbour of cell `c` (itself included) once per image.
-    pub fn neighbours(&self, c: usize, visit: impl FnMut(Neighbour)) {
-        self.visit(c, None, visit);
+    /// Every neighbour of cell `c` (itself included), once per image, as runs of cells in
+    /// visiting order, into `out` (its previous content is dropped).
+    pub fn neighbours(&self, c: usize, out: &mut Neighbourhood) {
+        self.collect(c, None, out);
     }
 
-    /// Visit the neighbours that cell `c` has and the cell it was entered from, across its face
+    /// The neighbours that cell `c` has and the cell it was entered from, across its face
     /// `(axis, -dir)`, does not: the layer at offset `dir` along `axis` (for x, the sliding x-rows
-    /// are shared and skipped). Requires three or more cells a side.
-    pub fn new_neighbours(&self, c: usize, axis: u8, dir: i8, visit: impl FnMut(Neighbour)) {
-        self.visit(c, Some((axis, dir as i64)), visit);
+    /// are shared and skipped). Requires three or more cells a side. Output as for
+    /// [`Grid::neighbours`].
+    pub fn new_neighbours(&self, c: usize, axis: u8, dir: i8, out: &mut Neighbourhood) {
+        self.collect(c, Some((axis, dir as i64)), out);
     }
 
-    fn visit(&self, c: usize, only: Option<(u8, i64)>, mut visit: impl FnMut(Neighbour)) {
-        let [ix, iy, iz] = self.coords(c).map(|v| v as i64);
-        let n = self.n.map(|v| v as i64);
-        let range = |axis: u8| match only {
-            Some((a, d)) if a == axis => d..=d,
-            _ => -1..=1,
+    fn collect(&self, c: usize, only: Option<(u8, i64)>, out: &mut Neighbourhood) {
+        out.len = 0;
+        let k = self.coords(c);
+        // First offset and number of offsets taken along each axis.
+        let span = |axis: u8| match only {
+            Some((a, d)) if a == axis => (d, 1),
+            _ => (-1, 3),
         };
-        for oz in range(2) {
-            let (jz, nz) = wrap_index(iz + oz, n[2]);
-            for oy in range(1) {
-                let (jy, ny) = wrap_index(iy + oy, n[1]);
+        let wrap = |axis: usize, o: i64| wrap_index(k[axis] as i64 + o, self.n[axis] as i64);
+        // The x part is the same for every row: consecutive cells seen through the same x-image
+        // share a run `(first, end, nx)`.
+        let mut runs = [(0u32, 0u32, 0i32); 3];
+        let mut nruns = 0;
+        let (x0, xs) = span(0);
+        for o in x0..x0 + xs {
+            let (jx, nx) = wrap(0, o);
+            let jx = jx as u32;
+            if nruns > 0 && runs[nruns - 1].2 == nx && runs[nruns - 1].1 == jx {
+                runs[nruns - 1].1 += 1;
+            } else {
+                runs[nruns] = (jx, jx + 1, nx);
+                nruns += 1;
+            }
+        }
+        let skip_sliding = only.is_some_and(|(a, _)| a == 0);
+        let (z0, zs) = span(2);
+        let (y0, ys) = span(1);
+        for oz in z0..z0 + zs {
+            let (jz, nz) = wrap(2, oz);
+            for oy in y0..y0 + ys {
+                let (jy, ny) = wrap(1, oy);
+                let row = self.flat([0, jy, jz]) as u32;
                 if ny != 0 && self.sliding {
-                    if only.is_some_and(|(a, _)| a == 0) {
-                        continue;
-                    }
-                    for jx in 0..n[0] {
-                        visit(Neighbour {
-                            cell: self.flat([jx as usize, jy, jz]),
+                    if !skip_sliding {
+                        out.push(Neighbour {
+                            first: row,
+                            end: row + self.n[0] as u32,
                             image: [0, ny, nz],
                             any_x_image: true,
                         });
                     }
                     continue;
                 }
-                for ox in range(0) {
-                    let (jx, nx) = wrap_index(ix + ox, n[0]);
-                    visit(Neighbour {
-                        cell: self.flat([jx, jy, jz]),
+                for &(from, to, nx) in &runs[..nruns] {
+                    out.push(Neighbour {
+                        first: row + from,
+                        end: row + to,
                         image: [nx, ny, nz],
                         any_x_image: false,
                     });
@@ -335,10 +390,16 @@ impl Iterator for Members<'_> {
     }
 }
 
-/// Index wrapped into `[0, n)` and the image it wrapped through.
+/// Index `i` in `[-1, n]` wrapped into `[0, n)`, and the image it wrapped through.
 #[inline]
 fn wrap_index(i: i64, n: i64) -> (usize, i32) {
-    (i.rem_euclid(n) as usize, i.div_euclid(n) as i32)
+    if i < 0 {
+        ((i + n) as usize, -1)
+    } else if i >= n {
+        ((i - n) as usize, 1)
+    } else {
+        (i as usize, 0)
+    }
 }
 
 /// Time for a monotone coordinate with peculiar velocity `v` (no shear advection) to travel

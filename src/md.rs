@@ -19,10 +19,10 @@
 
 use crate::Vec3;
 use crate::boundary::SlidingBrick;
-use crate::cells::{Exit, Grid, Neighbour};
+use crate::cells::{Exit, Grid, Neighbourhood};
 use crate::collision::{approach_speed, collide};
 use crate::observe::{Bin, Observer};
-use crate::predict::{Contact, contact, contact_any_x_image, line_within};
+use crate::predict::{Contact, contact, contact_any_x_image, line_within, line_within_any_x_image};
 use crate::scheduler::{Calendar, DefaultCalendar};
 use crate::trajectory::{Drag, Flow};
 
@@ -161,6 +161,8 @@ pub struct Simulation {
     horizon: f64,
     observer: Observer,
     counters: Counters,
+    /// Buffer for the neighbourhood of the cell being scanned.
+    hood: Neighbourhood,
 }
 
 impl Simulation {
@@ -200,6 +202,7 @@ impl Simulation {
             horizon,
             observer: Observer::new(setup.flow, t0, energy),
             counters: Counters::default(),
+            hood: Neighbourhood::default(),
         };
         for p in 0..n {
             sim.predict_full(p);
@@ -419,9 +422,15 @@ impl Simulation {
         let vp = setup.flow.lab_velocity(&rp, &cp);
         let mut plan = self.plans[p];
         let delta = setup.bx.offset(t);
-        let visit = |nb: Neighbour| {
+        let cell = grid.cell_of(p);
+        let hood = &mut self.hood;
+        match entered {
+            Some((axis, dir)) => grid.new_neighbours(cell, axis, dir, hood),
+            None => grid.neighbours(cell, hood),
+        }
+        for nb in hood.runs() {
             let shift = setup.bx.image_at_offset(nb.image, delta);
-            for q in grid.members(nb.cell) {
+            for q in (nb.first..nb.end).flat_map(|c| grid.members(c as usize)) {
                 if q == p {
                     continue;
                 }
@@ -431,24 +440,30 @@ impl Simulation {
                 }
                 let other = &particles[q];
                 let (w, age) = (end - t, t - other.t);
-                if !nb.any_x_image {
-                    // Screen on straight lines from the stored states before paying for exact
-                    // flights: each path departs from its tangent line by at most
-                    // max|acceleration| s^2 / 2, and the acceleration is -C/tau.
-                    let vq = setup.flow.lab_velocity(&other.r, &other.c);
-                    let line = rp - other.r - age * vq - shift;
-                    // Straight paths need no slack; and windows are unbounded there without shear,
-                    // where the product below would be 0 * inf.
-                    let slack = if setup.flow.drag == Drag::None {
-                        0.0
-                    } else {
-                        let span = age + w;
-                        0.5 * (setup.flow.acceleration_bound(&cp, w) * w * w
-                            + setup.flow.acceleration_bound(&other.c, span) * span * span)
-                    };
-                    if !line_within(&line, &(vp - vq), setup.sigma + slack, w) {
-                        continue;
-                    }
+                // Screen on straight lines from the stored states before paying for exact
+                // flights: each path departs from its tangent line by at most
+                // max|acceleration| s^2 / 2, and the acceleration is -C/tau.
+                let vq = setup.flow.lab_velocity(&other.r, &other.c);
+                let line = rp - other.r - age * vq - shift;
+                // An image across a sliding face moves gamma * Ly faster in x than q itself.
+                let dv = vp - vq - Vec3::new(setup.flow.shear * shift.y, 0.0, 0.0);
+                // Straight paths need no slack; and windows are unbounded there without shear,
+                // where the product below would be 0 * inf.
+                let slack = if setup.flow.drag == Drag::None {
+                    0.0
+                } else {
+                    let span = age + w;
+                    0.5 * (setup.flow.acceleration_bound(&cp, w) * w * w
+                        + setup.flow.acceleration_bound(&other.c, span) * span * span)
+                };
+                let reach = setup.sigma + slack;
+                let near = if nb.any_x_image {
+                    line_within_any_x_image(&line, &dv, reach, w, setup.bx.l.x)
+                } else {
+                    line_within(&line, &dv, reach, w)
+                };
+                if !near {
+                    continue;
                 }
                 let (rq, cq) = setup.flow.advance(&other.r, &other.c, age);
                 let dr = rp - rq - shift;
@@ -473,11 +488,6 @@ impl Simulation {
                     Contact::None => {}
                 }
             }
-        };
-        let cell = grid.cell_of(p);
-        match entered {
-            Some((axis, dir)) => grid.new_neighbours(cell, axis, dir, visit),
-            None => grid.neighbours(cell, visit),
         }
         self.plans[p] = plan;
     }

@@ -176,6 +176,18 @@ pub fn line_within(r: &Vec3, v: &Vec3, reach: f64, window: f64) -> bool {
     (r + s * v).norm_squared() <= r2
 }
 
+/// Whether the segment `r - n lx e_x + s v`, `s` in `[0, window]`, comes within `reach` of the
+/// origin for some x-image `n`: [`line_within`] for a pair across the sliding faces, whose
+/// x-image is not fixed over the window.
+#[inline]
+pub fn line_within_any_x_image(r: &Vec3, v: &Vec3, reach: f64, window: f64, lx: f64) -> bool {
+    // Only images whose x-separation comes within `reach` somewhere on the segment.
+    let end = r.x + window * v.x;
+    let lo = ((r.x.min(end) - reach) / lx).ceil() as i64;
+    let hi = ((r.x.max(end) + reach) / lx).floor() as i64;
+    (lo..=hi).any(|n| line_within(&Vec3::new(r.x - n as f64 * lx, r.y, r.z), v, reach, window))
+}
+
 /// First `s >= 0` with `|r + s v|^2 = sigma2` while approaching (`None` if it never happens).
 #[inline]
 fn line_contact(r: &Vec3, v: &Vec3, sigma2: f64) -> Option<f64> {
