@@ -29,6 +29,8 @@ pub struct Row {
     pub n1: (f64, f64),
     /// `(mean, stderr)` of `N2`.
     pub n2: (f64, f64),
+    /// `(mean, stderr)` of drag dissipation over shear work (1 in a steady state).
+    pub energy_balance: (f64, f64),
 }
 
 /// Why figures cannot be made.
@@ -92,6 +94,8 @@ pub fn read_rows(csv_path: &Path) -> Result<Vec<Row>, FigureError> {
         "n2",
         "n2_stderr",
         "volume_fraction",
+        "energy_balance",
+        "energy_balance_stderr",
     ];
     let idx: Vec<usize> = names.iter().map(|n| column(n)).collect::<Result<_, _>>()?;
     let mut rows = Vec::new();
@@ -118,6 +122,7 @@ pub fn read_rows(csv_path: &Path) -> Result<Vec<Row>, FigureError> {
             n1: (num(4)?, num(5)?),
             n2: (num(6)?, num(7)?),
             volume_fraction: num(8)?,
+            energy_balance: (num(9)?, num(10)?),
         });
     }
     Ok(rows)
@@ -323,12 +328,12 @@ fn pm((mean, err): (f64, f64)) -> String {
 }
 
 /// The README's table: St | MD `mu_p/mu_p*` | theory | MD `N1` | theory | MD `N2` | theory
-/// (re-derived) | state, one row per point in St order.
+/// (re-derived) | state | energy balance, one row per point in St order.
 pub fn markdown_table(rows: &[&Row], phi: f64) -> String {
     let mut sorted = rows.to_vec();
     sorted.sort_by(|a, b| a.stokes.total_cmp(&b.stokes));
     let mut s = String::from(
-        "| St | MD mu_p/mu_p* | theory | MD N1 | theory | MD N2 | theory | state |\n|---|---|---|---|---|---|---|---|\n",
+        "| St | MD mu_p/mu_p* | theory | MD N1 | theory | MD N2 | theory | state | energy balance |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in sorted {
         let theory = ignited::state(r.stokes, phi, Coefficients::Rederived).ok();
@@ -338,7 +343,7 @@ pub fn markdown_table(rows: &[&Row], phi: f64) -> String {
                 .map_or("–".to_owned(), |t| format!("{:.4}", f(t)))
         };
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.stokes,
             pm(r.viscosity_ratio),
             th(|t| t.theta),
@@ -346,7 +351,8 @@ pub fn markdown_table(rows: &[&Row], phi: f64) -> String {
             th(|t| t.n1),
             pm(r.n2),
             th(|t| t.n2),
-            r.state
+            r.state,
+            pm(r.energy_balance)
         ));
     }
     s
@@ -373,6 +379,7 @@ mod tests {
             viscosity_ratio: (0.9, 0.01),
             n1: (0.2, 0.01),
             n2: (-0.01, 0.005),
+            energy_balance: (1.001, 0.002),
         };
         let (a, b) = (row(10.0, "ignited"), row(4.0, "quenched"));
         let t = markdown_table(&[&a, &b], 0.01);

@@ -92,7 +92,8 @@ pub fn contact(flow: &Flow, dr0: &Vec3, dc0: &Vec3, sigma: f64, window: f64) -> 
             _ => Contact::None,
         },
         Drag::Linear { tau } => {
-            let Some(t_lo) = nearly_ballistic_bound(flow, tau, dr0, dc0, sigma, window) else {
+            let Some((t_lo, t_hi)) = nearly_ballistic_bound(flow, tau, dr0, dc0, sigma, window)
+            else {
                 return Contact::None;
             };
             let rate = 2.0 / tau;
@@ -114,7 +115,7 @@ pub fn contact(flow: &Flow, dr0: &Vec3, dc0: &Vec3, sigma: f64, window: f64) -> 
                     }
                 },
                 t_lo,
-                window,
+                t_hi,
             );
             match root {
                 Root::At(t) => Contact::At(t),
@@ -125,14 +126,16 @@ pub fn contact(flow: &Flow, dr0: &Vec3, dc0: &Vec3, sigma: f64, window: f64) -> 
     }
 }
 
-/// Earliest time the pair could touch, from the straight line `dr0 + t dv0` (`None`: never in
-/// the window).
+/// The part `[t_lo, t_hi]` of the window in which the pair could touch, from the straight line
+/// `dr0 + t dv0` (`None`: never in the window).
 ///
 /// The relative acceleration is exactly `-dC/tau` (the drag law; the shear terms cancel), so
-/// `|dr(t) - dr0 - t dv0| <= E = max|dC| window^2 / (2 tau)`: contact needs the line within
-/// `sigma + E`. Over the short windows of a dense event stream `E` is a small fraction of `sigma`,
-/// which rejects most candidate pairs without a single exponential and starts the safe steps
-/// close to the root.
+/// `|dr(t) - dr0 - t dv0| <= E = max|dC| window^2 / (2 tau)` on the whole window: contact needs
+/// the line within `sigma + E`, which it is only between the two roots of `|dr0 + t dv0| =
+/// sigma + E`. Over the short windows of a dense event stream `E` is a small fraction of
+/// `sigma`, which rejects most candidate pairs without a single exponential, starts the safe
+/// steps close to the root, and ends the search as soon as a near miss has passed instead of
+/// stepping on to the end of the window.
 #[inline]
 fn nearly_ballistic_bound(
     flow: &Flow,
@@ -141,24 +144,33 @@ fn nearly_ballistic_bound(
     dc0: &Vec3,
     sigma: f64,
     window: f64,
-) -> Option<f64> {
+) -> Option<(f64, f64)> {
     let dv0 = Vec3::new(dc0.x + flow.shear * dr0.y, dc0.y, dc0.z);
     let wobble = flow.speed_bound(dc0, window) * window * window / (2.0 * tau);
     let reach = sigma + wobble;
     let c = dr0.norm_squared() - reach * reach;
-    if c <= 0.0 {
-        return Some(0.0);
-    }
     let b = dr0.dot(&dv0);
+    let a = dv0.norm_squared();
+    // The later root leaves the reach for good; with no relative motion the line never does.
+    let leave = |disc: f64| {
+        if a > 0.0 {
+            ((disc.sqrt() - b) / a).min(window)
+        } else {
+            window
+        }
+    };
+    if c <= 0.0 {
+        return Some((0.0, leave(b * b - a * c)));
+    }
     if b >= 0.0 {
         return None;
     }
-    let disc = b * b - dv0.norm_squared() * c;
+    let disc = b * b - a * c;
     if disc < 0.0 {
         return None;
     }
     let t = c / (disc.sqrt() - b);
-    (t <= window).then_some(t)
+    (t <= window).then(|| (t, leave(disc).max(t)))
 }
 
 /// Whether the segment `r + s v`, `s` in `[0, window]`, comes within `reach` of the origin.

@@ -1,0 +1,29 @@
+//! Helpers shared by the command-line tests.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+/// Run the built `shearbox` binary from the crate root.
+pub fn shearbox(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_shearbox"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("binary runs")
+}
+
+/// A fresh, not yet created, folder under the system's temporary folder, unique to this test
+/// process.
+pub fn scratch(suite: &str, name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!(
+        "shearbox-{suite}-{}-{name}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// Standard error as text.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
