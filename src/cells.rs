@@ -453,8 +453,17 @@ fn x_exit(
         };
     }
     // x'' = -C_x / tau; |C_x| is bounded on the rest of the window by the §3 bound.
+    let accel = flow.speed_bound(c0, t_end - t0) / tau;
+    let span = t_end - t0;
     let mut earliest = Exit::NotBefore(t_end);
     for (dir, sign, face) in [(1i8, 1.0, hi), (-1i8, -1.0, lo)] {
+        // The gap to a face, `sign (face - x)`, is at least the concave `g0 - sign vx s -
+        // accel s^2 / 2` on the window, so it cannot close if that stays positive at both ends:
+        // the face behind a particle needs no search unless it can turn round in time.
+        let gap = sign * (face - r0.x);
+        if gap - sign * vx * span - 0.5 * accel * span * span > 0.0 {
+            continue;
+        }
         let end = earliest.time();
         let root = first_root(
             |t| {

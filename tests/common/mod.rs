@@ -15,10 +15,7 @@ pub fn shearbox(args: &[&str]) -> Output {
 /// A fresh, not yet created, folder under the system's temporary folder, unique to this test
 /// process.
 pub fn scratch(suite: &str, name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!(
-        "shearbox-{suite}-{}-{name}",
-        std::process::id()
-    ));
+    let dir = std::env::temp_dir().join(format!("shearbox-{suite}-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     dir
 }
