@@ -23,6 +23,8 @@ pub struct Row {
     pub volume_fraction: f64,
     /// `ignited`, `quenched` or `equilibrium`.
     pub state: String,
+    /// Whether the drift test found the run steady.
+    pub steady: bool,
     /// `(mean, stderr)` of `mu_p/mu_p*`.
     pub viscosity_ratio: (f64, f64),
     /// `(mean, stderr)` of `N1`.
@@ -96,6 +98,7 @@ pub fn read_rows(csv_path: &Path) -> Result<Vec<Row>, FigureError> {
         "volume_fraction",
         "energy_balance",
         "energy_balance_stderr",
+        "steady",
     ];
     let idx: Vec<usize> = names.iter().map(|n| column(n)).collect::<Result<_, _>>()?;
     let mut rows = Vec::new();
@@ -123,6 +126,7 @@ pub fn read_rows(csv_path: &Path) -> Result<Vec<Row>, FigureError> {
             n2: (num(6)?, num(7)?),
             volume_fraction: num(8)?,
             energy_balance: (num(9)?, num(10)?),
+            steady: record.get(idx[11]) == Some("true"),
         });
     }
     Ok(rows)
@@ -328,7 +332,8 @@ fn pm((mean, err): (f64, f64)) -> String {
 }
 
 /// The README's table: St | MD `mu_p/mu_p*` | theory | MD `N1` | theory | MD `N2` | theory
-/// (re-derived) | state | energy balance, one row per point in St order.
+/// (re-derived) | state (marked when the drift test failed) | energy balance, one row per point
+/// in St order.
 pub fn markdown_table(rows: &[&Row], phi: f64) -> String {
     let mut sorted = rows.to_vec();
     sorted.sort_by(|a, b| a.stokes.total_cmp(&b.stokes));
@@ -351,7 +356,11 @@ pub fn markdown_table(rows: &[&Row], phi: f64) -> String {
             th(|t| t.n1),
             pm(r.n2),
             th(|t| t.n2),
-            r.state,
+            if r.steady {
+                r.state.clone()
+            } else {
+                format!("{} (not steady)", r.state)
+            },
             pm(r.energy_balance)
         ));
     }
@@ -376,6 +385,7 @@ mod tests {
             stokes,
             volume_fraction: 0.01,
             state: state.to_owned(),
+            steady: state == "ignited",
             viscosity_ratio: (0.9, 0.01),
             n1: (0.2, 0.01),
             n2: (-0.01, 0.005),
