@@ -405,9 +405,10 @@ mod tests {
             "{t}"
         );
         assert!(
-            lines[3].contains("| -0.0120 |") && lines[3].ends_with("ignited |"),
+            lines[3].contains("| -0.0120 |") && lines[3].contains("| ignited |"),
             "{t}"
         );
+        assert!(lines[3].ends_with("| 1.0010 ± 0.0020 |"), "{t}");
     }
 
     #[test]
