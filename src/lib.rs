@@ -8,7 +8,8 @@
 //! - globals: [`boundary`] (sliding-brick images) and [`cells`] (neighbourhoods and transits);
 //! - the loop: [`scheduler`] (the calendar) and [`md`] (events in time order);
 //! - around it: [`scenario`] (input), [`init`] (initial states), [`run`] (driving a run and its
-//!   results), [`stats`] (error bars), [`audit`] (independent overlap checks with parry).
+//!   results), [`stats`] (error bars), [`audit`] (independent overlap checks with parry),
+//!   [`log`] (MCAP trajectory logs and their verified replay).
 //! - beside it: [`theory`] (the paper's moment theory, printed and re-derived, to plot against).
 
 pub mod audit;
@@ -17,6 +18,7 @@ pub mod cells;
 pub mod collision;
 pub mod figures;
 pub mod init;
+pub mod log;
 pub mod md;
 pub mod observe;
 pub mod plot;

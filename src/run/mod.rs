@@ -70,14 +70,51 @@ pub enum RunError {
         /// What was found.
         overlap: audit::Overlap,
     },
+    /// Writing, reading or verifying an MCAP log failed.
+    #[error(transparent)]
+    Log(#[from] crate::log::LogError),
 }
 
 impl RunError {
     /// Whether the user can fix this (exit code 2) rather than an internal failure (exit code 1).
     pub fn is_user_error(&self) -> bool {
-        !matches!(self, RunError::Overlap { .. })
+        match self {
+            RunError::Overlap { .. } => false,
+            RunError::Log(e) => e.is_user_error(),
+            _ => true,
+        }
     }
 }
+
+/// Watches a run from inside its event loop (an MCAP log, or a replay comparing with one).
+///
+/// A recorder only reads the system, so a recorded run is event for event, bit for bit the run
+/// without it. Every method defaults to doing nothing.
+pub trait Recorder {
+    /// Once, before the first event, with the system at its start time.
+    fn start(&mut self, _sim: &Simulation) -> Result<(), RunError> {
+        Ok(())
+    }
+    /// Before the event at time `next`, or at a bin's end time with no event left before it:
+    /// every event before `next` has been processed, so [`Simulation::state_at`] is valid at
+    /// any time in `[sim.now(), next]`.
+    fn before(&mut self, _sim: &Simulation, _next: f64) -> Result<(), RunError> {
+        Ok(())
+    }
+    /// Right after each event.
+    fn event(&mut self, _sim: &Simulation, _record: &Record) -> Result<(), RunError> {
+        Ok(())
+    }
+    /// After each bin is closed (stored states are then all at `sim.now()`).
+    fn bin(&mut self, _sim: &Simulation, _bin: &Phased) -> Result<(), RunError> {
+        Ok(())
+    }
+}
+
+/// The recorder of an unrecorded but audited run.
+struct Silent;
+
+impl Recorder for Silent {}
 
 /// How a run shows its progress.
 #[derive(Debug, Clone, Default)]
@@ -262,6 +299,17 @@ pub fn measure(
     sim: &mut Simulation,
     control: &Control,
 ) -> Result<Measurement, RunError> {
+    measure_recorded(sc, sim, control, None)
+}
+
+/// [`measure`], shown to `recorder` as it runs. Without a recorder or `control.check` the loop
+/// is [`Simulation::run_until`] itself; with either, events are stepped one at a time.
+pub fn measure_recorded(
+    sc: &Scenario,
+    sim: &mut Simulation,
+    control: &Control,
+    mut recorder: Option<&mut dyn Recorder>,
+) -> Result<Measurement, RunError> {
     let started = Instant::now();
     let interval = sc.effective_sample_interval();
     let t_start = sim.now();
@@ -274,6 +322,9 @@ pub fn measure(
     let mut reported = sim.counters().collisions;
     if control.check {
         audit_all(sim)?;
+    }
+    if let Some(r) = recorder.as_deref_mut() {
+        r.start(sim)?;
     }
     while t < end && !partial {
         // Bin edges fall on the warm-up end exactly, so no bin straddles it.
@@ -305,16 +356,22 @@ pub fn measure(
             let under_limit = sc.max_events.is_none_or(|m| s.counters().events < m);
             under_limit && !control.stop.load(Ordering::Relaxed)
         };
-        let completed = if control.check {
-            run_audited(sim, edge, &mut audited, keep_going)?
-        } else {
-            sim.run_until(edge, keep_going)
+        let completed = match recorder.as_deref_mut() {
+            Some(r) => run_stepwise(sim, edge, control.check, &mut audited, r, keep_going)?,
+            None if control.check => {
+                run_stepwise(sim, edge, true, &mut audited, &mut Silent, keep_going)?
+            }
+            None => sim.run_until(edge, keep_going),
         };
         partial = !completed;
         let warmup = t < warm_end;
         let bin = sim.close_bin();
         if bin.duration() > 0.0 {
-            bins.push(Phased { warmup, bin });
+            let phased = Phased { warmup, bin };
+            if let Some(r) = recorder.as_deref_mut() {
+                r.bin(sim, &phased)?;
+            }
+            bins.push(phased);
         }
         t = sim.now();
     }
@@ -351,19 +408,24 @@ fn progress_bar(total: f64) -> indicatif::ProgressBar {
     bar
 }
 
-/// Like [`Simulation::run_until`], with a parry audit of every collision pair and periodic
-/// whole-system audits.
-fn run_audited(
+/// Like [`Simulation::run_until`], one event at a time: each shown to `recorder`, and with
+/// `check` each collision pair audited with parry and the whole system every `AUDIT_EVERY` events.
+fn run_stepwise(
     sim: &mut Simulation,
     t_end: f64,
+    check: bool,
     audited: &mut u64,
+    recorder: &mut dyn Recorder,
     mut keep_going: impl FnMut(&Simulation) -> bool,
 ) -> Result<bool, RunError> {
+    let mut polled = 0u32;
     while let Some(next) = sim.next_time() {
         if next > t_end {
             break;
         }
-        if let Some(Record::Collision { t, i, j }) = sim.step() {
+        recorder.before(sim, next)?;
+        let Some(record) = sim.step() else { break };
+        if let (true, Record::Collision { t, i, j }) = (check, record) {
             let bx = sim.setup().bx;
             let (ri, rj) = (sim.state_at(i, t).0, sim.state_at(j, t).0);
             audit::check_pair(
@@ -378,14 +440,23 @@ fn run_audited(
             )
             .map_err(overlap_at(sim))?;
         }
-        *audited += 1;
-        if *audited % AUDIT_EVERY == 0 {
-            audit_all(sim)?;
+        recorder.event(sim, &record)?;
+        if check {
+            *audited += 1;
+            if *audited % AUDIT_EVERY == 0 {
+                audit_all(sim)?;
+            }
+        }
+        // The same polling period as `run_until`'s.
+        polled += 1;
+        if polled == 4096 {
+            polled = 0;
             if !keep_going(sim) {
                 return Ok(false);
             }
         }
     }
+    recorder.before(sim, t_end)?;
     Ok(sim.run_until(t_end, keep_going))
 }
 

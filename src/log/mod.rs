@@ -1,0 +1,289 @@
+//! MCAP trajectory logs (issue 4): written during a run, read back and verified by replay.
+//!
+//! Owns the log format and its two ends:
+//! - [`run_logged`] runs a scenario with a [`Tap`] on its event loop writing `/state` (exact
+//!   states, [`encode`]), `/collisions`, `/observables` (per-bin JSON) and `/scene` (Foxglove
+//!   frames, [`scene`]) through a [`writer::FileSink`];
+//! - [`replay`] reads a log, audits its states for overlaps and re-simulates the run to check
+//!   that it reproduces every logged state and collision bit for bit.
+//!
+//! The tap only reads the system, so a logged run is bit for bit the run without a log. States
+//! are taken between events, where every particle's state at the current time is exact.
+
+pub mod encode;
+pub mod replay;
+pub mod scene;
+pub mod writer;
+
+use std::path::PathBuf;
+
+use crate::md::{Record, Simulation};
+use crate::run::{self, Control, Outcome, Phased, Recorder, RunError};
+use crate::scenario::Scenario;
+
+pub use replay::{Replay, ReplayOptions, replay};
+pub use writer::FileSink;
+
+/// Topic of exact states.
+pub const STATE_TOPIC: &str = "/state";
+/// Topic of collisions.
+pub const COLLISION_TOPIC: &str = "/collisions";
+/// Topic of per-bin observables.
+pub const OBSERVABLES_TOPIC: &str = "/observables";
+/// Topic of 3D frames.
+pub const SCENE_TOPIC: &str = "/scene";
+/// Name of the metadata record describing the run.
+pub const RUN_METADATA: &str = "shearbox";
+/// Name of the metadata record written when the run ended.
+pub const END_METADATA: &str = "shearbox.end";
+
+/// What goes wrong with a log.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// The log file cannot be created or finished.
+    #[error("cannot write MCAP log {path}: {reason}; choose another --mcap path")]
+    Create {
+        /// Path.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+    /// The MCAP writer failed.
+    #[error("writing MCAP log {path} failed: {reason}")]
+    Write {
+        /// Path.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+    /// The file cannot be read at all.
+    #[error("cannot read {path}: {reason}")]
+    Read {
+        /// Path.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+    /// A readable MCAP that is not a shearbox log.
+    #[error("{path} is not a shearbox log: {reason}")]
+    Foreign {
+        /// Path.
+        path: String,
+        /// What is missing.
+        reason: String,
+    },
+    /// A message that does not decode.
+    #[error("corrupt log: {reason}")]
+    Corrupt {
+        /// What is wrong.
+        reason: String,
+    },
+    /// A logged state overlaps, or the re-simulation disagrees with the log.
+    #[error("verification failed: {reason}")]
+    Mismatch {
+        /// The first disagreement.
+        reason: String,
+    },
+    /// A spec the run cannot log with.
+    #[error("invalid log option: {reason}")]
+    Spec {
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+impl LogError {
+    /// Whether the user can fix this (exit code 2); a failed verification is not (exit code 1).
+    pub fn is_user_error(&self) -> bool {
+        !matches!(self, LogError::Mismatch { .. })
+    }
+}
+
+/// What to log, and where.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogSpec {
+    /// Final file name; it is written as `<path>.partial` and renamed when complete.
+    pub path: PathBuf,
+    /// A `/state` after every this many collisions (0: only the first and the last state).
+    pub state_every: u64,
+    /// `/scene` frames per unit of simulated time (0: no `/scene`).
+    pub scene_fps: f64,
+    /// Particles shown in `/scene` (the first ones by index); `None` shows all.
+    pub scene_particles: Option<usize>,
+    /// Log every collision on `/collisions`.
+    pub collisions: bool,
+}
+
+impl LogSpec {
+    /// A spec with the defaults of `shearbox run --mcap`: a state every 1000 collisions, 10
+    /// frames per time unit, every particle shown, no collision log.
+    pub fn new(path: impl Into<PathBuf>) -> Self {
+        LogSpec {
+            path: path.into(),
+            state_every: 1000,
+            scene_fps: 10.0,
+            scene_particles: None,
+            collisions: false,
+        }
+    }
+
+    fn validate(&self) -> Result<(), LogError> {
+        if !(self.scene_fps.is_finite() && self.scene_fps >= 0.0) {
+            return Err(LogError::Spec {
+                reason: format!(
+                    "--scene-fps must be a finite number >= 0, not {}",
+                    self.scene_fps
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Where a [`Tap`] sends what it takes from the run.
+pub trait Sink {
+    /// An encoded state (see [`encode::STATE_LAYOUT`]) at time `t`.
+    fn state(&mut self, t: f64, data: &[u8]) -> Result<(), LogError>;
+    /// An encoded collision.
+    fn collision(&mut self, t: f64, data: &[u8; encode::COLLISION_BYTES]) -> Result<(), LogError>;
+    /// A 3D frame of `sim` at time `t`; only called when the schedule has frames.
+    fn scene(&mut self, _sim: &Simulation, _t: f64) -> Result<(), LogError> {
+        Ok(())
+    }
+    /// A closed bin.
+    fn observables(&mut self, _sim: &Simulation, _bin: &Phased) -> Result<(), LogError> {
+        Ok(())
+    }
+}
+
+/// When a [`Tap`] takes states, collisions and frames: the part of a [`LogSpec`] that a replay
+/// must repeat exactly.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Schedule {
+    /// See [`LogSpec::state_every`].
+    pub state_every: u64,
+    /// See [`LogSpec::scene_fps`].
+    pub scene_fps: f64,
+    /// See [`LogSpec::collisions`].
+    pub collisions: bool,
+}
+
+/// A [`Recorder`] that takes states at the collision counts of a [`Schedule`] (and the first
+/// and last state of the run), frames at its display times, every collision if asked and every
+/// bin, and hands them to a [`Sink`].
+pub struct Tap<S> {
+    sink: S,
+    schedule: Schedule,
+    /// Start time and index of the next frame (frame `k` is at `start + k / fps`).
+    frames: (f64, u64),
+    /// Time and event count of the last state taken.
+    last: Option<(f64, u64)>,
+    buf: Vec<u8>,
+}
+
+impl<S: Sink> Tap<S> {
+    /// A tap feeding `sink` on `schedule`.
+    pub fn new(sink: S, schedule: Schedule) -> Self {
+        Tap {
+            sink,
+            schedule,
+            frames: (0.0, 0),
+            last: None,
+            buf: Vec::new(),
+        }
+    }
+
+    fn take_state(&mut self, sim: &Simulation) -> Result<(), LogError> {
+        let key = (sim.now(), sim.counters().events);
+        if self.last == Some(key) {
+            return Ok(());
+        }
+        encode::encode_state(sim, &mut self.buf);
+        self.last = Some(key);
+        self.sink.state(key.0, &self.buf)
+    }
+
+    /// Take the run's last state (unless just taken) and hand back the sink.
+    pub fn close(mut self, sim: &Simulation) -> Result<S, LogError> {
+        self.take_state(sim)?;
+        Ok(self.sink)
+    }
+
+    /// The sink, without a last state (after a failed run).
+    pub fn into_sink(self) -> S {
+        self.sink
+    }
+}
+
+impl<S: Sink> Recorder for Tap<S> {
+    fn start(&mut self, sim: &Simulation) -> Result<(), RunError> {
+        self.frames = (sim.now(), 0);
+        Ok(self.take_state(sim)?)
+    }
+
+    fn before(&mut self, sim: &Simulation, next: f64) -> Result<(), RunError> {
+        if self.schedule.scene_fps > 0.0 {
+            loop {
+                let (start, k) = self.frames;
+                let t = start + k as f64 / self.schedule.scene_fps;
+                if t >= next {
+                    break;
+                }
+                self.sink.scene(sim, t)?;
+                self.frames.1 += 1;
+            }
+        }
+        Ok(())
+    }
+
+    fn event(&mut self, sim: &Simulation, record: &Record) -> Result<(), RunError> {
+        if let Record::Collision { t, i, j } = *record {
+            if self.schedule.collisions {
+                self.sink.collision(t, &encode::encode_collision(t, i, j))?;
+            }
+            let every = self.schedule.state_every;
+            if every > 0 && sim.counters().collisions % every == 0 {
+                self.take_state(sim)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn bin(&mut self, sim: &Simulation, bin: &Phased) -> Result<(), RunError> {
+        Ok(self.sink.observables(sim, bin)?)
+    }
+}
+
+/// Run scenario `sc` from its initial state like [`run::execute`], logging it as `spec` asks.
+///
+/// The log is finished (last state, an end record, summary and footer) however the run ends:
+/// completed, stopped by `control.stop`, or failed; it is then renamed to its final name.
+/// Returns the outcome and the log's path.
+pub fn run_logged(
+    sc: &Scenario,
+    control: &Control,
+    spec: &LogSpec,
+) -> Result<(Outcome, PathBuf), RunError> {
+    spec.validate()?;
+    let mut sim = run::build(sc)?;
+    let sink = FileSink::create(spec, sc)?;
+    let schedule = Schedule {
+        state_every: spec.state_every,
+        scene_fps: spec.scene_fps,
+        collisions: spec.collisions,
+    };
+    let mut tap = Tap::new(sink, schedule);
+    let measured = run::measure_recorded(sc, &mut sim, control, Some(&mut tap));
+    let sink = match &measured {
+        Ok(_) => tap.close(&sim)?,
+        Err(_) => tap.into_sink(),
+    };
+    let ending = match &measured {
+        Ok(m) => writer::Ending::Ran { partial: m.partial },
+        Err(e) => writer::Ending::Failed(e.to_string()),
+    };
+    let path = sink.finish(&sim, ending);
+    let m = measured?;
+    let path = path?;
+    Ok((run::summarize(sc, sim.setup(), &[m]), path))
+}
