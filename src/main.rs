@@ -6,6 +6,7 @@ use std::sync::atomic::Ordering;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use shearbox::figures;
+use shearbox::log::{self, LogSpec, ReplayOptions};
 use shearbox::run::{self, Control, Progress, RunError};
 use shearbox::scenario::Scenario;
 use shearbox::sweep::{Sweep, SweepControl};
@@ -41,6 +42,30 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Also write an MCAP log of the run to this file (written as FILE.partial, then renamed).
+        #[arg(long, value_name = "FILE")]
+        mcap: Option<PathBuf>,
+        /// Collisions between exact states on /state (0: only the first and last state).
+        #[arg(long, value_name = "N", default_value_t = 1000, requires = "mcap")]
+        state_every: u64,
+        /// /scene frames per unit of simulated time (0: no /scene).
+        #[arg(long, value_name = "F", default_value_t = 10.0, requires = "mcap")]
+        scene_fps: f64,
+        /// Show only the first K particles in /scene.
+        #[arg(long, value_name = "K", requires = "mcap")]
+        scene_particles: Option<usize>,
+        /// Log every collision on /collisions.
+        #[arg(long, requires = "mcap")]
+        collisions: bool,
+    },
+    /// Read an MCAP log, audit its states for overlaps and re-simulate the run to check that it
+    /// reproduces every logged state (and collision) bit for bit; print a summary.
+    Replay {
+        /// The log (.mcap).
+        file: PathBuf,
+        /// Only read and audit; skip the re-simulation.
+        #[arg(long)]
+        quick: bool,
     },
     /// Print the paper's moment theory (Tsao & Koch 1995, sections 3-6) as a table.
     Theory {
@@ -167,6 +192,11 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             set,
             check,
             quiet,
+            mcap,
+            state_every,
+            scene_fps,
+            scene_particles,
+            collisions,
         } => {
             let sc = Scenario::load(&scenario, &set).map_err(|e| Failure {
                 message: e.to_string(),
@@ -186,8 +216,22 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             let flag = stop.clone();
             // If the handler cannot be installed, Ctrl-C simply ends the process as usual.
             let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
-            let outcome = run::execute(&sc, &control)?;
-            let files = run::write_outcome(&out, &outcome)?;
+            let (outcome, log_file) = match mcap {
+                Some(path) => {
+                    let spec = LogSpec {
+                        state_every,
+                        scene_fps,
+                        scene_particles,
+                        collisions,
+                        ..LogSpec::new(path)
+                    };
+                    let (outcome, path) = log::run_logged(&sc, &control, &spec)?;
+                    (outcome, Some(path))
+                }
+                None => (run::execute(&sc, &control)?, None),
+            };
+            let mut files = run::write_outcome(&out, &outcome)?;
+            files.extend(log_file);
             let s = &outcome.summary;
             let partial = s["partial"].as_bool().unwrap_or(false);
             if s["steady"] == false {
@@ -216,6 +260,22 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 });
             }
             Ok(())
+        }
+        Command::Replay { file, quick } => {
+            let found =
+                log::replay(&file, ReplayOptions { resimulate: !quick }).map_err(|e| Failure {
+                    code: if e.is_user_error() { 2 } else { 1 },
+                    message: e.to_string(),
+                })?;
+            print!("{found}");
+            match found.truncated {
+                Some(why) => Err(user_error(format!(
+                    "{} is truncated ({why}); the summary above covers its complete chunks up to t = {}",
+                    file.display(),
+                    found.span.1
+                ))),
+                None => Ok(()),
+            }
         }
         Command::Theory {
             kind,

@@ -1,0 +1,361 @@
+//! MCAP logs end to end: a logged run is the unlogged run, its replay reproduces it bit for bit,
+//! a log altered by one bit or claiming another scenario is caught, and broken or foreign files
+//! get one clear line and exit code 2.
+
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
+use shearbox::log::{self, FileSink, LogError, LogSpec, ReplayOptions, Schedule, Tap, writer};
+use shearbox::run::{self, Control};
+use shearbox::scenario::Scenario;
+
+const SHEARED: &str = "(method: MD, particles: 200, volume_fraction: 0.05, shear_rate: 1.0,
+  drag_time: Some(5.0), initial_temperature: 50.0, seed: 3, warmup: 0.5, measure: 2.0)";
+
+fn scenario(text: &str) -> Scenario {
+    let s = Scenario::from_ron_str(text, "test").expect("valid scenario");
+    s.validate().expect("valid scenario");
+    s
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("shearbox-mcap-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn spec(path: &Path) -> LogSpec {
+    LogSpec {
+        state_every: 100,
+        collisions: true,
+        ..LogSpec::new(path)
+    }
+}
+
+fn verify(path: &Path) -> Result<log::Replay, LogError> {
+    log::replay(path, ReplayOptions { resimulate: true })
+}
+
+fn messages(path: &Path, topic: &str) -> Vec<Vec<u8>> {
+    let buf = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&buf)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == topic)
+        .map(|m| m.data.into_owned())
+        .collect()
+}
+
+fn shearbox(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_shearbox"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+/// Exit code 2 and one line on standard error containing `needle`, without a panic.
+fn refused(o: &Output, needle: &str) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "stderr: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    assert!(err.contains(needle), "{needle:?} not in: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn a_logged_sheared_run_replays_bit_for_bit() {
+    let dir = scratch("replay");
+    let sc = scenario(SHEARED);
+    let path = dir.join("run.mcap");
+    let (outcome, written) = log::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();
+    assert_eq!(written, path);
+    assert!(
+        !writer::partial_name(&path).exists(),
+        "the .partial file is left"
+    );
+    // The tap only reads: the logged run is the unlogged run.
+    let plain = run::execute(&sc, &Control::default()).unwrap();
+    assert_eq!(outcome.timeseries, plain.timeseries);
+    assert_eq!(outcome.summary["collisions"], plain.summary["collisions"]);
+
+    let found = verify(&path).unwrap();
+    let collisions = plain.summary["collisions"].as_u64().unwrap();
+    assert_eq!(found.collisions, collisions);
+    assert!(found.states as u64 > collisions / 100, "{}", found.states);
+    assert_eq!(found.reproduced, Some((found.states, collisions)));
+    assert_eq!(found.truncated, None);
+    assert_eq!(found.span, (0.0, 2.5));
+    let count = |topic: &str| {
+        found
+            .channels
+            .values()
+            .find(|c| c.topic == topic)
+            .map_or(0, |c| c.messages)
+    };
+    assert_eq!(count("/state") as usize, found.states);
+    assert_eq!(count("/collisions"), collisions);
+    let bins = outcome.timeseries.lines().count() - 1;
+    assert_eq!(count("/observables") as usize, bins, "one per bin");
+    assert_eq!(count("/scene"), 25, "10 frames per time unit over 2.5");
+    let frame: serde_json::Value =
+        serde_json::from_slice(&messages(&path, "/scene")[3]).expect("a frame is JSON");
+    assert_eq!(
+        frame["entities"][0]["spheres"].as_array().unwrap().len(),
+        200
+    );
+    assert_eq!(
+        frame["entities"][0]["lines"][0]["points"]
+            .as_array()
+            .unwrap()
+            .len(),
+        24
+    );
+    let obs: serde_json::Value =
+        serde_json::from_slice(&messages(&path, "/observables")[10]).expect("JSON");
+    assert!(obs["temperature"].as_f64().unwrap() > 0.0);
+    assert!(obs["p_xy"].as_f64().unwrap().is_finite());
+}
+
+#[test]
+fn the_same_scenario_logs_the_same_state_bytes() {
+    let dir = scratch("determinism");
+    let sc = scenario(SHEARED);
+    let (a, b) = (dir.join("a.mcap"), dir.join("b.mcap"));
+    log::run_logged(&sc, &Control::default(), &spec(&a)).unwrap();
+    log::run_logged(&sc, &Control::default(), &spec(&b)).unwrap();
+    let (sa, sb) = (messages(&a, "/state"), messages(&b, "/state"));
+    assert!(sa.len() > 3);
+    assert_eq!(sa, sb);
+    assert_eq!(messages(&a, "/collisions"), messages(&b, "/collisions"));
+}
+
+/// Copy a log record by record, letting `edit` change any message.
+fn rewrite(from: &Path, to: &Path, mut edit: impl FnMut(&str, usize, &mut Vec<u8>)) {
+    let buf = std::fs::read(from).unwrap();
+    let summary = mcap::Summary::read(&buf).unwrap().expect("a summary");
+    let mut out =
+        mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(to).unwrap())).unwrap();
+    for index in &summary.metadata_indexes {
+        out.write_metadata(&mcap::read::metadata(&buf, index).unwrap())
+            .unwrap();
+    }
+    let mut seen = BTreeMap::new();
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let mut m = m.unwrap();
+        let k = seen.entry(m.channel.topic.clone()).or_insert(0usize);
+        let mut data = m.data.into_owned();
+        edit(&m.channel.topic, *k, &mut data);
+        *k += 1;
+        m.data = Cow::Owned(data);
+        out.write(&m).unwrap();
+    }
+    out.finish().unwrap();
+}
+
+#[test]
+fn one_flipped_bit_in_a_state_fails_the_replay() {
+    let dir = scratch("flip");
+    let sc = scenario(SHEARED);
+    let good = dir.join("good.mcap");
+    log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
+    let copy = dir.join("copy.mcap");
+    rewrite(&good, &copy, |_, _, _| {});
+    verify(&copy).expect("an unaltered copy verifies");
+
+    let bad = dir.join("bad.mcap");
+    // The last bit of particle 7's x in state 3: one ulp, far below any overlap.
+    rewrite(&good, &bad, |topic, k, data| {
+        if topic == "/state" && k == 3 {
+            data[64 + 48 * 7] ^= 1;
+        }
+    });
+    let err = verify(&bad).unwrap_err();
+    assert!(matches!(err, LogError::Mismatch { .. }), "{err}");
+    assert!(err.to_string().contains("state 3"), "{err}");
+    assert!(err.to_string().contains("particle 7"), "{err}");
+    assert!(!err.is_user_error());
+    // Reading and auditing alone cannot see it.
+    log::replay(&bad, ReplayOptions { resimulate: false }).expect("audit passes");
+}
+
+#[test]
+fn a_log_claiming_another_scenario_fails_after_the_first_collision() {
+    let dir = scratch("claim");
+    let ran = scenario(SHEARED);
+    // The same initial state, but slightly inelastic: the runs part at the first collision.
+    let mut claimed = ran.clone();
+    claimed.restitution = 0.999;
+    let path = dir.join("claim.mcap");
+    let spec = spec(&path);
+    let sink = FileSink::create(&spec, &claimed).unwrap();
+    let schedule = Schedule {
+        state_every: spec.state_every,
+        scene_fps: 0.0,
+        collisions: true,
+    };
+    let mut tap = Tap::new(sink, schedule);
+    let mut sim = run::build(&ran).unwrap();
+    run::measure_recorded(&ran, &mut sim, &Control::default(), Some(&mut tap)).unwrap();
+    let sink = tap.close(&sim).unwrap();
+    sink.finish(&sim, writer::Ending::Ran { partial: false })
+        .unwrap();
+    let err = verify(&path).unwrap_err();
+    let text = err.to_string();
+    assert!(matches!(err, LogError::Mismatch { .. }), "{text}");
+    assert!(
+        !text.contains("state 0 "),
+        "the initial states agree: {text}"
+    );
+}
+
+#[test]
+fn a_stopped_run_still_finishes_its_log() {
+    let dir = scratch("stopped");
+    // Bins long enough for the run to poll its stop flag (every 4096 events) inside one.
+    let mut sc = scenario(SHEARED);
+    sc.measure = 8.0;
+    sc.sample_interval = Some(8.0);
+    let path = dir.join("stopped.mcap");
+    let control = Control::default();
+    control.stop.store(true, Ordering::Relaxed);
+    let (outcome, _) = log::run_logged(&sc, &control, &spec(&path)).unwrap();
+    assert_eq!(outcome.summary["partial"], true);
+    let found = verify(&path).unwrap();
+    let end = found.end.expect("an end record");
+    assert_eq!(end["partial"], "true");
+    // The stopping point is not part of the scenario: all but the last state are re-simulated.
+    assert_eq!(found.reproduced.unwrap().0, found.states - 1);
+    assert!(found.states >= 2);
+}
+
+#[test]
+fn a_foreign_mcap_is_refused() {
+    let dir = scratch("foreign");
+    let path = dir.join("camera.mcap");
+    let mut w = mcap::Writer::new(std::io::BufWriter::new(
+        std::fs::File::create(&path).unwrap(),
+    ))
+    .unwrap();
+    let channel = Arc::new(mcap::Channel {
+        id: 1,
+        topic: "/camera".into(),
+        schema: None,
+        message_encoding: "json".into(),
+        metadata: BTreeMap::new(),
+    });
+    w.write(&mcap::Message {
+        channel,
+        sequence: 1,
+        log_time: 0,
+        publish_time: 0,
+        data: Cow::Borrowed(b"{}"),
+    })
+    .unwrap();
+    w.finish().unwrap();
+    drop(w);
+    let err = verify(&path).unwrap_err();
+    assert!(matches!(err, LogError::Foreign { .. }), "{err}");
+    assert!(err.to_string().contains("/camera"), "{err}");
+    refused(
+        &shearbox(&["replay", path.to_str().unwrap()]),
+        "is not a shearbox log",
+    );
+}
+
+#[test]
+fn unreadable_and_non_mcap_files_are_refused() {
+    let dir = scratch("unreadable");
+    refused(
+        &shearbox(&["replay", dir.join("missing.mcap").to_str().unwrap()]),
+        "cannot read",
+    );
+    let text = dir.join("notes.mcap");
+    std::fs::write(&text, "not an mcap file").unwrap();
+    refused(
+        &shearbox(&["replay", text.to_str().unwrap()]),
+        "not an MCAP file",
+    );
+}
+
+#[test]
+fn a_truncated_log_replays_up_to_its_last_complete_chunk() {
+    let dir = scratch("truncated");
+    let sc = scenario(SHEARED);
+    let path = dir.join("full.mcap");
+    // Frames at 200 per time unit fill several 1 MiB chunks.
+    let spec = LogSpec {
+        scene_fps: 200.0,
+        ..spec(&path)
+    };
+    log::run_logged(&sc, &Control::default(), &spec).unwrap();
+    let full = verify(&path).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 6 / 10]).unwrap();
+    let found = verify(&cut).expect("the complete chunks verify");
+    assert!(found.truncated.is_some());
+    assert!(
+        found.states > 0 && found.states < full.states,
+        "{} of {}",
+        found.states,
+        full.states
+    );
+    assert_eq!(found.reproduced.unwrap().0, found.states);
+
+    let o = shearbox(&["replay", cut.to_str().unwrap()]);
+    refused(&o, "is truncated");
+    assert!(String::from_utf8_lossy(&o.stdout).contains("channels:"));
+}
+
+#[test]
+fn the_cli_writes_and_replays_a_log() {
+    let dir = scratch("cli");
+    let sc = dir.join("s.ron");
+    std::fs::write(&sc, SHEARED).unwrap();
+    let path = dir.join("run.mcap");
+    let run = shearbox(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--out",
+        dir.join("out").to_str().unwrap(),
+        "--quiet",
+        "--mcap",
+        path.to_str().unwrap(),
+        "--state-every",
+        "50",
+        "--scene-fps",
+        "4",
+        "--collisions",
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(String::from_utf8_lossy(&run.stderr).contains("run.mcap"));
+    let o = shearbox(&["replay", path.to_str().unwrap()]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{out}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(out.contains("reproduced bit for bit"), "{out}");
+    assert!(out.contains("/scene"), "{out}");
+    refused(
+        &shearbox(&[
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            dir.join("out2").to_str().unwrap(),
+            "--mcap",
+            dir.join("no/such/dir/x.mcap").to_str().unwrap(),
+        ]),
+        "cannot write MCAP log",
+    );
+}
