@@ -6,7 +6,7 @@ use std::sync::atomic::Ordering;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use shearbox::figures;
-use shearbox::log::{self, LogSpec, ReplayOptions};
+use shearbox::log::{self, Compress, LogSpec, ReplayOptions};
 use shearbox::run::{self, Control, Progress, RunError};
 use shearbox::scenario::Scenario;
 use shearbox::sweep::{Sweep, SweepControl};
@@ -57,6 +57,9 @@ enum Command {
         /// Log every collision on /collisions.
         #[arg(long, requires = "mcap")]
         collisions: bool,
+        /// Chunk compression of the log.
+        #[arg(long, value_enum, default_value_t = Compression::Zstd, requires = "mcap")]
+        mcap_compression: Compression,
     },
     /// Read an MCAP log, audit its states for overlaps and re-simulate the run to check that it
     /// reproduces every logged state (and collision) bit for bit; print a summary.
@@ -117,6 +120,14 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+/// Chunk compression of `--mcap` logs.
+#[derive(Clone, Copy, ValueEnum)]
+enum Compression {
+    Zstd,
+    Lz4,
+    None,
 }
 
 /// The tables of `shearbox theory`.
@@ -197,6 +208,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             scene_fps,
             scene_particles,
             collisions,
+            mcap_compression,
         } => {
             let sc = Scenario::load(&scenario, &set).map_err(|e| Failure {
                 message: e.to_string(),
@@ -223,6 +235,11 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                         scene_fps,
                         scene_particles,
                         collisions,
+                        compression: match mcap_compression {
+                            Compression::Zstd => Compress::Zstd,
+                            Compression::Lz4 => Compress::Lz4,
+                            Compression::None => Compress::None,
+                        },
                         ..LogSpec::new(path)
                     };
                     let (outcome, path) = log::run_logged(&sc, &control, &spec)?;

@@ -127,7 +127,13 @@ fn the_same_scenario_logs_the_same_state_bytes() {
     let sc = scenario(SHEARED);
     let (a, b) = (dir.join("a.mcap"), dir.join("b.mcap"));
     log::run_logged(&sc, &Control::default(), &spec(&a)).unwrap();
-    log::run_logged(&sc, &Control::default(), &spec(&b)).unwrap();
+    // Uncompressed chunks hold the same messages.
+    let uncompressed = LogSpec {
+        compression: log::Compress::None,
+        ..spec(&b)
+    };
+    log::run_logged(&sc, &Control::default(), &uncompressed).unwrap();
+    verify(&b).expect("an uncompressed log verifies");
     let (sa, sb) = (messages(&a, "/state"), messages(&b, "/state"));
     assert!(sa.len() > 3);
     assert_eq!(sa, sb);
@@ -331,6 +337,8 @@ fn the_cli_writes_and_replays_a_log() {
         "--scene-fps",
         "4",
         "--collisions",
+        "--mcap-compression",
+        "lz4",
     ]);
     assert!(
         run.status.success(),

@@ -1,6 +1,6 @@
 //! Writing a log: the MCAP file, its schemas, channels and metadata, and its atomic finish.
 //!
-//! Messages stream into zstd-compressed chunks of about 1 MiB written straight to the file, so
+//! Messages stream into compressed chunks of about 1 MiB written straight to the file, so
 //! memory stays bounded by one chunk whatever the run's length. The file is written as
 //! `<name>.partial` and renamed once its summary and footer are written; a killed process leaves
 //! only the `.partial` file, which `replay` reads up to its last complete chunk.
@@ -15,7 +15,7 @@ use mcap::{Compression, WriteOptions, Writer};
 
 use super::encode::{self, BINARY_ENCODING, COLLISION_LAYOUT, STATE_LAYOUT};
 use super::scene::{Painter, SCENE_SCHEMA, SCENE_SCHEMA_TEXT};
-use super::{LogError, LogSpec, Sink};
+use super::{Compress, LogError, LogSpec, Sink};
 use crate::md::Simulation;
 use crate::observe::{XX, XY, YY, ZZ};
 use crate::report::Moments;
@@ -85,7 +85,11 @@ impl FileSink {
         })?;
         let fail = write_error(&path);
         let options = WriteOptions::new()
-            .compression(Some(Compression::Zstd))
+            .compression(match spec.compression {
+                Compress::Zstd => Some(Compression::Zstd),
+                Compress::Lz4 => Some(Compression::Lz4),
+                Compress::None => None,
+            })
             .compression_level(ZSTD_LEVEL)
             // One thread: the logged run's cost shows in its own time, not on another core.
             .compression_threads(0)
