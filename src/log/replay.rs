@@ -75,6 +75,8 @@ pub struct Replay {
     pub file_bytes: u64,
     /// Seconds spent reading, decoding and auditing.
     pub read_seconds: f64,
+    /// Of those, seconds spent in the overlap audit.
+    pub audit_seconds: f64,
     /// Seconds spent re-simulating.
     pub resimulate_seconds: f64,
 }
@@ -141,6 +143,7 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
     let mut scenario: Option<Scenario> = None;
     let (mut states, mut span, mut last) = (0usize, (f64::NAN, f64::NAN), None::<(f64, u64)>);
     let mut collisions_since = 0u64;
+    let mut audit_seconds = 0.0;
     for record in records(buf) {
         let record = match record {
             Ok(r) => r,
@@ -195,7 +198,9 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
                         ));
                     };
                     let frame = encode::decode_state(&data)?;
+                    let audit_started = Instant::now();
                     check_state(&frame, sc, states, last)?;
+                    audit_seconds += audit_started.elapsed().as_secs_f64();
                     if let Some((_, before)) = last {
                         let logged = has_collisions(&channels);
                         if logged && frame.collisions - before != collisions_since {
@@ -263,6 +268,7 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
         truncated,
         file_bytes: 0,
         read_seconds: 0.0,
+        audit_seconds,
         resimulate_seconds: 0.0,
     })
 }
@@ -532,12 +538,15 @@ impl std::fmt::Display for Replay {
                 "collision log: matches the collision counts of the states"
             )?;
         }
+        let reading = (self.read_seconds - self.audit_seconds).max(1e-9);
         writeln!(
             f,
-            "read: {:.2} MB in {:.3} s ({:.0} MB/s, decoding and auditing included)",
+            "read: {:.2} MB in {:.3} s: {:.0} MB/s reading and decoding, {:.0} MB/s with the audit ({:.3} s)",
             mb(self.file_bytes),
             self.read_seconds,
-            mb(self.file_bytes) / self.read_seconds.max(1e-9)
+            mb(self.file_bytes) / reading,
+            mb(self.file_bytes) / self.read_seconds.max(1e-9),
+            self.audit_seconds
         )?;
         match self.reproduced {
             Some((states, collisions)) => writeln!(
