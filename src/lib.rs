@@ -9,8 +9,9 @@
 //! - the loop: [`scheduler`] (the calendar) and [`md`] (events in time order);
 //! - around it: [`scenario`] (input), [`init`] (initial states), [`run`] (driving a run and its
 //!   results), [`stats`] (error bars), [`audit`] (independent overlap checks with parry),
-//!   [`log`] (MCAP trajectory logs and their verified replay).
-//! - beside it: [`theory`] (the paper's moment theory, printed and re-derived, to plot against).
+//!   [`log`] (MCAP trajectory logs and their verified replay);
+//! - beside it: [`theory`] (the paper's moment theory, printed and re-derived, to plot against),
+//!   [`sweep`] (many runs from one base scenario), [`plot`] and [`figures`] (the paper's figures).
 
 pub mod audit;
 pub mod boundary;
