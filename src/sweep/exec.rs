@@ -89,7 +89,9 @@ fn expected_collisions(sc: &Scenario) -> u64 {
     let phi = sc.volume_fraction;
     let n = phi / (4.0 / 3.0 * std::f64::consts::PI);
     let g = (1.0 - phi / 2.0) / (1.0 - phi).powi(3);
-    let thermal = 4.0 * n * 16.0 * g * (std::f64::consts::PI * sc.initial_temperature).sqrt();
+    let sigma = 2.0 * run::RADIUS;
+    let thermal =
+        4.0 * n * sigma * sigma * g * (std::f64::consts::PI * sc.initial_temperature).sqrt();
     let shear = 8.0 / std::f64::consts::PI * phi * sc.shear_rate;
     let rate = thermal.max(shear);
     (0.5 * sc.particles as f64 * rate * (sc.warmup + sc.measure)) as u64
