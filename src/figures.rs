@@ -152,14 +152,16 @@ fn theory_line(
         .collect()
 }
 
-fn marks(
-    rows: &[&Row],
-    label: &str,
+/// MD points of one quantity: the ignited points filled and, if any, the others hollow. On a
+/// log axis (`positive`) points that are not above zero are left out.
+fn md_marks(
+    ignited: &[&Row],
+    others: &[&Row],
     color: RGBColor,
-    filled: bool,
+    positive: bool,
     v: impl Fn(&Row) -> (f64, f64),
-) -> Marks {
-    Marks {
+) -> Vec<Marks> {
+    let marks = |rows: &[&Row], label: &str, filled: bool| Marks {
         label: label.to_owned(),
         points: rows
             .iter()
@@ -167,11 +169,17 @@ fn marks(
                 let (m, e) = v(r);
                 (r.stokes, m, if e.is_finite() { e } else { 0.0 })
             })
-            .filter(|p| p.1.is_finite())
+            .filter(|p| p.1.is_finite() && (!positive || p.1 > 0.0))
             .collect(),
         color,
         filled,
+    };
+    let mut out = vec![marks(ignited, "MD, ignited", true)];
+    let hollow = marks(others, "MD, quenched", false);
+    if !hollow.points.is_empty() {
+        out.push(hollow);
     }
+    out
 }
 
 /// Render figures 1 and 2 of the sweep whose `sweep.csv` is in `sweep_dir` into `out`
@@ -212,7 +220,7 @@ pub fn rheology(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureErro
     let line =
         |coeffs, f: fn(&ignited::IgnitedState) -> f64| theory_line(st_min, x1, phi, coeffs, f);
 
-    let mut fig1 = Panel {
+    let fig1 = Panel {
         title: format!("Particle viscosity, phi = {phi}"),
         x_label: "Stokes number St".into(),
         y_label: "mu_p / mu_p*".into(),
@@ -226,26 +234,20 @@ pub fn rheology(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureErro
             color: THEORY,
             dashed: false,
         }],
-        marks: vec![marks(&ignited_rows, "MD, ignited", MD, true, |r| {
+        marks: md_marks(&ignited_rows, &quenched_rows, MD, false, |r| {
             r.viscosity_ratio
-        })],
+        }),
         legend: SeriesLabelPosition::LowerRight,
     };
-    if !quenched_rows.is_empty() {
-        fig1.marks
-            .push(marks(&quenched_rows, "MD, quenched", MD, false, |r| {
-                r.viscosity_ratio
-            }));
-    }
     let mut files = plot::render(&[fig1], &out.join("fig1"))?;
 
-    let positive_n1: Vec<f64> = with_st
+    let n1_lo = with_st
         .iter()
         .map(|r| r.n1.0)
         .filter(|v| *v > 0.0)
-        .collect();
-    let n1_lo = positive_n1.iter().copied().fold(1e-2, f64::min) * 0.5;
-    let mut n1 = Panel {
+        .fold(1e-2, f64::min)
+        * 0.5;
+    let n1 = Panel {
         title: "First normal stress difference".into(),
         x_label: "Stokes number St".into(),
         y_label: "N1 = (P_xx - P_yy) / p".into(),
@@ -259,24 +261,15 @@ pub fn rheology(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureErro
             color: THEORY,
             dashed: false,
         }],
-        marks: vec![marks(&ignited_rows, "MD, ignited", MD, true, |r| r.n1)],
+        marks: md_marks(&ignited_rows, &quenched_rows, MD, true, |r| r.n1),
         legend: SeriesLabelPosition::UpperRight,
     };
-    let quenched_n1: Vec<&Row> = quenched_rows
-        .iter()
-        .copied()
-        .filter(|r| r.n1.0 > 0.0)
-        .collect();
-    if !quenched_n1.is_empty() {
-        n1.marks
-            .push(marks(&quenched_n1, "MD, quenched", MD, false, |r| r.n1));
-    }
     let n2_values = with_st
         .iter()
         .map(|r| r.n2.0 - r.n2.1)
         .filter(|v| v.is_finite());
     let n2_lo = n2_values.fold(-0.06, f64::min) * 1.1;
-    let mut n2 = Panel {
+    let n2 = Panel {
         title: "Second normal stress difference".into(),
         x_label: "Stokes number St".into(),
         y_label: "N2 = (P_yy - P_zz) / p".into(),
@@ -298,15 +291,9 @@ pub fn rheology(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureErro
                 dashed: true,
             },
         ],
-        marks: vec![marks(&ignited_rows, "MD, ignited", MD_N2, true, |r| r.n2)],
+        marks: md_marks(&ignited_rows, &quenched_rows, MD_N2, false, |r| r.n2),
         legend: SeriesLabelPosition::LowerRight,
     };
-    if !quenched_rows.is_empty() {
-        n2.marks
-            .push(marks(&quenched_rows, "MD, quenched", MD_N2, false, |r| {
-                r.n2
-            }));
-    }
     files.extend(plot::render(&[n1, n2], &out.join("fig2"))?);
     let table = out.join("fig1-2.md");
     write_atomic(&table, markdown_table(&with_st, phi).as_bytes()).map_err(|reason| {

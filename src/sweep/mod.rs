@@ -227,8 +227,8 @@ impl Sweep {
                     }
                 })?;
             if file.start == Start::Theory {
-                if let Some(t) = theory_temperature(&scenario) {
-                    scenario.initial_temperature = t;
+                if let Some(theory) = theory_state(&scenario) {
+                    scenario.initial_temperature = theory.t * scenario.shear_rate.powi(2);
                 }
             }
             points.push(Point {
@@ -257,11 +257,10 @@ impl Sweep {
     }
 }
 
-/// The ignited theory's temperature for a sheared, dragged scenario, if that state exists.
-fn theory_temperature(sc: &Scenario) -> Option<f64> {
-    let st = sc.stokes()?;
-    let state = ignited::state(st, sc.volume_fraction, Coefficients::Rederived).ok()?;
-    Some(state.t * sc.shear_rate.powi(2))
+/// The ignited moment theory (re-derived, PHYSICS.md §8) at a scenario's Stokes number and volume
+/// fraction, if that state exists. Its values are in units of `1/shear_rate`.
+pub fn theory_state(sc: &Scenario) -> Option<ignited::IgnitedState> {
+    ignited::state(sc.stokes()?, sc.volume_fraction, Coefficients::Rederived).ok()
 }
 
 /// The file text with everything but the base scenario blanked (newlines kept), so the scenario

@@ -9,7 +9,6 @@
 use serde_json::Value;
 
 use super::Sweep;
-use crate::theory::{Coefficients, ignited};
 
 /// Summary scalars written with their standard errors, as `name,name_stderr`.
 pub const COLUMNS: [&str; 7] = [
@@ -105,9 +104,7 @@ pub fn row(sweep: &Sweep, point: usize, summary: &Value) -> Vec<String> {
         r.push(cell(&summary[c]));
     }
     let sc = &p.scenario;
-    let theory = sc
-        .stokes()
-        .and_then(|st| ignited::state(st, sc.volume_fraction, Coefficients::Rederived).ok());
+    let theory = super::theory_state(sc);
     match theory {
         Some(t) => {
             r.extend([t.t * sc.shear_rate.powi(2), t.theta, t.n1, t.n2].map(|v| v.to_string()))
