@@ -7,6 +7,8 @@
 //!   happens then);
 //! - globals: [`boundary`] (sliding-brick images) and [`cells`] (neighbourhoods and transits);
 //! - the loop: [`scheduler`] (the calendar) and [`md`] (events in time order);
+//! - the other method: [`dsmc`] (homogeneous direct simulation Monte Carlo, sharing the free
+//!   flight, the collision rule and the observer with MD);
 //! - around it: [`scenario`] (input), [`init`] (initial states), [`run`] (driving a run and its
 //!   results), [`stats`] (error bars), [`audit`] (independent overlap checks with parry),
 //!   [`log`] (MCAP trajectory logs and their verified replay);
@@ -17,6 +19,7 @@ pub mod audit;
 pub mod boundary;
 pub mod cells;
 pub mod collision;
+pub mod dsmc;
 pub mod figures;
 pub mod init;
 pub mod log;

@@ -13,7 +13,7 @@
 //! `J_n = int_0^T u^n e^{-a u} du` (`n = 0, 1, 2`), e.g. `int Cx Cy = Cy0 (Cx0 J0 - gamma Cy0 J1)`.
 
 use crate::Vec3;
-use crate::trajectory::{Drag, Flow};
+use crate::trajectory::{Coefficients, Drag, Flow};
 
 /// Symmetric 3x3 tensor stored as `[xx, yy, zz, xy, xz, yz]`.
 pub type Sym = [f64; 6];
@@ -61,22 +61,41 @@ fn moments(a: f64, t: f64) -> [f64; 3] {
 
 /// Exact `int_0^T C(u) (x) C(u) du` of one free flight from peculiar velocity `c0`.
 pub fn flight_integral(flow: &Flow, c0: &Vec3, t: f64) -> Sym {
+    flight_integral_of_moments(flow, &outer_sym(c0, c0), t)
+}
+
+/// Exact `int_0^T sum_i C_i(u) (x) C_i(u) du` for particles in free flight whose second moment
+/// `sum_i C_i (x) C_i` is `q` at the start: the flight map is linear in `C`, so the integral is
+/// linear in `q` (one flight is `q = c0 (x) c0`).
+pub fn flight_integral_of_moments(flow: &Flow, q: &Sym, t: f64) -> Sym {
     let a = match flow.drag {
         Drag::None => 0.0,
         Drag::Linear { tau } => 2.0 / tau,
     };
     let [j0, j1, j2] = moments(a, t);
     let g = flow.shear;
-    let (cx, cy, cz) = (c0.x, c0.y, c0.z);
-    // Cx(u) e^{u/tau} = cx - g u cy: its products with Cy, Cz bring in J1, its square J2.
-    let xlin = cx * j0 - g * cy * j1;
+    // Cx(u) e^{u/tau} = Cx0 - g u Cy0: its products with Cy, Cz bring in J1, its square J2.
     [
-        cx * cx * j0 - 2.0 * g * cx * cy * j1 + g * g * cy * cy * j2,
-        cy * cy * j0,
-        cz * cz * j0,
-        cy * xlin,
-        cz * xlin,
-        cy * cz * j0,
+        q[XX] * j0 - 2.0 * g * q[XY] * j1 + g * g * q[YY] * j2,
+        q[YY] * j0,
+        q[ZZ] * j0,
+        q[XY] * j0 - g * q[YY] * j1,
+        q[XZ] * j0 - g * q[YZ] * j1,
+        q[YZ] * j0,
+    ]
+}
+
+/// The second moment `sum_i C_i (x) C_i` after a flight with coefficients `k`, from its value `q`
+/// at the start (`C -> decay (C - shear_t Cy e_x)` for every particle).
+pub fn propagate_moments(k: &Coefficients, q: &Sym) -> Sym {
+    let (d2, g) = (k.decay * k.decay, k.shear_t);
+    [
+        d2 * (q[XX] - 2.0 * g * q[XY] + g * g * q[YY]),
+        d2 * q[YY],
+        d2 * q[ZZ],
+        d2 * (q[XY] - g * q[YY]),
+        d2 * (q[XZ] - g * q[YZ]),
+        d2 * q[YZ],
     ]
 }
 
@@ -177,6 +196,19 @@ impl Observer {
         }
     }
 
+    /// Record the free flight of a whole system of duration `t` whose second moment
+    /// `sum_i C_i (x) C_i` is `q` at its start (see [`flight_integral_of_moments`]).
+    #[inline]
+    pub fn flight_of_moments(&mut self, q: &Sym, t: f64) {
+        if t > 0.0 {
+            add(
+                &mut self.current.kinetic,
+                &flight_integral_of_moments(&self.flow, q, t),
+                1.0,
+            );
+        }
+    }
+
     /// Record a collision: separation `r_ij = r_i - r_j` at contact, momentum change `dp` of `i`,
     /// and the change of peculiar kinetic energy of the pair.
     #[inline]
@@ -236,6 +268,29 @@ mod tests {
                     "{drag:?} {t}: {e} vs {q}"
                 );
             }
+        }
+    }
+
+    #[test]
+    fn moments_propagate_like_the_velocities() {
+        let cs = [Vec3::new(1.3, -0.7, 0.4), Vec3::new(-0.2, 2.1, -1.5)];
+        let sum = |cs: &[Vec3]| {
+            let mut q = [0.0; 6];
+            for c in cs {
+                add(&mut q, &outer_sym(c, c), 1.0);
+            }
+            q
+        };
+        let flow = Flow {
+            shear: 1.7,
+            drag: Drag::Linear { tau: 2.0 },
+        };
+        let k = flow.coefficients(0.9);
+        let moved: Vec<Vec3> = cs.iter().map(|c| k.velocity(c)).collect();
+        let direct = sum(&moved);
+        let propagated = propagate_moments(&k, &sum(&cs));
+        for (d, p) in direct.iter().zip(&propagated) {
+            assert!((d - p).abs() < 1e-13 * (1.0 + d.abs()), "{d} vs {p}");
         }
     }
 

@@ -95,6 +95,14 @@ impl Coefficients {
             self.decay * c0.z,
         )
     }
+
+    /// The peculiar velocity a flight started from, given where it ended: the inverse of
+    /// [`Coefficients::velocity`], so that `velocity(&initial_velocity(&c)) == c` to rounding.
+    #[inline]
+    pub fn initial_velocity(&self, c: &Vec3) -> Vec3 {
+        let (cy, cz) = (c.y / self.decay, c.z / self.decay);
+        Vec3::new(c.x / self.decay + self.shear_t * cy, cy, cz)
+    }
 }
 
 impl Flow {
@@ -178,6 +186,28 @@ impl Flow {
         match self.drag {
             Drag::None => window * c.abs(),
             Drag::Linear { tau } => window.min(tau) * c.abs(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn initial_velocity_inverts_the_flight() {
+        let c0 = Vec3::new(0.9, -2.3, 1.4);
+        for (drag, t) in [
+            (Drag::Linear { tau: 3.0 }, 0.01),
+            (Drag::Linear { tau: 3.0 }, 2.5),
+            (Drag::None, 1.7),
+        ] {
+            let k = Flow { shear: 1.3, drag }.coefficients(t);
+            let back = k.initial_velocity(&k.velocity(&c0));
+            assert!(
+                (back - c0).norm() < 1e-14 * c0.norm(),
+                "{drag:?} {t}: {back}"
+            );
         }
     }
 }
