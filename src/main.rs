@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use shearbox::figures;
 use shearbox::log::{self, Compress, LogSpec, ReplayOptions};
 use shearbox::run::{self, Control, Progress, RunError};
-use shearbox::scenario::Scenario;
+use shearbox::scenario::{Method, Scenario};
 use shearbox::sweep::{Sweep, SweepControl};
 use shearbox::theory::table::{self, Axes, TableKind};
 use shearbox::theory::{Coefficients, TheoryError};
@@ -229,6 +229,11 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             // If the handler cannot be installed, Ctrl-C simply ends the process as usual.
             let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
             let (outcome, log_file) = match mcap {
+                Some(_) if sc.method == Method::DSMC => {
+                    return Err(user_error(
+                        "--mcap logs MD trajectories, and DSMC has no positions; drop --mcap or use method: MD",
+                    ));
+                }
                 Some(path) => {
                     let spec = LogSpec {
                         state_every,
@@ -251,6 +256,9 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             files.extend(log_file);
             let s = &outcome.summary;
             let partial = s["partial"].as_bool().unwrap_or(false);
+            for w in s["warnings"].as_array().into_iter().flatten() {
+                eprintln!("warning: {}", w.as_str().unwrap_or_default());
+            }
             if s["steady"] == false {
                 eprintln!(
                     "warning: the temperature differs between the two halves of the measurement (steady = false, warmup = {}); lengthen warmup or measure",

@@ -6,12 +6,17 @@
 //! `t_ref` and gives `C_i(t) = velocity(W_i)` with the coefficients of `t - t_ref`: a flight of the
 //! whole system costs O(1) instead of O(N), and only the particles a collision touches are
 //! evaluated. The frame also keeps `sum_i W_i (x) W_i` (the system's second moment, propagated
-//! exactly by [`propagate_moments`]) and running maxima of `|W|` and `|W_y|`, from which a true
-//! bound on `max |C_i(t)|` follows.
+//! exactly by [`propagate_moments`]) and a true bound on `max_i |C_i(t)|`.
 //!
-//! Contract: [`Frame::rebase`] re-expresses every `W_i` at the current time (O(N)); the owner
-//! calls it often enough that `gamma (t - t_ref)` stays small (the speed bound loosens with it and
-//! the inverse map loses digits) and at every bin end (to refresh the running sums exactly).
+//! The bound holds up to the frame's horizon `t_end`. With `g = gamma (t - t_ref)`,
+//! `|C_i(t)|^2 = decay^2 f_i(g)` where `f_i(g) = (W_x - g W_y)^2 + W_y^2 + W_z^2` is convex in `g`,
+//! so on `[t_ref, t_end]` it never exceeds the larger of its values at the two ends: the frame
+//! keeps `B^2 = max_i max(f_i(0), f_i(g_end))`, raised whenever a collision sets a velocity, and
+//! `max_i |C_i(t)| <= decay(t) B`.
+//!
+//! Contract: past `t_end` the bound is void and [`Frame::rebase`] (O(N)) must be called before
+//! it is used again; the velocities themselves stay exact (to a few ulps while `gamma (t - t_ref)`
+//! is a few units, which the owner's horizon keeps).
 
 use crate::Vec3;
 use crate::observe::{Sym, XX, YY, ZZ, outer_sym, propagate_moments};
@@ -24,25 +29,30 @@ pub struct Frame {
     /// Reference velocities at `t_ref`.
     w: Vec<Vec3>,
     t_ref: f64,
+    /// End of the time over which the speed bound holds.
+    t_end: f64,
+    /// `gamma (t_end - t_ref)`.
+    g_end: f64,
     /// `sum_i W_i (x) W_i`, updated at every collision and recomputed at every rebase.
     sum_ww: Sym,
-    /// Upper bounds on `max_i |W_i|` and `max_i |W_iy|` (exact right after a rebase).
-    max_w: f64,
-    max_wy: f64,
+    /// `B^2 = max_i max(f_i(0), f_i(g_end))`.
+    bound_sq: f64,
 }
 
 impl Frame {
-    /// Particles with peculiar velocities `c` at time `t`.
-    pub fn new(flow: Flow, c: Vec<Vec3>, t: f64) -> Self {
+    /// Particles with peculiar velocities `c` at time `t`; the speed bound holds for the
+    /// `horizon` chosen from the current maximum speed.
+    pub fn new(flow: Flow, c: Vec<Vec3>, t: f64, horizon: impl FnOnce(f64) -> f64) -> Self {
         let mut frame = Frame {
             flow,
             w: c,
             t_ref: t,
+            t_end: t,
+            g_end: 0.0,
             sum_ww: [0.0; 6],
-            max_w: 0.0,
-            max_wy: 0.0,
+            bound_sq: 0.0,
         };
-        frame.refresh();
+        frame.rebase(t, horizon);
         frame
     }
 
@@ -77,26 +87,29 @@ impl Frame {
         for (s, (x, y)) in self.sum_ww.iter_mut().zip(a.iter().zip(&b)) {
             *s += y - x;
         }
-        self.max_w = self.max_w.max(new.norm());
-        self.max_wy = self.max_wy.max(new.y.abs());
+        self.bound_sq = self.bound_sq.max(self.ends_sq(&new));
         self.w[p] = new;
     }
 
-    /// Upper bound on `max_i |C_i|` at the time of coefficients `k`:
-    /// `|C_i| = decay |W_i - shear_t W_iy e_x| <= decay (max|W| + |shear_t| max|W_y|)`.
+    /// Whether the speed bound still holds at time `t`.
     #[inline]
-    pub fn speed_bound(&self, k: &Coefficients) -> f64 {
-        k.decay * (self.max_w + k.shear_t.abs() * self.max_wy)
+    pub fn holds_at(&self, t: f64) -> bool {
+        t <= self.t_end
     }
 
-    /// How much [`Frame::speed_bound`] may exceed the true maximum at the time of `k`, relative
-    /// (0 right after a rebase).
-    pub fn looseness(&self, k: &Coefficients) -> f64 {
-        if self.max_w > 0.0 {
-            k.shear_t.abs() * self.max_wy / self.max_w
-        } else {
-            0.0
-        }
+    /// Upper bound on `max_i |C_i|` at the time of coefficients `k`, which must lie within the
+    /// horizon ([`Frame::holds_at`]).
+    #[inline]
+    pub fn speed_bound(&self, k: &Coefficients) -> f64 {
+        k.decay * self.bound_sq.sqrt()
+    }
+
+    /// `max(f(0), f(g_end))` for reference velocity `w`.
+    #[inline]
+    fn ends_sq(&self, w: &Vec3) -> f64 {
+        let sheared = w.x - self.g_end * w.y;
+        let rest = w.y * w.y + w.z * w.z;
+        (w.x * w.x).max(sheared * sheared) + rest
     }
 
     /// `sum_i C_i (x) C_i` at the time of coefficients `k`.
@@ -111,15 +124,29 @@ impl Frame {
         0.5 * (q[XX] + q[YY] + q[ZZ])
     }
 
-    /// Re-express every velocity at time `t` (which becomes the reference time) and recompute the
-    /// running sums and maxima exactly.
-    pub fn rebase(&mut self, t: f64) {
+    /// Re-express every velocity at time `t` (which becomes the reference time), recompute the
+    /// running sums exactly, and let the speed bound hold for the `horizon` chosen from the
+    /// current maximum speed.
+    pub fn rebase(&mut self, t: f64, horizon: impl FnOnce(f64) -> f64) {
         let k = self.coefficients(t);
+        self.sum_ww = [0.0; 6];
+        let mut max_sq = 0.0f64;
         for w in &mut self.w {
             *w = k.velocity(w);
+            for (s, x) in self.sum_ww.iter_mut().zip(outer_sym(w, w)) {
+                *s += x;
+            }
+            max_sq = max_sq.max(w.norm_squared());
         }
         self.t_ref = t;
-        self.refresh();
+        let h = horizon(max_sq.sqrt());
+        self.t_end = t + h;
+        self.g_end = self.flow.shear * h;
+        self.bound_sq = if self.g_end == 0.0 {
+            max_sq
+        } else {
+            self.w.iter().map(|w| self.ends_sq(w)).fold(0.0, f64::max)
+        };
     }
 
     /// Every peculiar velocity at time `t`.
@@ -131,19 +158,6 @@ impl Frame {
     /// Bytes of heap state.
     pub fn state_bytes(&self) -> usize {
         self.w.capacity() * std::mem::size_of::<Vec3>()
-    }
-
-    fn refresh(&mut self) {
-        self.sum_ww = [0.0; 6];
-        self.max_w = 0.0;
-        self.max_wy = 0.0;
-        for w in &self.w {
-            for (s, x) in self.sum_ww.iter_mut().zip(outer_sym(w, w)) {
-                *s += x;
-            }
-            self.max_w = self.max_w.max(w.norm());
-            self.max_wy = self.max_wy.max(w.y.abs());
-        }
     }
 }
 
@@ -159,13 +173,24 @@ mod tests {
             drag: Drag::Linear { tau: 4.0 },
         };
         let c0 = vec![Vec3::new(1.0, -2.0, 0.5), Vec3::new(-0.3, 0.7, 2.0)];
-        let mut frame = Frame::new(flow, c0.clone(), 1.0);
+        let mut frame = Frame::new(flow, c0.clone(), 1.0, |_| 2.0);
         let k = frame.coefficients(1.6);
         for (p, c) in c0.iter().enumerate() {
             let direct = flow.advance(&Vec3::zeros(), c, 0.6).1;
             assert!((frame.velocity(&k, p) - direct).norm() < 1e-14);
-            assert!(frame.speed_bound(&k) >= direct.norm());
         }
+        // The bound holds at every time up to the horizon, by convexity, and is void after it.
+        for step in 0..=100 {
+            let t = 1.0 + 0.02 * step as f64;
+            let k = frame.coefficients(t);
+            let max = c0
+                .iter()
+                .map(|c| flow.advance(&Vec3::zeros(), c, t - 1.0).1.norm())
+                .fold(0.0, f64::max);
+            assert!(frame.holds_at(t));
+            assert!(frame.speed_bound(&k) >= max * (1.0 - 1e-15), "t = {t}");
+        }
+        assert!(!frame.holds_at(3.0 + 1e-12));
         // A velocity set mid-flight flies on from there, and the sums follow it.
         let kick = Vec3::new(3.0, 1.0, -1.0);
         frame.set_velocity(&k, 1, &kick);
@@ -173,7 +198,7 @@ mod tests {
         let direct = flow.advance(&Vec3::zeros(), &kick, 0.9).1;
         assert!((frame.velocity(&k2, 1) - direct).norm() < 1e-13);
         let energy = frame.energy(&k2);
-        frame.rebase(2.5);
+        frame.rebase(2.5, |_| 1.0);
         let k3 = frame.coefficients(2.5);
         assert!((frame.energy(&k3) - energy).abs() < 1e-13 * energy);
         assert!((frame.velocity(&k3, 1) - direct).norm() < 1e-13);

@@ -35,11 +35,14 @@ pub mod step;
 use frame::Frame;
 use step::{SAFETY, Scales, WARN_ABOVE};
 
-/// Rebase the frame once the speed bound may exceed the true maximum by this fraction.
-const MAX_LOOSENESS: f64 = 0.1;
-/// Rebase once `gamma (t - t_ref)` or `(t - t_ref)/tau` reaches this (keeps the inverse map exact
-/// to a few ulps).
-const MAX_FRAME_AGE: f64 = 1.0;
+/// The frame's horizon spans about this many candidates per particle, so that its O(N) rebase
+/// costs a few per cent of the candidates' work.
+const CANDIDATES_PER_REBASE: f64 = 4.0;
+/// Longest frame horizon, in shear times `gamma (t - t_ref)`: the inverse flight map's rounding
+/// grows with it.
+const MAX_SHEAR_AGE: f64 = 4.0;
+/// Longest frame horizon in drag times (keeps `1/decay` far from overflow).
+const MAX_DECAY_AGE: f64 = 20.0;
 /// Steps between polls of the caller's stop condition.
 const POLL_EVERY: u32 = 256;
 
@@ -125,7 +128,7 @@ impl Counters {
 /// A DSMC time step that cannot be used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error(
-    "time_step = {dt} is longer than the {name} {scale:.4e} of the initial state; use at most {scale:.4e} (about {auto:.3e} is automatic: time_step=None)"
+    "time_step = {dt:?} is longer than the {name} {scale:.4e} of the initial state; use at most {scale:.4e} (about {auto:.3e} is automatic: time_step=None)"
 )]
 pub struct TimeStepError {
     /// The step given.
@@ -162,7 +165,7 @@ impl Dsmc {
         t: f64,
         seed: u64,
     ) -> Result<(Self, Vec<String>), TimeStepError> {
-        let frame = Frame::new(params.flow, c, t);
+        let frame = Frame::new(params.flow, c, t, |speed| horizon(&params, speed));
         let k = frame.coefficients(t);
         let energy = frame.energy(&k);
         let sim = Dsmc {
@@ -188,7 +191,7 @@ impl Dsmc {
             }
             if dt > WARN_ABOVE * scale {
                 warnings.push(format!(
-                    "time_step = {dt} is {:.2} of the {name} {scale:.4e}: expect a splitting error; the automatic step would be {:.3e}",
+                    "time_step = {dt:?} is {:.2} of the {name} {scale:.4e}: expect a splitting error; the automatic step would be {:.3e}",
                     dt / scale,
                     SAFETY * scale
                 ));
@@ -298,7 +301,8 @@ impl Dsmc {
     }
 
     fn rebase(&mut self) {
-        self.frame.rebase(self.now);
+        let params = self.params;
+        self.frame.rebase(self.now, |speed| horizon(&params, speed));
         self.counters.rebases += 1;
     }
 
@@ -311,11 +315,6 @@ impl Dsmc {
         self.observer
             .flight_of_moments(&self.frame.second_moment(&k), h);
         self.now += h;
-        let k = self.frame.coefficients(self.now);
-        let age = k.shear_t.abs().max(-k.decay.ln());
-        if age >= MAX_FRAME_AGE || self.frame.looseness(&k) > MAX_LOOSENESS {
-            self.rebase();
-        }
     }
 
     /// The collisions of one step of length `dt`, all at the current time.
@@ -330,6 +329,9 @@ impl Dsmc {
         // Candidates per unit majorant: chi (N/2) n sigma^2 (4 pi) dt.
         let per_g =
             p.chi * 0.5 * n as f64 * p.density() * sigma * sigma * 4.0 * std::f64::consts::PI * dt;
+        if !self.frame.holds_at(self.now) {
+            self.rebase();
+        }
         let k = self.frame.coefficients(self.now);
         let mut g_max = 2.0 * self.frame.speed_bound(&k) + shear_term;
         if g_max <= 0.0 {
@@ -372,6 +374,27 @@ impl Dsmc {
             }
         }
         self.carry = budget;
+    }
+}
+
+/// How long a frame rebased now keeps its speed bound: about [`CANDIDATES_PER_REBASE`]
+/// candidates per particle at the current majorant (from the largest speed `speed`), and never
+/// longer than [`MAX_SHEAR_AGE`] shear times or [`MAX_DECAY_AGE`] drag times.
+fn horizon(p: &Params, speed: f64) -> f64 {
+    let g_max = 2.0 * speed + 0.5 * p.flow.shear.abs() * p.sigma;
+    let per_particle_rate =
+        p.chi * 0.5 * p.density() * p.sigma * p.sigma * 4.0 * std::f64::consts::PI * g_max;
+    let mut longest = f64::INFINITY;
+    if p.flow.shear != 0.0 {
+        longest = MAX_SHEAR_AGE / p.flow.shear.abs();
+    }
+    if let Drag::Linear { tau } = p.flow.drag {
+        longest = longest.min(MAX_DECAY_AGE * tau);
+    }
+    if per_particle_rate > 0.0 {
+        (CANDIDATES_PER_REBASE / per_particle_rate).min(longest)
+    } else {
+        longest
     }
 }
 

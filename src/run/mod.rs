@@ -23,11 +23,13 @@ use crate::init::{self, InitError};
 use crate::md::{Counters, Record, Setup, Simulation};
 use crate::observe::Bin;
 use crate::report;
-use crate::scenario::Scenario;
+use crate::scenario::{Method, Scenario};
 use crate::trajectory::{Drag, Flow};
 
 mod summary;
+mod system;
 pub use summary::{Outcome, summarize};
+pub use system::{System, dsmc_params, summarize_any};
 
 /// Particle radius: the unit of length.
 pub const RADIUS: f64 = 1.0;
@@ -73,6 +75,15 @@ pub enum RunError {
     /// Writing, reading or verifying an MCAP log failed.
     #[error(transparent)]
     Log(#[from] crate::log::LogError),
+    /// A DSMC time step too long for the initial state.
+    #[error(transparent)]
+    TimeStep(#[from] crate::dsmc::TimeStepError),
+    /// An option the scenario's method does not support.
+    #[error("{what}")]
+    Unsupported {
+        /// What was asked and how to fix it.
+        what: &'static str,
+    },
 }
 
 impl RunError {
@@ -139,6 +150,17 @@ pub struct Control {
     pub stop: Arc<AtomicBool>,
 }
 
+/// The imposed flow and drag law of a scenario.
+pub fn flow(sc: &Scenario) -> Flow {
+    Flow {
+        shear: sc.shear_rate,
+        drag: match sc.drag_time {
+            Some(tau) => Drag::Linear { tau },
+            None => Drag::None,
+        },
+    }
+}
+
 /// Flow, box and cell grid of a scenario.
 pub fn setup(sc: &Scenario) -> Setup {
     let sigma = 2.0 * RADIUS;
@@ -147,13 +169,7 @@ pub fn setup(sc: &Scenario) -> Setup {
     let spacing = side / n.cbrt();
     let k = Grid::cells_for(side, sigma, CELL_WIDTH_PER_SPACING * spacing);
     Setup {
-        flow: Flow {
-            shear: sc.shear_rate,
-            drag: match sc.drag_time {
-                Some(tau) => Drag::Linear { tau },
-                None => Drag::None,
-            },
-        },
+        flow: flow(sc),
         bx: SlidingBrick::cube(side, sc.shear_rate),
         sigma,
         restitution: sc.restitution,
@@ -161,8 +177,13 @@ pub fn setup(sc: &Scenario) -> Setup {
     }
 }
 
-/// The scenario's initial system.
+/// The scenario's initial MD system.
 pub fn build(sc: &Scenario) -> Result<Simulation, RunError> {
+    if sc.method != Method::MD {
+        return Err(RunError::Unsupported {
+            what: "this needs positions, which only method: MD has",
+        });
+    }
     let s = setup(sc);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(sc.seed);
     let r = init::positions(sc.particles, s.sigma, &s.bx, &mut rng)?;
@@ -173,14 +194,22 @@ pub fn build(sc: &Scenario) -> Result<Simulation, RunError> {
 /// The state a run ended in: enough to continue it under another scenario of the same box.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FinalState {
+    /// Method that produced it.
+    #[serde(default = "md_method")]
+    pub method: Method,
     /// Time reached; the sliding-brick offset depends on it, so a continuation starts here.
     pub time: f64,
     /// Box side.
     pub box_side: f64,
     /// Shear rate the offset has been sliding with.
     pub shear_rate: f64,
-    /// Positions and peculiar velocities at `time`.
+    /// Positions and peculiar velocities at `time` (positions are zero for DSMC, which has
+    /// none).
     pub particles: Vec<(Vec3, Vec3)>,
+}
+
+fn md_method() -> Method {
+    Method::MD
 }
 
 impl FinalState {
@@ -188,6 +217,7 @@ impl FinalState {
     pub fn of(sim: &Simulation) -> Self {
         let t = sim.now();
         FinalState {
+            method: Method::MD,
             time: t,
             box_side: sim.setup().bx.l.x,
             shear_rate: sim.setup().bx.shear,
@@ -257,6 +287,12 @@ pub struct Measurement {
     pub wall_seconds: f64,
     /// Bytes of simulation state.
     pub state_bytes: usize,
+    /// DSMC counts (None for MD).
+    #[serde(default)]
+    pub dsmc: Option<crate::dsmc::Counters>,
+    /// What the user should be told about this run.
+    #[serde(default)]
+    pub warnings: Vec<String>,
 }
 
 /// Check that `dir` can take the result files before any work is done.
@@ -285,11 +321,12 @@ pub fn write_outcome(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, RunError
     Ok(vec![summary, series])
 }
 
-/// Run a scenario from its initial state to completion (or until `control.stop`).
+/// Run a scenario of either method from its initial state to completion (or until
+/// `control.stop`).
 pub fn execute(sc: &Scenario, control: &Control) -> Result<Outcome, RunError> {
-    let mut sim = build(sc)?;
-    let m = measure(sc, &mut sim, control)?;
-    Ok(summarize(sc, sim.setup(), &[m]))
+    let mut system = System::build(sc)?;
+    let m = system.measure(sc, control)?;
+    Ok(summarize_any(sc, &[m]))
 }
 
 /// Warm up and measure `sim` for scenario `sc`'s durations, starting at the system's current
@@ -393,6 +430,8 @@ pub fn measure_recorded(
         partial,
         wall_seconds: started.elapsed().as_secs_f64(),
         state_bytes: sim.state_bytes(),
+        dsmc: None,
+        warnings: Vec::new(),
     })
 }
 

@@ -8,11 +8,13 @@
 use serde_json::json;
 
 use super::Measurement;
+use crate::dsmc;
 use crate::md::{Counters, Setup};
 use crate::observe::Bin;
 use crate::report::{self, Moments, TIMESERIES_HEADER, estimate, matrix};
 use crate::scenario::Scenario;
 use crate::stats;
+use crate::trajectory::Flow;
 
 /// Everything a finished (or stopped) run produced.
 #[derive(Debug, Clone)]
@@ -31,11 +33,35 @@ fn finite_or_null(x: f64) -> serde_json::Value {
     }
 }
 
-/// Reduce `runs` of scenario `sc` (built with `setup`). With more than one run, `seeds` in the
-/// summary lists each run's seed and the time series holds every run's bins in turn.
+/// Reduce `runs` of MD scenario `sc` (built with `setup`). With more than one run, `seeds` in
+/// the summary lists each run's seed and the time series holds every run's bins in turn.
 pub fn summarize(sc: &Scenario, setup: &Setup, runs: &[Measurement]) -> Outcome {
+    let geometry = json!({
+        "box_side": setup.bx.l.x,
+        "cells_per_side": setup.cells[0],
+    });
+    reduce(sc, &setup.flow, geometry, runs)
+}
+
+/// Reduce `runs` of DSMC scenario `sc`, as [`summarize`] does for MD, adding the DSMC counts.
+pub(super) fn summarize_dsmc(sc: &Scenario, runs: &[Measurement]) -> Outcome {
+    let mut counters = dsmc::Counters::default();
+    for c in runs.iter().filter_map(|r| r.dsmc.as_ref()) {
+        counters.add(c);
+    }
+    let wall: f64 = runs.iter().map(|r| r.wall_seconds).sum();
+    let extra = json!({
+        "dsmc": counters,
+        "candidates_per_second": counters.candidates as f64 / wall,
+        "collision_rate_factor": super::dsmc_params(sc).chi,
+    });
+    reduce(sc, &super::flow(sc), extra, runs)
+}
+
+/// The reduction shared by both methods; `extra` holds the method's own keys.
+fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurement]) -> Outcome {
     let n = sc.particles;
-    let flow = setup.flow;
+    let flow = *flow;
     let measured: Vec<Bin> = runs
         .iter()
         .flat_map(|r| r.bins.iter().filter(|b| !b.warmup).map(|b| b.bin))
@@ -62,12 +88,16 @@ pub fn summarize(sc: &Scenario, setup: &Setup, runs: &[Measurement]) -> Outcome 
         "simulated_time": runs.iter().map(|r| r.end - r.start).sum::<f64>(),
         "warmup_used": runs.iter().map(|r| sc.warmup.min(r.end - r.start)).fold(f64::INFINITY, f64::min),
         "measured_time": measured.iter().map(Bin::duration).sum::<f64>(),
-        "box_side": setup.bx.l.x,
-        "cells_per_side": setup.cells[0],
         "peak_memory_bytes": peak,
         "state_bytes_per_particle": state_bytes as f64 / n as f64,
         "peak_memory_per_particle": peak.map(|m| m as f64 / n as f64),
     });
+    let mut warnings: Vec<&String> = runs.iter().flat_map(|r| &r.warnings).collect();
+    warnings.dedup();
+    summary["warnings"] = json!(warnings);
+    if let (Some(a), Some(b)) = (summary.as_object_mut(), extra.as_object()) {
+        a.extend(b.clone());
+    }
     if runs.len() > 1 {
         summary["replicas"] = json!(runs.len());
         summary["seeds"] = json!(runs.iter().map(|r| r.seed).collect::<Vec<_>>());

@@ -99,9 +99,13 @@ pub enum ScenarioError {
     /// Fewer than two particles: nothing would ever collide.
     #[error("particles = {particles}: need at least 2 particles")]
     TooFewParticles { particles: usize },
-    /// A method that is declared but not implemented.
-    #[error("method: {method:?} is not available yet; use MD")]
-    MethodUnavailable { method: Method },
+    /// A field that the chosen method does not use, set to something else than its default.
+    #[error("{field} does not apply to method: {method:?}; {fix}")]
+    NotForMethod {
+        field: &'static str,
+        method: Method,
+        fix: &'static str,
+    },
 }
 
 pub(super) fn did_you_mean(suggestion: &Option<&'static str>) -> String {
@@ -131,10 +135,10 @@ pub(super) struct FieldSpec {
     pub(super) example: &'static str,
 }
 
-pub(super) const FIELDS: [FieldSpec; 13] = [
+pub(super) const FIELDS: [FieldSpec; 15] = [
     FieldSpec {
         name: "method",
-        expects: "the method MD",
+        expects: "the method MD or DSMC",
         example: "MD",
     },
     FieldSpec {
@@ -196,6 +200,16 @@ pub(super) const FIELDS: [FieldSpec; 13] = [
         name: "max_events",
         expects: "a whole number >= 1, Some(number) or None",
         example: "None",
+    },
+    FieldSpec {
+        name: "time_step",
+        expects: "a number > 0, Some(number) or None",
+        example: "None",
+    },
+    FieldSpec {
+        name: "enskog",
+        expects: "true or false",
+        example: "false",
     },
 ];
 

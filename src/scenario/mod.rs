@@ -31,8 +31,8 @@ use serde::{Deserialize, Serialize};
 pub enum Method {
     /// Exact event-driven molecular dynamics of every particle.
     MD,
-    /// Direct simulation Monte Carlo. Reserved: [`Scenario::validate`]
-    /// rejects it until it is implemented.
+    /// Direct simulation Monte Carlo of the homogeneous shear flow
+    /// ([`crate::dsmc`]): velocities only, no positions.
     DSMC,
 }
 
@@ -44,7 +44,7 @@ pub enum Method {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
-    /// Simulation method; only [`Method::MD`] is available.
+    /// Simulation method.
     pub method: Method,
     /// Number of particles in the periodic box, at least 2.
     pub particles: usize,
@@ -77,6 +77,15 @@ pub struct Scenario {
     /// means no limit, and `Some(0)` is rejected.
     #[serde(default)]
     pub max_events: Option<u64>,
+    /// DSMC only: the time step, finite and > 0; `None` means automatic
+    /// ([`crate::dsmc::step`]). Must be `None` for MD, which has no step.
+    #[serde(default)]
+    pub time_step: Option<f64>,
+    /// DSMC only: multiply the collision rate by the Carnahan–Starling contact
+    /// value `g(sigma)` (the Enskog correction, to compare with MD at finite
+    /// `phi`). Must be `false` for MD, where it is part of the dynamics.
+    #[serde(default)]
+    pub enskog: bool,
 }
 
 fn default_restitution() -> f64 {
@@ -150,11 +159,6 @@ impl Scenario {
     /// Checks every field against its allowed range (see the field docs) and
     /// returns the first violation in field order.
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        if self.method != Method::MD {
-            return Err(ScenarioError::MethodUnavailable {
-                method: self.method,
-            });
-        }
         if self.particles < 2 {
             return Err(ScenarioError::TooFewParticles {
                 particles: self.particles,
@@ -226,6 +230,30 @@ impl Scenario {
                 value: "0".to_owned(),
                 allowed: "at least 1, or None for no limit".to_owned(),
             });
+        }
+        if self.method == Method::MD {
+            if self.time_step.is_some() {
+                return Err(ScenarioError::NotForMethod {
+                    field: "time_step",
+                    method: self.method,
+                    fix: "remove it (or set time_step: None), or use method: DSMC",
+                });
+            }
+            if self.enskog {
+                return Err(ScenarioError::NotForMethod {
+                    field: "enskog",
+                    method: self.method,
+                    fix: "remove it: MD has the Enskog contact value built in",
+                });
+            }
+        }
+        if let Some(dt) = self.time_step {
+            require(
+                "time_step",
+                dt,
+                dt.is_finite() && dt > 0.0,
+                "finite and > 0, or None for automatic",
+            )?;
         }
         Ok(())
     }

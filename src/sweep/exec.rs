@@ -23,7 +23,7 @@ use serde_json::json;
 
 use super::{Mode, Sweep, table};
 use crate::report::write_atomic;
-use crate::run::{self, Control, FinalState, Measurement, Progress, RunError};
+use crate::run::{self, Control, FinalState, Measurement, Progress, RunError, System};
 use crate::scenario::Scenario;
 
 /// How a sweep is driven.
@@ -161,12 +161,12 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
             stop: control.stop.clone(),
         };
         let result = (|| {
-            let mut sim = match &from {
-                Some(state) => run::build_from(&task.scenario, state)?,
-                None => run::build(&task.scenario)?,
+            let mut system = match &from {
+                Some(state) => System::from_state(&task.scenario, state)?,
+                None => System::build(&task.scenario)?,
             };
-            let measurement = run::measure(&task.scenario, &mut sim, &c)?;
-            let final_state = (sweep.mode == Mode::Ramp).then(|| FinalState::of(&sim));
+            let measurement = system.measure(&task.scenario, &c)?;
+            let final_state = (sweep.mode == Mode::Ramp).then(|| system.final_state());
             let file = ReplicaFile {
                 scenario: task.scenario.clone(),
                 measurement,
@@ -272,8 +272,7 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
         if runs.len() < sweep.replicas {
             continue;
         }
-        let setup = run::setup(&point.scenario);
-        let outcome = run::summarize(&point.scenario, &setup, &runs);
+        let outcome = run::summarize_any(&point.scenario, &runs);
         let dir = out.join("points").join(&point.label);
         run::write_outcome(&dir, &outcome)?;
         finished.push((p, outcome.summary));

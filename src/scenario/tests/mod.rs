@@ -30,6 +30,8 @@ pub(super) fn quickstart() -> Scenario {
         sample_interval: None,
         blocks: 20,
         max_events: None,
+        time_step: None,
+        enskog: false,
     }
 }
 
@@ -187,7 +189,10 @@ fn unknown_field_suggests_the_closest() {
         msg.starts_with(&format!("scenarios/x.ron:{}:5: ", line + 1)),
         "{msg}"
     );
-    assert!(msg.ends_with("blocks, max_events"), "{msg}");
+    assert!(
+        msg.ends_with("blocks, max_events, time_step, enskog"),
+        "{msg}"
+    );
 }
 
 #[test]

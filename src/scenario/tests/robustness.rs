@@ -35,9 +35,13 @@ fn any_scenario() -> impl Strategy<Value = Scenario> {
         ),
         (proptest::option::of(f()), f(), any::<u64>(), f(), f()),
         (f(), proptest::option::of(f()), any::<usize>()),
-        proptest::option::of(any::<u64>()),
+        (
+            proptest::option::of(any::<u64>()),
+            proptest::option::of(f()),
+            any::<bool>(),
+        ),
     )
-        .prop_map(|(a, b, c, max_events)| Scenario {
+        .prop_map(|(a, b, c, d)| Scenario {
             method: a.0,
             particles: a.1,
             volume_fraction: a.2,
@@ -50,7 +54,9 @@ fn any_scenario() -> impl Strategy<Value = Scenario> {
             restitution: c.0,
             sample_interval: c.1,
             blocks: c.2,
-            max_events,
+            max_events: d.0,
+            time_step: d.1,
+            enskog: d.2,
         })
 }
 

@@ -5,14 +5,31 @@ use super::*;
 #[test]
 fn validation_messages() {
     let base = quickstart();
-    let dsmc = Scenario {
-        method: Method::DSMC,
+    let md_step = Scenario {
+        time_step: Some(0.1),
         ..base.clone()
     };
     assert_eq!(
-        message(dsmc.validate(), "method"),
-        "method: DSMC is not available yet; use MD"
+        message(md_step.validate(), "time_step"),
+        "time_step does not apply to method: MD; remove it (or set time_step: None), or use method: DSMC"
     );
+    let md_enskog = Scenario {
+        enskog: true,
+        ..base.clone()
+    };
+    message(md_enskog.validate(), "enskog");
+    let dsmc = Scenario {
+        method: Method::DSMC,
+        time_step: Some(0.1),
+        enskog: true,
+        ..base.clone()
+    };
+    assert!(dsmc.validate().is_ok());
+    let bad_step = Scenario {
+        time_step: Some(-1.0),
+        ..dsmc.clone()
+    };
+    message(bad_step.validate(), "time_step = -1.0 is out of range");
     let one = Scenario {
         particles: 1,
         ..base.clone()

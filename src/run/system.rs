@@ -1,0 +1,223 @@
+//! One run of either method: the scenario's system (MD or DSMC), built fresh or continued, and
+//! driven through the same warm-up and measurement bins.
+//!
+//! MD keeps its own driver ([`super::measure_recorded`], which also serves recorders and
+//! audits); a DSMC run is driven here with the same bin edges, progress and stop rules, so both
+//! methods produce the same [`Measurement`] and reduce through the same [`super::summarize`].
+
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use super::{
+    Control, FinalState, Measurement, Outcome, Phased, Progress, RADIUS, RunError, build,
+    build_from, flow, measure, progress_bar, summarize,
+};
+use crate::Vec3;
+use crate::dsmc::{self, Dsmc, Params};
+use crate::init;
+use crate::md::{Counters, Simulation};
+use crate::scenario::{Method, Scenario};
+
+/// The simulated system of a scenario.
+pub enum System {
+    /// Event-driven molecular dynamics.
+    Md(Box<Simulation>),
+    /// Homogeneous DSMC, with the warnings its time step raised.
+    Dsmc(Box<Dsmc>, Vec<String>),
+}
+
+/// The DSMC parameters of a scenario.
+pub fn dsmc_params(sc: &Scenario) -> Params {
+    Params {
+        flow: flow(sc),
+        volume_fraction: sc.volume_fraction,
+        sigma: 2.0 * RADIUS,
+        restitution: sc.restitution,
+        chi: if sc.enskog {
+            dsmc::contact_value(sc.volume_fraction)
+        } else {
+            1.0
+        },
+        time_step: sc.time_step,
+    }
+}
+
+impl System {
+    /// The scenario's initial system.
+    pub fn build(sc: &Scenario) -> Result<Self, RunError> {
+        match sc.method {
+            Method::MD => Ok(System::Md(Box::new(build(sc)?))),
+            Method::DSMC => {
+                let mut rng = Xoshiro256PlusPlus::seed_from_u64(sc.seed);
+                let c = init::velocities(sc.particles, sc.initial_temperature, &mut rng);
+                dsmc_system(sc, c, 0.0)
+            }
+        }
+    }
+
+    /// The scenario's system continued from `state` (a ramp's previous point).
+    pub fn from_state(sc: &Scenario, state: &FinalState) -> Result<Self, RunError> {
+        if state.method != sc.method {
+            return Err(RunError::Continuation {
+                reason: format!(
+                    "the previous point ran {:?}, this one {:?}; keep method fixed along a ramp",
+                    state.method, sc.method
+                ),
+            });
+        }
+        match sc.method {
+            Method::MD => Ok(System::Md(Box::new(build_from(sc, state)?))),
+            Method::DSMC => {
+                if state.particles.len() != sc.particles {
+                    return Err(RunError::Continuation {
+                        reason: format!(
+                            "the previous point has {} particles, this one {}; keep particles fixed along a ramp",
+                            state.particles.len(),
+                            sc.particles
+                        ),
+                    });
+                }
+                let c = state.particles.iter().map(|p| p.1).collect();
+                dsmc_system(sc, c, state.time)
+            }
+        }
+    }
+
+    /// The state the system is in now.
+    pub fn final_state(&self) -> FinalState {
+        match self {
+            System::Md(sim) => FinalState::of(sim),
+            System::Dsmc(sim, _) => FinalState {
+                method: Method::DSMC,
+                time: sim.now(),
+                box_side: 0.0,
+                shear_rate: sim.params().flow.shear,
+                particles: sim
+                    .velocities()
+                    .into_iter()
+                    .map(|c| (Vec3::zeros(), c))
+                    .collect(),
+            },
+        }
+    }
+
+    /// Warm up and measure for the scenario's durations from the system's current time.
+    pub fn measure(&mut self, sc: &Scenario, control: &Control) -> Result<Measurement, RunError> {
+        match self {
+            System::Md(sim) => measure(sc, sim, control),
+            System::Dsmc(sim, warnings) => {
+                if control.check {
+                    return Err(RunError::Unsupported {
+                        what: "--check audits overlaps, but DSMC has no positions; drop --check or use method: MD",
+                    });
+                }
+                let mut m = measure_dsmc(sc, sim, control);
+                m.warnings.extend(warnings.iter().cloned());
+                Ok(m)
+            }
+        }
+    }
+}
+
+fn dsmc_system(sc: &Scenario, c: Vec<Vec3>, t: f64) -> Result<System, RunError> {
+    let (sim, warnings) = Dsmc::new(dsmc_params(sc), c, t, sc.seed)?;
+    Ok(System::Dsmc(Box::new(sim), warnings))
+}
+
+/// Reduce runs of a scenario of either method.
+pub fn summarize_any(sc: &Scenario, runs: &[Measurement]) -> Outcome {
+    match sc.method {
+        Method::MD => summarize(sc, &super::setup(sc), runs),
+        Method::DSMC => super::summary::summarize_dsmc(sc, runs),
+    }
+}
+
+/// The DSMC counterpart of [`super::measure_recorded`]: the same bin edges, progress and stops.
+fn measure_dsmc(sc: &Scenario, sim: &mut Dsmc, control: &Control) -> Measurement {
+    let started = Instant::now();
+    let interval = sc.effective_sample_interval();
+    let t_start = sim.now();
+    let (warm_end, end) = (t_start + sc.warmup, t_start + sc.warmup + sc.measure);
+    let bar = matches!(control.progress, Progress::Bar).then(|| progress_bar(end - t_start));
+    let mut bins = Vec::new();
+    let mut partial = false;
+    let mut t = t_start;
+    let mut reported = 0;
+    let mut keep_going = |s: &Dsmc| {
+        let c = s.counters();
+        match &control.progress {
+            Progress::Bar => {
+                if let Some(b) = &bar {
+                    b.set_position(((s.now() - t_start) * 1000.0) as u64);
+                    let rate = c.candidates as f64 / started.elapsed().as_secs_f64();
+                    b.set_message(format!(
+                        "t = {:.2} of {:.2}, {rate:.3e} candidates/s",
+                        s.now() - t_start,
+                        end - t_start
+                    ));
+                }
+            }
+            Progress::Shared(counter) => {
+                counter.fetch_add(c.collisions - reported, Ordering::Relaxed);
+                reported = c.collisions;
+            }
+            Progress::Hidden => {}
+        }
+        let under_limit = sc.max_events.is_none_or(|m| c.candidates < m);
+        under_limit && !control.stop.load(Ordering::Relaxed)
+    };
+    while t < end && !partial {
+        // Bin edges fall on the warm-up end exactly, so no bin straddles it.
+        let edge = if t < warm_end {
+            (t + interval).min(warm_end)
+        } else {
+            (t + interval).min(end)
+        };
+        partial = !sim.run_until(edge, &mut keep_going);
+        let warmup = t < warm_end;
+        let bin = sim.close_bin();
+        if bin.duration() > 0.0 {
+            bins.push(Phased { warmup, bin });
+        }
+        t = sim.now();
+        // Bins shorter than the polling period are polled at their end.
+        partial |= t < end && !keep_going(sim);
+    }
+    keep_going(sim);
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let c = sim.counters();
+    let mut warnings = Vec::new();
+    if c.long_steps > 0 {
+        warnings.push(format!(
+            "{} of {} DSMC steps were longer than the shortest time scale of their state; set a shorter time_step or time_step: None",
+            c.long_steps, c.steps
+        ));
+    }
+    if c.majorant_violations > 0 {
+        warnings.push(format!(
+            "{} DSMC candidates exceeded the collision majorant (an engine defect): the collision rate is biased; please report it",
+            c.majorant_violations
+        ));
+    }
+    Measurement {
+        seed: sc.seed,
+        start: t_start,
+        end: sim.now(),
+        bins,
+        counters: Counters {
+            events: c.candidates,
+            collisions: c.collisions,
+            ..Counters::default()
+        },
+        partial,
+        wall_seconds: started.elapsed().as_secs_f64(),
+        state_bytes: sim.state_bytes(),
+        dsmc: Some(c),
+        warnings,
+    }
+}

@@ -1,0 +1,191 @@
+//! DSMC against independent references (PHYSICS.md §6, §10) and against MD, and its command
+//! line: the quenched collision rate, MD-vs-DSMC agreement in the ignited state, the re-derived
+//! quenched asymptote, and refused time steps and options.
+
+use serde_json::Value;
+use shearbox::run::{self, Control};
+use shearbox::scenario::Scenario;
+
+mod common;
+use common::{scratch, shearbox, stderr};
+
+fn scenario(text: &str) -> Scenario {
+    let s = Scenario::from_ron_str(text, "test").expect("valid scenario");
+    s.validate().expect("valid scenario");
+    s
+}
+
+fn summary(sc: &Scenario) -> Value {
+    run::execute(sc, &Control::default()).unwrap().summary
+}
+
+fn get(s: &Value, key: &str) -> f64 {
+    s[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} missing: {s}"))
+}
+
+#[test]
+fn quenched_collision_rate_is_smoluchowskis() {
+    // All at the gas velocity, drag fast enough (St = 1) that every collision's particles are
+    // back at the gas velocity long before they meet again: nu = (8/pi) phi gamma.
+    let phi = 1e-4;
+    let sc = scenario(&format!(
+        "(method: DSMC, particles: 100000, volume_fraction: {phi}, shear_rate: 1.0,
+          drag_time: Some(1.0), initial_temperature: 0.0, seed: 11, warmup: 0.0, measure: 2000.0)"
+    ));
+    let s = summary(&sc);
+    let expected = 8.0 / std::f64::consts::PI * phi;
+    let rate = get(&s, "collision_rate");
+    let collisions = get(&s, "collisions");
+    assert!(collisions > 20_000.0, "{collisions}");
+    // The Poisson scatter of the count is 1/sqrt(collisions) <= 0.7%; 2% is the issue's floor.
+    assert!(
+        ((rate - expected) / expected).abs() < 0.02,
+        "rate {rate} vs {expected}"
+    );
+    assert_eq!(s["dsmc"]["majorant_violations"], 0);
+    assert!(get(&s, "energy_identity_residual").abs() < 1e-12);
+}
+
+#[test]
+fn quenched_kinetic_stress_tends_to_the_rederived_asymptote() {
+    // At St^3 phi = 0.1 the quenched kinetic stress is within a few per cent of the leading
+    // order (4.11) with the re-derived sources, and far from the printed (4.11), whose sources
+    // are half and whose P_yy lacks a 1/pi (PHYSICS.md §9 items 3, 4).
+    let (st, phi) = (10.0, 1e-4);
+    let sc = scenario(&format!(
+        "(method: DSMC, particles: 50000, volume_fraction: {phi}, shear_rate: 1.0,
+          drag_time: Some({st}), initial_temperature: 0.0, seed: 12, warmup: 100.0, measure: 3000.0)"
+    ));
+    let s = summary(&sc);
+    let kinetic = &s["stress_kinetic"];
+    let k = |i: usize, j: usize| kinetic[i][j].as_f64().unwrap();
+    use shearbox::theory::{Coefficients, quenched};
+    let re = quenched::stress(st, phi, Coefficients::Rederived);
+    let printed = quenched::stress(st, phi, Coefficients::Published);
+    for (name, md, theory, published) in [
+        ("xx", k(0, 0), re.xx, printed.xx),
+        ("xy", k(0, 1), re.xy, printed.xy),
+        ("yy", k(1, 1), re.yy, printed.yy),
+    ] {
+        let ratio = md / theory;
+        assert!(
+            (0.97..1.12).contains(&ratio),
+            "{name}: DSMC {md} vs re-derived {theory}"
+        );
+        assert!(
+            (md / published - 1.0).abs() > 0.3,
+            "{name}: DSMC {md} is as close to the printed {published}"
+        );
+    }
+}
+
+#[test]
+fn ignited_md_and_enskog_dsmc_agree() {
+    // phi = 0.01, St = 10: MD (which has the Enskog contact value built in) and DSMC scaled by
+    // g(sigma) agree on T, mu_p/mu_p* and N1 within 3 combined standard errors or 2%.
+    let md = summary(&scenario(
+        "(method: MD, particles: 1000, volume_fraction: 0.01, shear_rate: 1.0, drag_time: Some(10.0),
+          initial_temperature: 3000.0, seed: 21, warmup: 30.0, measure: 300.0)",
+    ));
+    let dsmc = summary(&scenario(
+        "(method: DSMC, particles: 20000, volume_fraction: 0.01, shear_rate: 1.0,
+          drag_time: Some(10.0), initial_temperature: 3000.0, seed: 22, warmup: 30.0,
+          measure: 300.0, enskog: true)",
+    ));
+    for key in ["temperature", "viscosity_ratio", "n1"] {
+        let (a, b) = (get(&md, key), get(&dsmc, key));
+        let err = (get(&md, &format!("{key}_stderr")).powi(2)
+            + get(&dsmc, &format!("{key}_stderr")).powi(2))
+        .sqrt();
+        let allowed = (3.0 * err).max(0.02 * a.abs());
+        assert!(
+            (a - b).abs() < allowed,
+            "{key}: MD {a} vs DSMC {b} (allowed {allowed})"
+        );
+    }
+    assert_eq!(dsmc["dsmc"]["majorant_violations"], 0);
+}
+
+#[test]
+fn shipped_dsmc_scenario_runs_from_the_command_line() {
+    let out = scratch("dsmc", "quenched");
+    let o = shearbox(&[
+        "run",
+        "scenarios/dsmc-quenched.ron",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "measure=200.0",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["state"], "quenched");
+    assert_eq!(s["scenario"]["method"], "DSMC");
+    assert!(s["dsmc"]["steps"].as_u64().unwrap() > 0);
+    assert!(out.join("timeseries.csv").exists());
+}
+
+/// A user error: exit code 2, one line naming `needle`, no result files.
+fn refused(args: &[&str], needle: &str) {
+    let out = scratch("dsmc", &format!("refused-{}", needle.len()));
+    let mut all = args.to_vec();
+    all.extend(["--out", out.to_str().unwrap()]);
+    let o = shearbox(&all);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "stderr: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    assert!(err.contains(needle), "{needle:?} not in: {err}");
+    assert!(!out.join("summary.json").exists());
+}
+
+#[test]
+fn bad_dsmc_input_is_refused_with_one_line() {
+    let ignited = "scenarios/dsmc-ignited.ron";
+    // The ignited state's mean free time is about 0.27: a step of 1 is longer.
+    refused(
+        &["run", ignited, "--set", "time_step=1.0"],
+        "time_step = 1.0 is longer than the mean free time",
+    );
+    refused(
+        &["run", ignited, "--set", "time_step=-0.1"],
+        "time_step = -0.1 is out of range",
+    );
+    refused(&["run", ignited, "--check"], "DSMC has no positions");
+    refused(
+        &["run", ignited, "--mcap", "/tmp/never.mcap"],
+        "DSMC has no positions",
+    );
+    refused(
+        &["run", "scenarios/quickstart.ron", "--set", "time_step=0.1"],
+        "time_step does not apply to method: MD",
+    );
+}
+
+#[test]
+fn a_long_given_step_is_warned_about() {
+    let out = scratch("dsmc", "warned");
+    let o = shearbox(&[
+        "run",
+        "scenarios/dsmc-ignited.ron",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "time_step=0.15",
+        "--set",
+        "measure=5.0",
+        "--set",
+        "warmup=0.0",
+    ]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("warning: time_step = 0.15 is 0.5"),
+        "no warning in: {err}"
+    );
+    let s: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(s["warnings"][0].as_str().unwrap().contains("time_step"));
+}
