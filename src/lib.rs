@@ -36,6 +36,7 @@ pub mod stats;
 pub mod sweep;
 pub mod theory;
 pub mod trajectory;
+pub mod validate;
 
 /// The vector type of the engine.
 pub type Vec3 = nalgebra::Vector3<f64>;

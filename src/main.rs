@@ -92,7 +92,8 @@ enum Command {
         csv: bool,
     },
     /// Run a sweep of scenarios (in parallel, or as a ramp) and write sweep.csv, each point's
-    /// results and, when the Stokes number varies, figures 1-2. Rerunning skips finished points.
+    /// results and the sweep's figure (its `figure` field; by default figures 1-2 when the
+    /// Stokes number varies). Rerunning skips finished points.
     Sweep {
         /// Sweep file (RON).
         sweep: PathBuf,
@@ -112,7 +113,26 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
-    /// Draw figures 1-2 (PNG and SVG) from a sweep's output folder.
+    /// Run a long validation (minutes, not part of `cargo test`) and write its report.
+    Validate {
+        /// Which validation: dsmc (MD against DSMC at St = 7, 10, 20; DSMC convergence in the
+        /// time step and the number of particles).
+        what: Validation,
+        /// Output folder (one sub-folder per sweep; the report is DIR/dsmc.md).
+        #[arg(long, default_value = "out/validate")]
+        out: PathBuf,
+        /// Also copy the report into this folder (e.g. docs/validation).
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Worker threads (default: every core).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Draw a sweep's figure (PNG and SVG; figures 1-2 unless the sweep names another) from its
+    /// output folder.
     Plot {
         /// A sweep's output folder (holding sweep.csv).
         dir: PathBuf,
@@ -120,6 +140,12 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+/// The long validations.
+#[derive(Clone, Copy, ValueEnum)]
+enum Validation {
+    Dsmc,
 }
 
 /// Chunk compression of `--mcap` logs.
@@ -360,10 +386,16 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 .iter()
                 .filter_map(|(_, s)| s["stokes"].as_f64())
                 .collect();
-            if stokes.iter().any(|&s| s != stokes[0]) {
+            let figure = spec.figure.or_else(|| {
+                stokes
+                    .iter()
+                    .any(|&s| s != stokes[0])
+                    .then_some(figures::Figure::Rheology)
+            });
+            if let Some(figure) = figure.filter(|_| !report.finished.is_empty()) {
                 let dir = figures.unwrap_or_else(|| out.clone());
                 run::prepare_output(&dir)?;
-                let files = figures::rheology(&out, &dir).map_err(user_error)?;
+                let files = figure.draw(&out, &dir).map_err(user_error)?;
                 eprintln!("figures: {}", shown(&files));
             }
             if control.stop.load(Ordering::Relaxed) {
@@ -377,10 +409,65 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             }
             Ok(())
         }
+        Command::Validate {
+            what: Validation::Dsmc,
+            out,
+            report,
+            threads,
+            quiet,
+        } => {
+            if threads == Some(0) {
+                return Err(user_error("--threads must be at least 1"));
+            }
+            let control = SweepControl {
+                threads,
+                progress: !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()),
+                ..SweepControl::default()
+            };
+            let flag = control.stop.clone();
+            let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+            let mut found = shearbox::validate::dsmc(&out, &control)?;
+            if let Some(dir) = report {
+                run::prepare_output(&dir)?;
+                let copy = dir.join("dsmc.md");
+                shearbox::report::write_atomic(&copy, found.markdown.as_bytes()).map_err(
+                    |reason| RunError::Output {
+                        path: copy.display().to_string(),
+                        reason,
+                    },
+                )?;
+                found.files.push(copy);
+            }
+            print!("{}", found.markdown);
+            eprintln!("wrote {}", shown(&found.files));
+            if !found.complete {
+                return Err(Failure {
+                    message: format!(
+                        "interrupted: finished runs are kept in {}; rerun the same command to finish",
+                        out.display()
+                    ),
+                    code: 130,
+                });
+            }
+            if !found.agreed {
+                return Err(Failure {
+                    message: "MD and DSMC disagree beyond the criterion (see the table)".into(),
+                    code: 1,
+                });
+            }
+            Ok(())
+        }
         Command::Plot { dir, out } => {
             let target = out.unwrap_or_else(|| dir.clone());
             run::prepare_output(&target)?;
-            let files = figures::rheology(&dir, &target).map_err(user_error)?;
+            // The sweep records its figure in sweep.json; older sweeps drew figures 1-2.
+            let figure = std::fs::read_to_string(dir.join("sweep.json"))
+                .ok()
+                .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
+                .and_then(|meta| serde_json::from_value(meta["figure"].clone()).ok())
+                .flatten()
+                .unwrap_or(figures::Figure::Rheology);
+            let files = figure.draw(&dir, &target).map_err(user_error)?;
             eprintln!("wrote {}", shown(&files));
             Ok(())
         }

@@ -121,12 +121,14 @@ pub struct Estimates {
     pub scalars: Vec<(&'static str, Value)>,
     /// Standard errors of the total stress components.
     pub stress_stderr: Sym,
+    /// Standard errors of the kinetic stress components.
+    pub kinetic_stderr: Sym,
     /// Blocks used.
     pub blocks: usize,
 }
 
-/// Scalars and total stress of one jackknife replica (all blocks but one).
-type Replica = ([f64; 8], Sym);
+/// Scalars, total and kinetic stress of one jackknife replica (all blocks but one).
+type Replica = ([f64; 8], Sym, Sym);
 
 /// Reduce measurement bins to estimates with jackknife errors over `blocks` contiguous blocks.
 pub fn estimate(bins: &[Bin], n: usize, flow: &Flow, phi: f64, blocks: usize) -> Estimates {
@@ -140,7 +142,7 @@ pub fn estimate(bins: &[Bin], n: usize, flow: &Flow, phi: f64, blocks: usize) ->
             let (lo, hi) = (g * bins.len() / b, (g + 1) * bins.len() / b);
             let rest: Vec<&Bin> = bins[..lo].iter().chain(&bins[hi..]).collect();
             let m = Moments::of(&rest, n, flow);
-            reps.push((scalars(&m, phi, flow.shear), m.total()));
+            reps.push((scalars(&m, phi, flow.shear), m.total(), m.kinetic));
         }
     }
     let jack = |f: &dyn Fn(&Replica) -> f64| -> f64 {
@@ -165,10 +167,12 @@ pub fn estimate(bins: &[Bin], n: usize, flow: &Flow, phi: f64, blocks: usize) ->
         })
         .collect();
     let stress_stderr = std::array::from_fn(|a| jack(&|r| r.1[a]));
+    let kinetic_stderr = std::array::from_fn(|a| jack(&|r| r.2[a]));
     Estimates {
         all,
         scalars,
         stress_stderr,
+        kinetic_stderr,
         blocks: reps.len(),
     }
 }

@@ -189,3 +189,37 @@ fn a_long_given_step_is_warned_about() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert!(s["warnings"][0].as_str().unwrap().contains("time_step"));
 }
+
+#[test]
+fn a_quenched_sweep_draws_its_figure() {
+    let dir = scratch("dsmc", "fig3");
+    std::fs::create_dir_all(&dir).unwrap();
+    let sweep = dir.join("fig3.ron");
+    std::fs::write(
+        &sweep,
+        "Sweep(base: (method: DSMC, particles: 4000, volume_fraction: 0.0005, shear_rate: 1.0,
+           drag_time: Some(10.0), initial_temperature: 0.0, seed: 3, warmup: 50.0, measure: 300.0),
+         grid: { \"volume_fraction\": [0.0002, 0.0005] }, figure: Some(QuenchedPhi))",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = shearbox(&[
+        "sweep",
+        sweep.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["fig3.png", "fig3.svg", "fig3.md"] {
+        assert!(out.join(f).exists(), "{f} missing: {}", stderr(&o));
+    }
+    let table = std::fs::read_to_string(out.join("fig3.md")).unwrap();
+    assert_eq!(table.lines().count(), 4, "{table}");
+    assert!(table.contains("| 0.0002 | quenched |"), "{table}");
+    // `shearbox plot` redraws the same figure from the sweep's folder.
+    std::fs::remove_file(out.join("fig3.png")).unwrap();
+    let o = shearbox(&["plot", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("fig3.png").exists());
+}

@@ -143,6 +143,7 @@ fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurem
             "stress_kinetic": matrix(&est.all.kinetic),
             "stress_collisional": matrix(&est.all.collisional),
             "stress_stderr": matrix(&est.stress_stderr).map(|r| r.map(finite_or_null)),
+            "stress_kinetic_stderr": matrix(&est.kinetic_stderr).map(|r| r.map(finite_or_null)),
             "pressure": get("pressure").mean,
             "compressibility": get("compressibility").mean,
             "compressibility_stderr": get("compressibility").stderr,

@@ -286,6 +286,7 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
         "sweep": sweep.text,
         "points": sweep.points.len(),
         "replicas": sweep.replicas,
+        "figure": sweep.figure,
         "finished_points": finished.len(),
         "complete": finished.len() == sweep.points.len(),
         "wall_seconds": started.elapsed().as_secs_f64(),

@@ -15,6 +15,8 @@
 //!     start: Theory,   // or AsGiven (default)
 //!     mode: Parallel,  // or Ramp: each point starts from the previous point's final state
 //!     replicas: 1,     // independent runs per point (seeds seed, seed+1, ...), reduced together
+//!     figure: Some(Rheology), // which figure to draw (see figures::Figure); default: figures
+//!                             // 1-2 when the Stokes number varies
 //! )
 //! ```
 
@@ -24,6 +26,7 @@ use std::path::Path;
 use ron::value::RawValue;
 use serde::Deserialize;
 
+use crate::figures::Figure;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::theory::{Coefficients, ignited};
 
@@ -70,6 +73,8 @@ struct SweepFile<'a> {
     mode: Mode,
     #[serde(default = "one")]
     replicas: usize,
+    #[serde(default)]
+    figure: Option<Figure>,
 }
 
 fn one() -> usize {
@@ -98,6 +103,8 @@ pub struct Sweep {
     pub mode: Mode,
     /// Runs per point.
     pub replicas: usize,
+    /// The figure the sweep draws; `None`: figures 1–2 when the Stokes number varies.
+    pub figure: Option<Figure>,
     /// The sweep file's text, echoed into the results.
     pub text: String,
 }
@@ -252,6 +259,7 @@ impl Sweep {
             varied,
             mode: file.mode,
             replicas: file.replicas,
+            figure: file.figure,
             text: text.to_owned(),
         })
     }

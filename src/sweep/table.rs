@@ -2,8 +2,8 @@
 //!
 //! Columns: `label`, the varied fields as written, `replicas`, `seed`, `stokes`,
 //! `volume_fraction`, `particles`, `state`, `steady`, then every scalar of `summary.json` with its
-//! standard error (`COLUMNS`), the total stress components with theirs, the energy-identity
-//! residual, the cost (`collisions`, `wall_seconds`), and the ignited moment theory at the point
+//! standard error (`COLUMNS`), the total and the kinetic stress components with theirs, the
+//! energy-identity residual, the cost (`collisions`, `wall_seconds`), and the ignited moment theory at the point
 //! (`theory_*`, re-derived coefficients, PHYSICS.md §8; empty where that state does not exist).
 
 use serde_json::Value;
@@ -60,6 +60,10 @@ fn header(sweep: &Sweep) -> Vec<String> {
         h.push(c.to_owned());
         h.push(format!("{c}_stderr"));
     }
+    for (c, _, _) in STRESS {
+        h.push(format!("{c}_kinetic"));
+        h.push(format!("{c}_kinetic_stderr"));
+    }
     for c in ["energy_identity_residual", "collisions", "wall_seconds"] {
         h.push(c.to_owned());
     }
@@ -99,6 +103,10 @@ pub fn row(sweep: &Sweep, point: usize, summary: &Value) -> Vec<String> {
     for (_, i, j) in STRESS {
         r.push(cell(&summary["stress"][i][j]));
         r.push(cell(&summary["stress_stderr"][i][j]));
+    }
+    for (_, i, j) in STRESS {
+        r.push(cell(&summary["stress_kinetic"][i][j]));
+        r.push(cell(&summary["stress_kinetic_stderr"][i][j]));
     }
     for c in ["energy_identity_residual", "collisions", "wall_seconds"] {
         r.push(cell(&summary[c]));

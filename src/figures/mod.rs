@@ -1,9 +1,11 @@
-//! The paper's figures from sweep results: figure 1 (`mu_p/mu_p*` against St) and figure 2
-//! (`N1`, `N2` against St), MD beside the moment theory (PHYSICS.md §8, §9; paper §3).
+//! The paper's figures from sweep results, simulation beside theory (PHYSICS.md §8, §9).
 //!
-//! Owns reading a sweep's `sweep.csv` back, splitting its points into ignited and quenched ones
-//! (a quenched point is drawn apart, never mixed into the ignited curve), and the theory lines:
-//! the re-derived closed forms, and the printed (3.22b) where it differs (`N2`).
+//! Owns reading a sweep's `sweep.csv` back and the figures of the paper's section 3 here:
+//! figure 1 (`mu_p/mu_p*` against St) and figure 2 (`N1`, `N2` against St), MD beside the
+//! ignited moment theory, with ignited and quenched points split (a quenched point is drawn apart,
+//! never mixed into the ignited curve), and the theory lines: the re-derived closed forms, and the
+//! printed (3.22b) where it differs (`N2`). The DSMC figures of sections 4–5 are in [`quenched`]
+//! (figures 3–4) and [`states`] (figures 7–8).
 
 use std::path::{Path, PathBuf};
 
@@ -13,6 +15,139 @@ use plotters::style::RGBColor;
 use crate::plot::{self, Curve, Marks, Panel, PlotError};
 use crate::report::write_atomic;
 use crate::theory::{Coefficients, ignited};
+
+pub mod quenched;
+pub mod states;
+
+/// Which figure a sweep draws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+pub enum Figure {
+    /// Figures 1–2: `mu_p/mu_p*`, `N1`, `N2` against St ([`rheology`]).
+    Rheology,
+    /// Figure 3: quenched stresses against phi ([`quenched::against_phi`]).
+    QuenchedPhi,
+    /// Figure 4: quenched stresses against St ([`quenched::against_stokes`]).
+    QuenchedStokes,
+    /// Figure 7: T against phi from rest and from a large variance ([`states::against_phi`]).
+    TemperaturePhi,
+    /// Figure 8: T against St along a ramp up and down ([`states::against_stokes`]).
+    TemperatureStokes,
+}
+
+impl Figure {
+    /// Draw this figure from the sweep in `sweep_dir` into `out`.
+    pub fn draw(self, sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
+        match self {
+            Figure::Rheology => rheology(sweep_dir, out),
+            Figure::QuenchedPhi => quenched::against_phi(sweep_dir, out),
+            Figure::QuenchedStokes => quenched::against_stokes(sweep_dir, out),
+            Figure::TemperaturePhi => states::against_phi(sweep_dir, out),
+            Figure::TemperatureStokes => states::against_stokes(sweep_dir, out),
+        }
+    }
+}
+
+/// A `sweep.csv` read by column name.
+pub struct Table {
+    path: String,
+    header: csv::StringRecord,
+    records: Vec<csv::StringRecord>,
+}
+
+impl Table {
+    /// Read the sweep's CSV in `sweep_dir`.
+    pub fn read(sweep_dir: &Path) -> Result<Self, FigureError> {
+        let csv_path = sweep_dir.join("sweep.csv");
+        let path = csv_path.display().to_string();
+        let unreadable = |reason: String| FigureError::Unreadable {
+            path: path.clone(),
+            reason,
+        };
+        let mut reader =
+            csv::Reader::from_path(&csv_path).map_err(|e| unreadable(e.to_string()))?;
+        let header = reader
+            .headers()
+            .map_err(|e| unreadable(e.to_string()))?
+            .clone();
+        let records = reader
+            .records()
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| unreadable(e.to_string()))?;
+        Ok(Table {
+            path,
+            header,
+            records,
+        })
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.records.len()
+    }
+
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.records.is_empty()
+    }
+
+    fn index(&self, name: &str) -> Result<usize, FigureError> {
+        self.header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| FigureError::Malformed {
+                path: self.path.clone(),
+                problem: format!("no column `{name}`; is this the sweep this figure needs?"),
+            })
+    }
+
+    /// A column as text.
+    pub fn text(&self, name: &str) -> Result<Vec<String>, FigureError> {
+        let i = self.index(name)?;
+        Ok(self
+            .records
+            .iter()
+            .map(|r| r.get(i).unwrap_or("").to_owned())
+            .collect())
+    }
+
+    /// A column as numbers (NaN where empty).
+    pub fn numbers(&self, name: &str) -> Result<Vec<f64>, FigureError> {
+        let i = self.index(name)?;
+        self.records
+            .iter()
+            .enumerate()
+            .map(|(line, r)| {
+                let text = r.get(i).unwrap_or("");
+                if text.is_empty() || text == "None" {
+                    return Ok(f64::NAN);
+                }
+                text.trim_start_matches("Some(")
+                    .trim_end_matches(')')
+                    .parse()
+                    .map_err(|_| FigureError::Malformed {
+                        path: self.path.clone(),
+                        problem: format!("row {}: `{name}` = {text:?} is not a number", line + 2),
+                    })
+            })
+            .collect()
+    }
+
+    /// A value column and its `_stderr` column, as pairs.
+    pub fn with_errors(&self, name: &str) -> Result<Vec<(f64, f64)>, FigureError> {
+        let m = self.numbers(name)?;
+        let e = self.numbers(&format!("{name}_stderr"))?;
+        Ok(m.into_iter().zip(e).collect())
+    }
+}
+
+/// Write a figure's Markdown table beside it.
+fn write_table(path: &Path, text: &str) -> Result<PathBuf, FigureError> {
+    write_atomic(path, text.as_bytes()).map_err(|reason| PlotError::Write {
+        path: path.display().to_string(),
+        reason,
+    })?;
+    Ok(path.to_owned())
+}
 
 /// A sweep point as read from `sweep.csv`.
 #[derive(Debug, Clone, PartialEq)]
@@ -132,10 +267,10 @@ pub fn read_rows(csv_path: &Path) -> Result<Vec<Row>, FigureError> {
     Ok(rows)
 }
 
-const MD: RGBColor = RGBColor(0, 90, 181);
-const MD_N2: RGBColor = RGBColor(220, 50, 32);
-const THEORY: RGBColor = RGBColor(30, 30, 30);
-const PRINTED: RGBColor = RGBColor(150, 150, 150);
+pub(crate) const MD: RGBColor = RGBColor(0, 90, 181);
+pub(crate) const MD_N2: RGBColor = RGBColor(220, 50, 32);
+pub(crate) const THEORY: RGBColor = RGBColor(30, 30, 30);
+pub(crate) const PRINTED: RGBColor = RGBColor(150, 150, 150);
 
 /// Theory samples over `[lo, hi]`, log-spaced, where the ignited state exists.
 fn theory_line(
@@ -295,19 +430,15 @@ pub fn rheology(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureErro
         legend: SeriesLabelPosition::LowerRight,
     };
     files.extend(plot::render(&[n1, n2], &out.join("fig2"))?);
-    let table = out.join("fig1-2.md");
-    write_atomic(&table, markdown_table(&with_st, phi).as_bytes()).map_err(|reason| {
-        PlotError::Write {
-            path: table.display().to_string(),
-            reason,
-        }
-    })?;
-    files.push(table);
+    files.push(write_table(
+        &out.join("fig1-2.md"),
+        &markdown_table(&with_st, phi),
+    )?);
     Ok(files)
 }
 
 /// `mean ± stderr` with the stderr to two significant digits and the mean to match.
-fn pm((mean, err): (f64, f64)) -> String {
+pub fn pm((mean, err): (f64, f64)) -> String {
     if !mean.is_finite() {
         return "–".to_owned();
     }

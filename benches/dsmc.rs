@@ -1,0 +1,82 @@
+//! The DSMC hot path: collision candidates per second on one core (issue 5 asks >= 2e7), in the
+//! ignited and the quenched state and at N = 10^6, and the state's bytes per particle.
+//!
+//! Each case is warmed up to its steady state first; the throughput is the candidates drawn per
+//! stretch of simulated time, measured on an untimed pilot stretch.
+
+use std::time::{Duration, Instant};
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use shearbox::dsmc::Dsmc;
+use shearbox::run::System;
+use shearbox::scenario::Scenario;
+
+fn system(particles: usize, phi: f64, temperature: f64) -> Dsmc {
+    let sc = Scenario::from_ron_str(
+        &format!(
+            "(method: DSMC, particles: {particles}, volume_fraction: {phi}, shear_rate: 1.0,
+              drag_time: Some(10.0), initial_temperature: {temperature}, seed: 1, warmup: 0.0,
+              measure: 1.0)"
+        ),
+        "bench",
+    )
+    .expect("valid bench scenario");
+    sc.validate().expect("valid bench scenario");
+    match System::build(&sc).expect("bench system builds") {
+        System::Dsmc(sim, _) => *sim,
+        System::Md(_) => unreachable!("a DSMC scenario builds a DSMC system"),
+    }
+}
+
+fn candidates(c: &mut Criterion) {
+    let cases = [
+        (
+            "ignited phi=0.01 N=1e4",
+            system(10_000, 0.01, 3000.0),
+            20.0,
+            0.5,
+        ),
+        (
+            "quenched phi=5e-4 N=1e4",
+            system(10_000, 5e-4, 0.0),
+            300.0,
+            100.0,
+        ),
+        (
+            "ignited phi=0.01 N=1e6",
+            system(1_000_000, 0.01, 3000.0),
+            5.0,
+            0.02,
+        ),
+    ];
+    let mut group = c.benchmark_group("dsmc");
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(5));
+    for (name, mut sim, warmup, stretch) in cases {
+        sim.run_until(warmup, |_| true);
+        let (c0, start) = (sim.counters().candidates, Instant::now());
+        sim.run_until(sim.now() + stretch, |_| true);
+        let drawn = sim.counters().candidates - c0;
+        eprintln!(
+            "{name}: {:.3e} candidates/s ({drawn} in one stretch of {stretch}); state {} bytes/particle",
+            drawn as f64 / start.elapsed().as_secs_f64(),
+            sim.state_bytes() / sim.len()
+        );
+        group.throughput(Throughput::Elements(drawn));
+        group.bench_with_input(BenchmarkId::from_parameter(name), &(), |b, _| {
+            b.iter_custom(|iters| {
+                let start = Instant::now();
+                for _ in 0..iters {
+                    let t = sim.now() + stretch;
+                    sim.run_until(t, |_| true);
+                }
+                start.elapsed()
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, candidates);
+criterion_main!(benches);
