@@ -113,6 +113,11 @@ pub fn outer_sym(a: &Vec3, b: &Vec3) -> Sym {
 }
 
 #[inline]
+fn trace(s: &Sym) -> f64 {
+    s[XX] + s[YY] + s[ZZ]
+}
+
+#[inline]
 fn add(acc: &mut Sym, s: &Sym, w: f64) {
     for (a, b) in acc.iter_mut().zip(s) {
         *a += w * b;
@@ -135,6 +140,11 @@ pub struct Bin {
     /// Energy lost to inelasticity: per collision, the peculiar kinetic energy that the shear
     /// work `-gamma (r (x) dp)_xy` does not account for.
     pub inelastic_loss: f64,
+    /// Drag dissipation `int sum_i (f_D,i / tau) C_i^2 dt`, accumulated flight by flight
+    /// (`f_D = 1` for linear drag). `None` in bins recorded before it was kept, for which
+    /// [`Bin::dissipation`] falls back to the linear-drag value.
+    #[serde(default)]
+    pub drag_loss: Option<f64>,
     /// Peculiar kinetic energy `sum C^2 / 2` at `t0`.
     pub energy_start: f64,
     /// Peculiar kinetic energy at `t1`.
@@ -147,9 +157,10 @@ impl Bin {
         self.t1 - self.t0
     }
 
-    /// Drag dissipation `(2/tau) int K dt = (1/tau) int sum C^2 dt`.
+    /// Drag dissipation, `(2/tau) int K dt = (1/tau) int sum C^2 dt` for linear drag.
     pub fn dissipation(&self, flow: &Flow) -> f64 {
-        flow.drag_rate() * (self.kinetic[XX] + self.kinetic[YY] + self.kinetic[ZZ])
+        self.drag_loss
+            .unwrap_or_else(|| flow.drag_rate() * trace(&self.kinetic))
     }
 
     /// Shear work `-gamma V int P_xy dt` (unit mass).
@@ -179,6 +190,7 @@ impl Observer {
             current: Bin {
                 t0,
                 energy_start: energy,
+                drag_loss: Some(0.0),
                 ..Bin::default()
             },
         }
@@ -188,11 +200,18 @@ impl Observer {
     #[inline]
     pub fn flight(&mut self, c0: &Vec3, t: f64) {
         if t > 0.0 {
-            add(
-                &mut self.current.kinetic,
-                &flight_integral(&self.flow, c0, t),
-                1.0,
-            );
+            let integral = flight_integral(&self.flow, c0, t);
+            self.flights(&integral, self.flow.drag_rate() * trace(&integral));
+        }
+    }
+
+    /// Record flights whose `int C (x) C dt`, summed, is `integral`, and whose drag dissipated
+    /// `drag_loss` (for a nonlinear drag law, which the observer's flow does not know).
+    #[inline]
+    pub fn flights(&mut self, integral: &Sym, drag_loss: f64) {
+        add(&mut self.current.kinetic, integral, 1.0);
+        if let Some(d) = &mut self.current.drag_loss {
+            *d += drag_loss;
         }
     }
 
@@ -201,11 +220,8 @@ impl Observer {
     #[inline]
     pub fn flight_of_moments(&mut self, q: &Sym, t: f64) {
         if t > 0.0 {
-            add(
-                &mut self.current.kinetic,
-                &flight_integral_of_moments(&self.flow, q, t),
-                1.0,
-            );
+            let integral = flight_integral_of_moments(&self.flow, q, t);
+            self.flights(&integral, self.flow.drag_rate() * trace(&integral));
         }
     }
 
@@ -228,6 +244,7 @@ impl Observer {
         self.current = Bin {
             t0: t1,
             energy_start: energy,
+            drag_loss: Some(0.0),
             ..Bin::default()
         };
         done

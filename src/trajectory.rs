@@ -190,6 +190,14 @@ impl Flow {
     }
 }
 
+/// The nonlinear drag factor `f_D = 1 + 0.15 Re_p^(2/3)` of PHYSICS.md §7 for a particle of
+/// peculiar speed `speed`, drag time `tau` and particle-to-gas density ratio `density_ratio`, with
+/// `Re_p = 2 rho_f |C| a / mu = 9 tau |C| / (density_ratio a)` (lengths in radii).
+#[inline]
+pub fn nonlinear_drag_factor(tau: f64, density_ratio: f64, speed: f64) -> f64 {
+    1.0 + 0.15 * (9.0 * tau * speed / density_ratio).powf(2.0 / 3.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -149,6 +149,24 @@ impl Frame {
         };
     }
 
+    /// Replace every velocity by `fly(C_i(now))`, its value at `later` (a flight the common map
+    /// cannot express, such as nonlinear drag), which becomes the reference time; then as
+    /// [`Frame::rebase`].
+    pub fn advance_each(
+        &mut self,
+        now: f64,
+        later: f64,
+        mut fly: impl FnMut(&Vec3) -> Vec3,
+        horizon: impl FnOnce(f64) -> f64,
+    ) {
+        let k = self.coefficients(now);
+        for w in &mut self.w {
+            *w = fly(&k.velocity(w));
+        }
+        self.t_ref = later;
+        self.rebase(later, horizon);
+    }
+
     /// Every peculiar velocity at time `t`.
     pub fn velocities(&self, t: f64) -> Vec<Vec3> {
         let k = self.coefficients(t);

@@ -19,6 +19,10 @@
 //! it is counted in [`Counters::majorant_violations`] and reported, never silent. `chi` is 1 for
 //! the Boltzmann equation, or the Carnahan–Starling contact value `g(sigma)` to compare with MD at
 //! finite `phi` (`enskog: true`).
+//!
+//! Nonlinear drag (PHYSICS.md §7) has no closed-form flight: each particle flies by the
+//! second-order [`nonlinear_flight`], at O(N) per half step, and the drag dissipation is recorded
+//! flight by flight so the energy identity still holds to rounding.
 
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -26,8 +30,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::Vec3;
 use crate::collision::{approach_speed, collide};
-use crate::observe::{Bin, Observer, XX, YY, ZZ};
-use crate::trajectory::{Drag, Flow};
+use crate::observe::{Bin, Observer, Sym, XX, YY, ZZ, flight_integral};
+use crate::trajectory::{Drag, Flow, nonlinear_drag_factor};
 
 pub mod frame;
 pub mod step;
@@ -61,6 +65,9 @@ pub struct Params {
     pub chi: f64,
     /// A fixed time step, or `None` for [`step::SAFETY`] times the shortest time scale.
     pub time_step: Option<f64>,
+    /// The particle-to-gas density ratio of the nonlinear drag law (PHYSICS.md §7), or `None`
+    /// for linear Stokes drag.
+    pub nonlinear_drag: Option<f64>,
 }
 
 impl Params {
@@ -69,11 +76,15 @@ impl Params {
         3.0 * self.volume_fraction / (4.0 * std::f64::consts::PI)
     }
 
-    /// Time scales at temperature `t`.
+    /// Time scales at temperature `t`. Under nonlinear drag the drag time is that of a
+    /// particle at the thermal speed `sqrt(3 T)`, `tau / f_D`.
     pub fn scales(&self, t: f64) -> Scales {
-        let tau = match self.flow.drag {
-            Drag::None => None,
-            Drag::Linear { tau } => Some(tau),
+        let tau = match (self.flow.drag, self.nonlinear_drag) {
+            (Drag::None, _) => None,
+            (Drag::Linear { tau }, None) => Some(tau),
+            (Drag::Linear { tau }, Some(ratio)) => {
+                Some(tau / nonlinear_drag_factor(tau, ratio, (3.0 * t.max(0.0)).sqrt()))
+            }
         };
         Scales::at(t, self.volume_fraction, self.flow.shear, tau, self.chi)
     }
@@ -306,14 +317,38 @@ impl Dsmc {
         self.counters.rebases += 1;
     }
 
-    /// Free flight of every particle for `h`, with its exact stress integral.
+    /// Free flight of every particle for `h`, with its stress integral: exact for linear drag,
+    /// and by [`nonlinear_flight`] otherwise.
     fn fly(&mut self, h: f64) {
         if h <= 0.0 {
             return;
         }
-        let k = self.frame.coefficients(self.now);
-        self.observer
-            .flight_of_moments(&self.frame.second_moment(&k), h);
+        if let (Some(ratio), Drag::Linear { tau }) =
+            (self.params.nonlinear_drag, self.params.flow.drag)
+        {
+            let (shear, params) = (self.params.flow.shear, self.params);
+            let mut integral = [0.0; 6];
+            let mut loss = 0.0;
+            self.frame.advance_each(
+                self.now,
+                self.now + h,
+                |c| {
+                    let (c1, part, lost) = nonlinear_flight(shear, tau, ratio, c, h);
+                    for (a, b) in integral.iter_mut().zip(part) {
+                        *a += b;
+                    }
+                    loss += lost;
+                    c1
+                },
+                |speed| horizon(&params, speed),
+            );
+            self.counters.rebases += 1;
+            self.observer.flights(&integral, loss);
+        } else {
+            let k = self.frame.coefficients(self.now);
+            self.observer
+                .flight_of_moments(&self.frame.second_moment(&k), h);
+        }
         self.now += h;
     }
 
@@ -375,6 +410,26 @@ impl Dsmc {
         }
         self.carry = budget;
     }
+}
+
+/// One flight of duration `h` from `c` under the nonlinear drag law `dC/dt = -f_D(|C|) C / tau
+/// - gamma C_y e_x` (PHYSICS.md §7), by the exponential midpoint rule: the drag factor is frozen
+/// at its value at the midpoint predicted with the factor at the start, and the flight with that
+/// factor is the exact linear one of [`crate::trajectory`]. Second order in `h`; exact when
+/// `f_D` is constant. Returns the end velocity, `int C (x) C dt` and the dissipation
+/// `(f_D / tau) int C^2 dt` of the frozen flight, for which the energy identity holds exactly.
+pub fn nonlinear_flight(gamma: f64, tau: f64, ratio: f64, c: &Vec3, h: f64) -> (Vec3, Sym, f64) {
+    let with = |f: f64| Flow {
+        shear: gamma,
+        drag: Drag::Linear { tau: tau / f },
+    };
+    let f0 = nonlinear_drag_factor(tau, ratio, c.norm());
+    let mid = with(f0).coefficients(0.5 * h).velocity(c);
+    let fm = nonlinear_drag_factor(tau, ratio, mid.norm());
+    let flow = with(fm);
+    let integral = flight_integral(&flow, c, h);
+    let loss = fm / tau * (integral[XX] + integral[YY] + integral[ZZ]);
+    (flow.coefficients(h).velocity(c), integral, loss)
 }
 
 /// How long a frame rebased now keeps its speed bound: about [`CANDIDATES_PER_REBASE`]

@@ -16,6 +16,7 @@ fn system(phi: f64, gamma: f64, tau: Option<f64>, t0: f64, n: usize, seed: u64) 
         restitution: 1.0,
         chi: 1.0,
         time_step: None,
+        nonlinear_drag: None,
     };
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let c = init::velocities(n, t0, &mut rng);
@@ -95,4 +96,67 @@ fn majorant_holds_while_collisions_heat_a_cold_sheared_system() {
     let c = s.counters();
     assert!(c.collisions > 1000, "{c:?}");
     assert_eq!(c.majorant_violations, 0);
+}
+
+/// `dC/dt = -f_D(|C|) C / tau - gamma C_y e_x` by classical RK4 with `steps` steps.
+fn rk4(gamma: f64, tau: f64, ratio: f64, c: Vec3, h: f64, steps: usize) -> Vec3 {
+    let rhs = |c: &Vec3| {
+        let f = nonlinear_drag_factor(tau, ratio, c.norm());
+        -f / tau * c - Vec3::new(gamma * c.y, 0.0, 0.0)
+    };
+    let dt = h / steps as f64;
+    let mut c = c;
+    for _ in 0..steps {
+        let k1 = rhs(&c);
+        let k2 = rhs(&(c + 0.5 * dt * k1));
+        let k3 = rhs(&(c + 0.5 * dt * k2));
+        let k4 = rhs(&(c + dt * k3));
+        c += dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+    }
+    c
+}
+
+#[test]
+fn nonlinear_flight_is_second_order_and_exact_for_constant_drag() {
+    let (gamma, tau, ratio) = (1.0, 10.0, 1000.0);
+    let c0 = Vec3::new(30.0, -20.0, 10.0);
+    let errors: Vec<f64> = [0.4, 0.2, 0.1]
+        .iter()
+        .map(|&h| {
+            let reference = rk4(gamma, tau, ratio, c0, h, 4000);
+            (nonlinear_flight(gamma, tau, ratio, &c0, h).0 - reference).norm() / c0.norm()
+        })
+        .collect();
+    // One step's error falls as h^3: the rule is second order over a fixed time.
+    for w in errors.windows(2) {
+        let order = (w[0] / w[1]).log2();
+        assert!((2.7..3.5).contains(&order), "order {order} from {errors:?}");
+    }
+    assert!(errors[2] < 1e-6, "{errors:?}");
+    // Without a Reynolds number the factor is 1 and the flight is the exact linear one.
+    let linear = Flow {
+        shear: gamma,
+        drag: Drag::Linear { tau },
+    };
+    let (c1, integral, loss) = nonlinear_flight(gamma, tau, 1e300, &c0, 0.7);
+    assert!((c1 - linear.advance(&Vec3::zeros(), &c0, 0.7).1).norm() < 1e-14 * c0.norm());
+    let exact = flight_integral(&linear, &c0, 0.7);
+    assert!((loss - (exact[XX] + exact[YY] + exact[ZZ]) / tau).abs() < 1e-12 * loss);
+    assert_eq!(integral, exact);
+}
+
+#[test]
+fn energy_identity_holds_under_nonlinear_drag() {
+    let mut s = system(0.01, 1.0, Some(10.0), 1000.0, 2000, 8);
+    s.params.nonlinear_drag = Some(1000.0);
+    let flow = s.params().flow;
+    for b in 1..=5 {
+        s.run_until(b as f64, |_| true);
+        let bin = s.close_bin();
+        let linear = flow.drag_rate() * (bin.kinetic[XX] + bin.kinetic[YY] + bin.kinetic[ZZ]);
+        let scale = bin.shear_work(&flow).abs() + bin.dissipation(&flow);
+        assert!(bin.energy_residual(&flow).abs() < 1e-12 * scale);
+        // At T ~ 1000, Re_p ~ 5 and f_D ~ 1.4: the dissipation is not the linear one.
+        assert!(bin.dissipation(&flow) > 1.2 * linear, "bin {b}");
+    }
 }

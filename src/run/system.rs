@@ -42,6 +42,7 @@ pub fn dsmc_params(sc: &Scenario) -> Params {
             1.0
         },
         time_step: sc.time_step,
+        nonlinear_drag: sc.nonlinear_drag,
     }
 }
 

@@ -135,7 +135,7 @@ pub(super) struct FieldSpec {
     pub(super) example: &'static str,
 }
 
-pub(super) const FIELDS: [FieldSpec; 15] = [
+pub(super) const FIELDS: [FieldSpec; 16] = [
     FieldSpec {
         name: "method",
         expects: "the method MD or DSMC",
@@ -210,6 +210,11 @@ pub(super) const FIELDS: [FieldSpec; 15] = [
         name: "enskog",
         expects: "true or false",
         example: "false",
+    },
+    FieldSpec {
+        name: "nonlinear_drag",
+        expects: "a density ratio > 0, Some(number) or None",
+        example: "None",
     },
 ];
 

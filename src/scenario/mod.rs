@@ -86,6 +86,11 @@ pub struct Scenario {
     /// `phi`). Must be `false` for MD, where it is part of the dynamics.
     #[serde(default)]
     pub enskog: bool,
+    /// DSMC only: the nonlinear drag law `f_D = 1 + 0.15 Re_p^(2/3)` (PHYSICS.md §7) with this
+    /// particle-to-gas density ratio `rho_p/rho_f`, finite and > 0; `None` means linear Stokes
+    /// drag. Needs `drag_time`.
+    #[serde(default)]
+    pub nonlinear_drag: Option<f64>,
 }
 
 fn default_restitution() -> f64 {
@@ -244,6 +249,28 @@ impl Scenario {
                     field: "enskog",
                     method: self.method,
                     fix: "remove it: MD has the Enskog contact value built in",
+                });
+            }
+        }
+        if self.method == Method::MD && self.nonlinear_drag.is_some() {
+            return Err(ScenarioError::NotForMethod {
+                field: "nonlinear_drag",
+                method: self.method,
+                fix: "MD's exact flights need linear drag; remove it or use method: DSMC",
+            });
+        }
+        if let Some(ratio) = self.nonlinear_drag {
+            require(
+                "nonlinear_drag",
+                ratio,
+                ratio.is_finite() && ratio > 0.0,
+                "a density ratio rho_p/rho_f, finite and > 0, or None for linear drag",
+            )?;
+            if self.drag_time.is_none() {
+                return Err(ScenarioError::OutOfRange {
+                    field: "nonlinear_drag",
+                    value: format!("{ratio:?}"),
+                    allowed: "only with a drag_time; set drag_time: Some(...)".to_owned(),
                 });
             }
         }

@@ -32,6 +32,7 @@ pub(super) fn quickstart() -> Scenario {
         max_events: None,
         time_step: None,
         enskog: false,
+        nonlinear_drag: None,
     }
 }
 

@@ -39,6 +39,7 @@ fn any_scenario() -> impl Strategy<Value = Scenario> {
             proptest::option::of(any::<u64>()),
             proptest::option::of(f()),
             any::<bool>(),
+            proptest::option::of(f()),
         ),
     )
         .prop_map(|(a, b, c, d)| Scenario {
@@ -57,6 +58,7 @@ fn any_scenario() -> impl Strategy<Value = Scenario> {
             max_events: d.0,
             time_step: d.1,
             enskog: d.2,
+            nonlinear_drag: d.3,
         })
 }
 
