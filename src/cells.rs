@@ -57,6 +57,13 @@ impl Neighbourhood {
         &self.runs[..self.len]
     }
 
+    /// Whether some run is seen through an image in y, whose x displacement is the sliding
+    /// offset.
+    #[inline]
+    pub fn any_y_image(&self) -> bool {
+        self.runs().iter().any(|nb| nb.image[1] != 0)
+    }
+
     #[inline]
     fn push(&mut self, run: Neighbour) {
         self.runs[self.len] = run;
@@ -232,6 +239,10 @@ impl Grid {
     fn collect(&self, c: usize, only: Option<(u8, i64)>, out: &mut Neighbourhood) {
         out.len = 0;
         let k = self.coords(c);
+        if (0..3).all(|a| k[a] >= 1 && k[a] + 1 < self.n[a]) {
+            self.collect_interior(c as u32, only, out);
+            return;
+        }
         // First offset and number of offsets taken along each axis.
         let span = |axis: u8| match only {
             Some((a, d)) if a == axis => (d, 1),
@@ -279,6 +290,53 @@ impl Grid {
                         image: [nx, ny, nz],
                         any_x_image: false,
                     });
+                }
+            }
+        }
+    }
+
+    /// [`Grid::collect`] for a cell with a neighbour on both sides along every axis: no image,
+    /// no sliding face, so every run is a piece of an x-row found by flat-index arithmetic.
+    /// The runs and their order are the general case's: z outer, y inner, x within a run.
+    #[inline]
+    fn collect_interior(&self, c: u32, only: Option<(u8, i64)>, out: &mut Neighbourhood) {
+        let sy = self.n[0] as u32;
+        let sz = sy * self.n[1] as u32;
+        let mut push = |first: u32, end: u32| {
+            out.push(Neighbour {
+                first,
+                end,
+                image: [0; 3],
+                any_x_image: false,
+            })
+        };
+        let step = |d: i64, stride: u32| if d > 0 { c + stride } else { c - stride };
+        match only {
+            None => {
+                for row in [c - sz, c, c + sz] {
+                    for cell in [row - sy, row, row + sy] {
+                        push(cell - 1, cell + 2);
+                    }
+                }
+            }
+            Some((0, d)) => {
+                let layer = step(d, 1);
+                for row in [layer - sz, layer, layer + sz] {
+                    for cell in [row - sy, row, row + sy] {
+                        push(cell, cell + 1);
+                    }
+                }
+            }
+            Some((1, d)) => {
+                let layer = step(d, sy);
+                for cell in [layer - sz, layer, layer + sz] {
+                    push(cell - 1, cell + 2);
+                }
+            }
+            Some((_, d)) => {
+                let layer = step(d, sz);
+                for cell in [layer - sy, layer, layer + sy] {
+                    push(cell - 1, cell + 2);
                 }
             }
         }

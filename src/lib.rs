@@ -3,8 +3,8 @@
 //!
 //! Architecture, after DynamO's split of an event-driven engine:
 //! - free flight and its exact integrals: [`trajectory`], [`observe`];
-//! - interactions: [`predict`] (when two spheres touch, via [`root`]) and [`collision`] (what
-//!   happens then);
+//! - interactions: [`screen`] (which pairs may touch), [`predict`] (when two spheres touch, via
+//!   [`root`]) and [`collision`] (what happens then);
 //! - globals: [`boundary`] (sliding-brick images) and [`cells`] (neighbourhoods and transits);
 //! - the loop: [`scheduler`] (the calendar) and [`md`] (events in time order);
 //! - around it: [`scenario`] (input), [`init`] (initial states), [`run`] (driving a run and its
@@ -29,6 +29,7 @@ pub mod root;
 pub mod run;
 pub mod scenario;
 pub mod scheduler;
+pub mod screen;
 pub mod stats;
 pub mod sweep;
 pub mod theory;

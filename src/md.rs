@@ -22,9 +22,10 @@ use crate::boundary::SlidingBrick;
 use crate::cells::{Exit, Grid, Neighbourhood};
 use crate::collision::{approach_speed, collide};
 use crate::observe::{Bin, Observer};
-use crate::predict::{Contact, contact, contact_any_x_image, line_within, line_within_any_x_image};
+use crate::predict::{Contact, contact, contact_any_x_image};
 use crate::scheduler::{Calendar, DefaultCalendar};
-use crate::trajectory::{Drag, Flow};
+use crate::screen::Screen;
+use crate::trajectory::Flow;
 
 /// One sphere, stored at its own last-update time.
 ///
@@ -431,73 +432,59 @@ impl Simulation {
         let (particles, collisions, grid) = (&self.particles, &self.collisions, &self.grid);
         let me = &particles[p];
         let (rp, cp) = setup.flow.advance(&me.r, &me.c, t - me.t);
-        let vp = setup.flow.lab_velocity(&rp, &cp);
+        let screen = Screen::new(&setup.flow, setup.sigma, setup.bx.l.x, &rp, &cp);
         let mut plan = self.plans[p];
-        let delta = setup.bx.offset(t);
         let cell = grid.cell_of(p);
         let hood = &mut self.hood;
         match entered {
             Some((axis, dir)) => grid.new_neighbours(cell, axis, dir, hood),
             None => grid.neighbours(cell, hood),
         }
+        // The sliding offset (an exact but slow `fmod`) only matters for runs seen through a y
+        // image, which most neighbourhoods lack; `image_at_offset` ignores it for the others.
+        let delta = if hood.any_y_image() {
+            setup.bx.offset(t)
+        } else {
+            0.0
+        };
         for nb in hood.runs() {
             let shift = setup.bx.image_at_offset(nb.image, delta);
-            for q in (nb.first..nb.end).flat_map(|c| grid.members(c as usize)) {
-                if q == p {
-                    continue;
-                }
-                let end = plan.full_at().min(particles[q].full_at);
-                if end <= t {
-                    continue;
-                }
-                let other = &particles[q];
-                let (w, age) = (end - t, t - other.t);
-                // Screen on straight lines from the stored states before paying for exact
-                // flights: each path departs from its tangent line by at most
-                // max|acceleration| s^2 / 2, and the acceleration is -C/tau.
-                let vq = setup.flow.lab_velocity(&other.r, &other.c);
-                let line = rp - other.r - age * vq - shift;
-                // An image across a sliding face moves gamma * Ly faster in x than q itself.
-                let dv = vp - vq - Vec3::new(setup.flow.shear * shift.y, 0.0, 0.0);
-                // Straight paths need no slack; and windows are unbounded there without shear,
-                // where the product below would be 0 * inf.
-                let slack = if setup.flow.drag == Drag::None {
-                    0.0
-                } else {
-                    let span = age + w;
-                    0.5 * (setup.flow.acceleration_bound(&cp, w) * w * w
-                        + setup.flow.acceleration_bound(&other.c, span) * span * span)
-                };
-                let reach = setup.sigma + slack;
-                let near = if nb.any_x_image {
-                    line_within_any_x_image(&line, &dv, reach, w, setup.bx.l.x)
-                } else {
-                    line_within(&line, &dv, reach, w)
-                };
-                if !near {
-                    continue;
-                }
-                let (rq, cq) = setup.flow.advance(&other.r, &other.c, age);
-                let dr = rp - rq - shift;
-                let dc = cp - cq;
-                let found = if nb.any_x_image {
-                    contact_any_x_image(&setup.flow, &dr, &dc, setup.sigma, w, setup.bx.l.x)
-                } else {
-                    contact(&setup.flow, &dr, &dc, setup.sigma, w)
-                };
-                match found {
-                    Contact::At(u) => {
-                        plan.contact_t = t + u;
-                        plan.contact = Interaction::Collision {
-                            partner: q as u32,
-                            stamp: collisions[q],
-                        };
+            for c in nb.first..nb.end {
+                for q in grid.members(c as usize) {
+                    if q == p {
+                        continue;
                     }
-                    Contact::Recheck(u) => {
-                        plan.contact_t = t + u;
-                        plan.contact = Interaction::Recheck;
+                    let other = &particles[q];
+                    let end = plan.full_at().min(other.full_at);
+                    if end <= t {
+                        continue;
                     }
-                    Contact::None => {}
+                    let (w, age) = (end - t, t - other.t);
+                    if !screen.near((&other.r, &other.c, age), w, &shift, nb.any_x_image) {
+                        continue;
+                    }
+                    let (rq, cq) = setup.flow.advance(&other.r, &other.c, age);
+                    let dr = rp - rq - shift;
+                    let dc = cp - cq;
+                    let found = if nb.any_x_image {
+                        contact_any_x_image(&setup.flow, &dr, &dc, setup.sigma, w, setup.bx.l.x)
+                    } else {
+                        contact(&setup.flow, &dr, &dc, setup.sigma, w)
+                    };
+                    match found {
+                        Contact::At(u) => {
+                            plan.contact_t = t + u;
+                            plan.contact = Interaction::Collision {
+                                partner: q as u32,
+                                stamp: collisions[q],
+                            };
+                        }
+                        Contact::Recheck(u) => {
+                            plan.contact_t = t + u;
+                            plan.contact = Interaction::Recheck;
+                        }
+                        Contact::None => {}
+                    }
                 }
             }
         }

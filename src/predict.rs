@@ -224,6 +224,12 @@ fn line_contact(r: &Vec3, v: &Vec3, sigma2: f64) -> Option<f64> {
 /// x-separation can come within `sigma` during the window are tried (PHYSICS.md §4: across the y
 /// faces the image's x position slides with the shear, so no single image serves a whole window).
 /// Returns the earliest outcome.
+///
+/// Only images whose x-separation comes within reach are tried, as in [`contact`]'s own bounds:
+/// the path departs from the straight line `dr0 + s dv0` by at most the wobble
+/// `max|dC| window^2 / (2 tau)` (nothing without drag), so an image is only worth searching if
+/// the line's x-separation, over the window, comes within `sigma` plus the wobble. Over long
+/// windows this is a few images where the speed bound alone allows many.
 pub fn contact_any_x_image(
     flow: &Flow,
     dr0: &Vec3,
@@ -234,8 +240,20 @@ pub fn contact_any_x_image(
 ) -> Contact {
     let b = bounds(flow, dr0, dc0, window);
     let reach = sigma + window * b.velocity;
-    let lo = ((dr0.x - reach) / lx).ceil() as i64;
-    let hi = ((dr0.x + reach) / lx).floor() as i64;
+    let (mut lo, mut hi) = (dr0.x - reach, dr0.x + reach);
+    let wobble = match flow.drag {
+        Drag::None => 0.0,
+        Drag::Linear { tau } => flow.speed_bound(dc0, window) * window * window / (2.0 * tau),
+    };
+    let line_end = dr0.x + window * (dc0.x + flow.shear * dr0.y);
+    // Widened by a relative 1e-9 so that rounding here never drops an image that `contact`'s
+    // own straight-line test, rounded differently, would keep.
+    let line_reach = (sigma + wobble) * (1.0 + 1e-9);
+    if line_reach.is_finite() {
+        lo = lo.max(dr0.x.min(line_end) - line_reach);
+        hi = hi.min(dr0.x.max(line_end) + line_reach);
+    }
+    let (lo, hi) = ((lo / lx).ceil() as i64, (hi / lx).floor() as i64);
     let mut best = Contact::None;
     let mut end = window;
     for n in lo..=hi {
