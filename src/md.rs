@@ -10,6 +10,9 @@
 //!   contact prediction turns out stale, at the horizon, and after a box-face crossing;
 //! - after an interior cell transit only the cells that have just become neighbours are scanned.
 //!
+//! The horizon is at most half an image cycle, and under drag and shear also at most the time to
+//! cover `HORIZON_SPACINGS` mean spacings at the particle's peculiar speed.
+//!
 //! A pair is skipped when its contact could only come after either particle's next full
 //! prediction (that one will find it then), so the windows searched stay short. A contact is
 //! valid only if the partner has not collided since it was predicted.
@@ -25,7 +28,16 @@ use crate::observe::{Bin, Observer};
 use crate::predict::{Contact, contact, contact_any_x_image};
 use crate::scheduler::{Calendar, DefaultCalendar};
 use crate::screen::Screen;
-use crate::trajectory::Flow;
+use crate::trajectory::{Drag, Flow};
+
+/// Under drag and shear, a particle is fully predicted again at the latest after covering this
+/// many mean interparticle spacings at its peculiar speed. Hot systems (high St) otherwise search
+/// contact windows up to half an image cycle long, in which straight lines from many neighbours
+/// come close long after the particle's next collision: each such pair costs a root search that a
+/// shorter window rejects. At St = 50 (N = 1000) 5, 10 and 20 spacings give 56.4k, 55.3k and 57.2k
+/// instructions per collision against 66.0k for the cap alone; at St = 10 the cap still rules
+/// for nearly every particle.
+const HORIZON_SPACINGS: f64 = 10.0;
 
 /// One sphere, stored at its own last-update time.
 ///
@@ -172,6 +184,9 @@ pub struct Simulation {
     calendar: DefaultCalendar,
     now: f64,
     horizon: f64,
+    /// Under drag and shear, a particle's horizon is also at most this distance over its
+    /// peculiar speed (see [`Simulation::predict_full`]); infinite otherwise.
+    horizon_reach: f64,
     observer: Observer,
     counters: Counters,
     /// Buffer for the neighbourhood of the cell being scanned.
@@ -204,6 +219,12 @@ impl Simulation {
         } else {
             f64::INFINITY
         };
+        let spacing = (setup.bx.volume() / n.max(1) as f64).cbrt();
+        let horizon_reach = if setup.bx.shear != 0.0 && setup.flow.drag != Drag::None {
+            HORIZON_SPACINGS * spacing
+        } else {
+            f64::INFINITY
+        };
         let mut sim = Simulation {
             setup,
             particles,
@@ -213,6 +234,7 @@ impl Simulation {
             calendar: DefaultCalendar::with_slots(n),
             now: t0,
             horizon,
+            horizon_reach,
             observer: Observer::new(setup.flow, t0, energy),
             counters: Counters::default(),
             hood: Neighbourhood::default(),
@@ -372,7 +394,12 @@ impl Simulation {
     /// Predict everything for `p` afresh: transit, horizon, and contacts over the whole
     /// neighbourhood.
     fn predict_full(&mut self, p: usize) {
-        let horizon = self.now + self.horizon;
+        // Any finite horizon keeps the search complete (a pair's window ends at the first of its
+        // two full predictions, and each of those scans the whole neighbourhood again); its
+        // length only trades rechecks against wasted long searches. The stored peculiar speed
+        // stands in for the current one: it is only a scale.
+        let speed = self.particles[p].c.norm();
+        let horizon = self.now + self.horizon.min(self.horizon_reach / speed);
         let plan = &mut self.plans[p];
         plan.horizon_t = horizon;
         plan.contact_t = f64::INFINITY;
