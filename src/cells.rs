@@ -157,11 +157,12 @@ impl Grid {
     /// Coordinates of a flat cell index.
     #[inline]
     pub fn coords(&self, f: usize) -> [usize; 3] {
-        [
-            f % self.n[0],
-            (f / self.n[0]) % self.n[1],
-            f / (self.n[0] * self.n[1]),
-        ]
+        // In u32, whose division is several times faster than u64's; `Grid::new` checked that
+        // every flat index fits. Two divisions: the remainders follow by multiplication.
+        let (f, n0, n1) = (f as u32, self.n[0] as u32, self.n[1] as u32);
+        let row = f / n0;
+        let z = row / n1;
+        [(f - row * n0) as usize, (row - z * n1) as usize, z as usize]
     }
 
     /// The cell containing `r` (clamped into the grid against rounding at the faces).

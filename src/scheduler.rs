@@ -49,6 +49,9 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
+mod blocks;
+pub use blocks::Blocks;
+
 use foldhash::fast::FixedState;
 use priority_queue::PriorityQueue;
 
@@ -94,7 +97,7 @@ pub trait Calendar {
 }
 
 /// The calendar the engine uses; chosen by benchmark (see the module docs).
-pub type DefaultCalendar = LazyHeap;
+pub type DefaultCalendar = Blocks;
 
 /// Event time stored as its IEEE-754 total-order key.
 ///
@@ -427,30 +430,36 @@ mod tests {
 
     proptest! {
         #[test]
-        fn both_calendars_match_reference((slots, ops) in ops()) {
+        fn every_calendar_matches_reference((slots, ops) in ops()) {
             let mut lazy = LazyHeap::with_slots(slots);
             let mut indexed = IndexedQueue::with_slots(slots);
+            let mut blocks = Blocks::with_slots(slots);
             let mut reference = Reference(vec![None; slots]);
 
             for op in &ops {
-                let (a, b, want) = match *op {
+                let (a, b, c, want) = match *op {
                     Op::Schedule(s, t) => {
                         lazy.schedule(s, t);
                         indexed.schedule(s, t);
+                        blocks.schedule(s, t);
                         reference.schedule(s, t);
-                        (None, None, None)
+                        (None, None, None, None)
                     }
                     Op::Cancel(s) => {
                         lazy.cancel(s);
                         indexed.cancel(s);
+                        blocks.cancel(s);
                         reference.cancel(s);
-                        (None, None, None)
+                        (None, None, None, None)
                     }
-                    Op::Pop => (lazy.pop(), indexed.pop(), reference.pop()),
-                    Op::Peek => (lazy.peek(), indexed.peek(), reference.peek()),
+                    Op::Pop => (lazy.pop(), indexed.pop(), blocks.pop(), reference.pop()),
+                    Op::Peek => (lazy.peek(), indexed.peek(), blocks.peek(), reference.peek()),
                 };
                 prop_assert_eq!(bits(a), bits(want), "LazyHeap after {:?}", op);
                 prop_assert_eq!(bits(b), bits(want), "IndexedQueue after {:?}", op);
+                prop_assert_eq!(bits(c), bits(want), "Blocks after {:?}", op);
+                prop_assert_eq!(blocks.len(), reference.len());
+                prop_assert!(blocks.stored() <= 4 * slots, "Blocks memory unbounded");
                 prop_assert_eq!(lazy.len(), reference.len());
                 prop_assert_eq!(indexed.len(), reference.len());
                 prop_assert!(lazy.heap.len() <= 4 * slots, "LazyHeap memory unbounded");
@@ -460,6 +469,7 @@ mod tests {
                 let want = reference.pop();
                 prop_assert_eq!(bits(lazy.pop()), bits(want));
                 prop_assert_eq!(bits(indexed.pop()), bits(want));
+                prop_assert_eq!(bits(blocks.pop()), bits(want));
                 if want.is_none() {
                     break;
                 }
