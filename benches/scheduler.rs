@@ -11,7 +11,7 @@ use criterion::measurement::WallTime;
 use criterion::{BenchmarkGroup, BenchmarkId, Criterion, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
-use shearbox::scheduler::{Calendar, IndexedQueue, LazyHeap};
+use shearbox::scheduler::{Blocks, Calendar, IndexedQueue, LazyHeap};
 
 /// Unit-mean exponential increment; `1 - u` lies in (0, 1], so `ln` stays finite.
 fn increment(rng: &mut Xoshiro256PlusPlus) -> f64 {
@@ -48,6 +48,7 @@ fn holds(c: &mut Criterion) {
     for slots in [10_000, 1_000_000] {
         bench_calendar::<LazyHeap>(&mut group, "LazyHeap", slots);
         bench_calendar::<IndexedQueue>(&mut group, "IndexedQueue", slots);
+        bench_calendar::<Blocks>(&mut group, "Blocks", slots);
     }
     group.finish();
 }

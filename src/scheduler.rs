@@ -18,6 +18,8 @@
 //!
 //! # Implementations and the default
 //!
+//! * [`Blocks`]: Smallenburg's calendar of short time blocks; only the block being
+//!   served is a heap, later blocks are unsorted lists (see its module).
 //! * [`LazyHeap`]: a binary heap that never deletes in place. Rescheduling pushes
 //!   a fresh entry and bumps the slot's generation stamp, which turns the old
 //!   entry stale; stale entries are skipped when they surface and swept out
@@ -25,12 +27,21 @@
 //! * [`IndexedQueue`]: an addressable heap (`priority_queue`) that updates the
 //!   slot's single entry in place.
 //!
-//! [`DefaultCalendar`] is [`LazyHeap`], the faster of the two at both sizes
-//! in the EDMD "hold" benchmark (`cargo bench --bench scheduler`: pop the
-//! earliest event, reschedule its slot and two random partner slots). Time
-//! per hold, point estimates of 10 criterion runs each, on a shared 2-core VM
-//! running at load ~4 (hence the spread; compare the implementations, not the
-//! absolute values):
+//! [`DefaultCalendar`] is [`Blocks`]. In the engine at N = 10^4 it serves the
+//! same events as [`LazyHeap`] with fewer instructions per collision
+//! (`valgrind --tool=callgrind`, the README's differential method): 62.4k
+//! against 64.8k at phi = 0.01 and St = 10, 11.2k against 11.7k for the
+//! ballistic gas at phi = 0.3, 36.7k against 38.8k at phi = 0.01. Each
+//! schedule is a push onto a short list instead of a sift through a heap of
+//! one entry per particle, and the heap that is sifted holds a few entries.
+//! It costs memory: about 170 more bytes per particle (the ring's lists).
+//!
+//! Between the two heaps, [`LazyHeap`] was the faster at both sizes in the
+//! EDMD "hold" benchmark (`cargo bench --bench scheduler`: pop the earliest
+//! event, reschedule its slot and two random partner slots). Time per hold,
+//! point estimates of 10 criterion runs each, on a shared 2-core VM running at
+//! load ~4 (hence the spread; compare the implementations, not the absolute
+//! values):
 //!
 //! | slots | `LazyHeap` median (best) | `IndexedQueue` median (best) |
 //! |-------|--------------------------|------------------------------|
