@@ -10,6 +10,9 @@
 //!   contact prediction turns out stale, at the horizon, and after a box-face crossing;
 //! - after an interior cell transit only the cells that have just become neighbours are scanned.
 //!
+//! The horizon is at most half an image cycle, and under drag and shear also at most the time to
+//! cover `HORIZON_SPACINGS` mean spacings at the particle's peculiar speed.
+//!
 //! A pair is skipped when its contact could only come after either particle's next full
 //! prediction (that one will find it then), so the windows searched stay short. A contact is
 //! valid only if the partner has not collided since it was predicted.
@@ -22,9 +25,19 @@ use crate::boundary::SlidingBrick;
 use crate::cells::{Exit, Grid, Neighbourhood};
 use crate::collision::{approach_speed, collide};
 use crate::observe::{Bin, Observer};
-use crate::predict::{Contact, contact, contact_any_x_image, line_within, line_within_any_x_image};
+use crate::predict::{Contact, contact, contact_any_x_image};
 use crate::scheduler::{Calendar, DefaultCalendar};
+use crate::screen::Screen;
 use crate::trajectory::{Drag, Flow};
+
+/// Under drag and shear, a particle is fully predicted again at the latest after covering this
+/// many mean interparticle spacings at its peculiar speed. Hot systems (high St) otherwise search
+/// contact windows up to half an image cycle long, in which straight lines from many neighbours
+/// come close long after the particle's next collision: each such pair costs a root search that a
+/// shorter window rejects. At St = 50 (N = 1000) 5, 10 and 20 spacings give 56.4k, 55.3k and 57.2k
+/// instructions per collision against 66.0k for the cap alone; at St = 10 the cap still rules
+/// for nearly every particle.
+const HORIZON_SPACINGS: f64 = 10.0;
 
 /// One sphere, stored at its own last-update time.
 ///
@@ -171,6 +184,9 @@ pub struct Simulation {
     calendar: DefaultCalendar,
     now: f64,
     horizon: f64,
+    /// Under drag and shear, a particle's horizon is also at most this distance over its
+    /// peculiar speed (see [`Simulation::predict_full`]); infinite otherwise.
+    horizon_reach: f64,
     observer: Observer,
     counters: Counters,
     /// Buffer for the neighbourhood of the cell being scanned.
@@ -203,6 +219,12 @@ impl Simulation {
         } else {
             f64::INFINITY
         };
+        let spacing = (setup.bx.volume() / n.max(1) as f64).cbrt();
+        let horizon_reach = if setup.bx.shear != 0.0 && setup.flow.drag != Drag::None {
+            HORIZON_SPACINGS * spacing
+        } else {
+            f64::INFINITY
+        };
         let mut sim = Simulation {
             setup,
             particles,
@@ -212,6 +234,7 @@ impl Simulation {
             calendar: DefaultCalendar::with_slots(n),
             now: t0,
             horizon,
+            horizon_reach,
             observer: Observer::new(setup.flow, t0, energy),
             counters: Counters::default(),
             hood: Neighbourhood::default(),
@@ -371,7 +394,12 @@ impl Simulation {
     /// Predict everything for `p` afresh: transit, horizon, and contacts over the whole
     /// neighbourhood.
     fn predict_full(&mut self, p: usize) {
-        let horizon = self.now + self.horizon;
+        // Any finite horizon keeps the search complete (a pair's window ends at the first of its
+        // two full predictions, and each of those scans the whole neighbourhood again); its
+        // length only trades rechecks against wasted long searches. The stored peculiar speed
+        // stands in for the current one: it is only a scale.
+        let speed = self.particles[p].c.norm();
+        let horizon = self.now + self.horizon.min(self.horizon_reach / speed);
         let plan = &mut self.plans[p];
         plan.horizon_t = horizon;
         plan.contact_t = f64::INFINITY;
@@ -431,73 +459,59 @@ impl Simulation {
         let (particles, collisions, grid) = (&self.particles, &self.collisions, &self.grid);
         let me = &particles[p];
         let (rp, cp) = setup.flow.advance(&me.r, &me.c, t - me.t);
-        let vp = setup.flow.lab_velocity(&rp, &cp);
+        let screen = Screen::new(&setup.flow, setup.sigma, setup.bx.l.x, &rp, &cp);
         let mut plan = self.plans[p];
-        let delta = setup.bx.offset(t);
         let cell = grid.cell_of(p);
         let hood = &mut self.hood;
         match entered {
             Some((axis, dir)) => grid.new_neighbours(cell, axis, dir, hood),
             None => grid.neighbours(cell, hood),
         }
+        // The sliding offset (an exact but slow `fmod`) only matters for runs seen through a y
+        // image, which most neighbourhoods lack; `image_at_offset` ignores it for the others.
+        let delta = if hood.any_y_image() {
+            setup.bx.offset(t)
+        } else {
+            0.0
+        };
         for nb in hood.runs() {
             let shift = setup.bx.image_at_offset(nb.image, delta);
-            for q in (nb.first..nb.end).flat_map(|c| grid.members(c as usize)) {
-                if q == p {
-                    continue;
-                }
-                let end = plan.full_at().min(particles[q].full_at);
-                if end <= t {
-                    continue;
-                }
-                let other = &particles[q];
-                let (w, age) = (end - t, t - other.t);
-                // Screen on straight lines from the stored states before paying for exact
-                // flights: each path departs from its tangent line by at most
-                // max|acceleration| s^2 / 2, and the acceleration is -C/tau.
-                let vq = setup.flow.lab_velocity(&other.r, &other.c);
-                let line = rp - other.r - age * vq - shift;
-                // An image across a sliding face moves gamma * Ly faster in x than q itself.
-                let dv = vp - vq - Vec3::new(setup.flow.shear * shift.y, 0.0, 0.0);
-                // Straight paths need no slack; and windows are unbounded there without shear,
-                // where the product below would be 0 * inf.
-                let slack = if setup.flow.drag == Drag::None {
-                    0.0
-                } else {
-                    let span = age + w;
-                    0.5 * (setup.flow.acceleration_bound(&cp, w) * w * w
-                        + setup.flow.acceleration_bound(&other.c, span) * span * span)
-                };
-                let reach = setup.sigma + slack;
-                let near = if nb.any_x_image {
-                    line_within_any_x_image(&line, &dv, reach, w, setup.bx.l.x)
-                } else {
-                    line_within(&line, &dv, reach, w)
-                };
-                if !near {
-                    continue;
-                }
-                let (rq, cq) = setup.flow.advance(&other.r, &other.c, age);
-                let dr = rp - rq - shift;
-                let dc = cp - cq;
-                let found = if nb.any_x_image {
-                    contact_any_x_image(&setup.flow, &dr, &dc, setup.sigma, w, setup.bx.l.x)
-                } else {
-                    contact(&setup.flow, &dr, &dc, setup.sigma, w)
-                };
-                match found {
-                    Contact::At(u) => {
-                        plan.contact_t = t + u;
-                        plan.contact = Interaction::Collision {
-                            partner: q as u32,
-                            stamp: collisions[q],
-                        };
+            for c in nb.first..nb.end {
+                for q in grid.members(c as usize) {
+                    if q == p {
+                        continue;
                     }
-                    Contact::Recheck(u) => {
-                        plan.contact_t = t + u;
-                        plan.contact = Interaction::Recheck;
+                    let other = &particles[q];
+                    let end = plan.full_at().min(other.full_at);
+                    if end <= t {
+                        continue;
                     }
-                    Contact::None => {}
+                    let (w, age) = (end - t, t - other.t);
+                    if !screen.near((&other.r, &other.c, age), w, &shift, nb.any_x_image) {
+                        continue;
+                    }
+                    let (rq, cq) = setup.flow.advance(&other.r, &other.c, age);
+                    let dr = rp - rq - shift;
+                    let dc = cp - cq;
+                    let found = if nb.any_x_image {
+                        contact_any_x_image(&setup.flow, &dr, &dc, setup.sigma, w, setup.bx.l.x)
+                    } else {
+                        contact(&setup.flow, &dr, &dc, setup.sigma, w)
+                    };
+                    match found {
+                        Contact::At(u) => {
+                            plan.contact_t = t + u;
+                            plan.contact = Interaction::Collision {
+                                partner: q as u32,
+                                stamp: collisions[q],
+                            };
+                        }
+                        Contact::Recheck(u) => {
+                            plan.contact_t = t + u;
+                            plan.contact = Interaction::Recheck;
+                        }
+                        Contact::None => {}
+                    }
                 }
             }
         }

@@ -18,6 +18,8 @@
 //!
 //! # Implementations and the default
 //!
+//! * [`Blocks`]: Smallenburg's calendar of short time blocks; only the block being
+//!   served is a heap, later blocks are unsorted lists (see its module).
 //! * [`LazyHeap`]: a binary heap that never deletes in place. Rescheduling pushes
 //!   a fresh entry and bumps the slot's generation stamp, which turns the old
 //!   entry stale; stale entries are skipped when they surface and swept out
@@ -25,12 +27,21 @@
 //! * [`IndexedQueue`]: an addressable heap (`priority_queue`) that updates the
 //!   slot's single entry in place.
 //!
-//! [`DefaultCalendar`] is [`LazyHeap`], the faster of the two at both sizes
-//! in the EDMD "hold" benchmark (`cargo bench --bench scheduler`: pop the
-//! earliest event, reschedule its slot and two random partner slots). Time
-//! per hold, point estimates of 10 criterion runs each, on a shared 2-core VM
-//! running at load ~4 (hence the spread; compare the implementations, not the
-//! absolute values):
+//! [`DefaultCalendar`] is [`Blocks`]. In the engine at N = 10^4 it serves the
+//! same events as [`LazyHeap`] with fewer instructions per collision
+//! (`valgrind --tool=callgrind`, the README's differential method): 62.4k
+//! against 64.8k at phi = 0.01 and St = 10, 11.2k against 11.7k for the
+//! ballistic gas at phi = 0.3, 36.7k against 38.8k at phi = 0.01. Each
+//! schedule is a push onto a short list instead of a sift through a heap of
+//! one entry per particle, and the heap that is sifted holds a few entries.
+//! It costs memory: about 170 more bytes per particle (the ring's lists).
+//!
+//! Between the two heaps, [`LazyHeap`] was the faster at both sizes in the
+//! EDMD "hold" benchmark (`cargo bench --bench scheduler`: pop the earliest
+//! event, reschedule its slot and two random partner slots). Time per hold,
+//! point estimates of 10 criterion runs each, on a shared 2-core VM running at
+//! load ~4 (hence the spread; compare the implementations, not the absolute
+//! values):
 //!
 //! | slots | `LazyHeap` median (best) | `IndexedQueue` median (best) |
 //! |-------|--------------------------|------------------------------|
@@ -48,6 +59,9 @@
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
+
+mod blocks;
+pub use blocks::Blocks;
 
 use foldhash::fast::FixedState;
 use priority_queue::PriorityQueue;
@@ -94,7 +108,7 @@ pub trait Calendar {
 }
 
 /// The calendar the engine uses; chosen by benchmark (see the module docs).
-pub type DefaultCalendar = LazyHeap;
+pub type DefaultCalendar = Blocks;
 
 /// Event time stored as its IEEE-754 total-order key.
 ///
@@ -427,30 +441,36 @@ mod tests {
 
     proptest! {
         #[test]
-        fn both_calendars_match_reference((slots, ops) in ops()) {
+        fn every_calendar_matches_reference((slots, ops) in ops()) {
             let mut lazy = LazyHeap::with_slots(slots);
             let mut indexed = IndexedQueue::with_slots(slots);
+            let mut blocks = Blocks::with_slots(slots);
             let mut reference = Reference(vec![None; slots]);
 
             for op in &ops {
-                let (a, b, want) = match *op {
+                let (a, b, c, want) = match *op {
                     Op::Schedule(s, t) => {
                         lazy.schedule(s, t);
                         indexed.schedule(s, t);
+                        blocks.schedule(s, t);
                         reference.schedule(s, t);
-                        (None, None, None)
+                        (None, None, None, None)
                     }
                     Op::Cancel(s) => {
                         lazy.cancel(s);
                         indexed.cancel(s);
+                        blocks.cancel(s);
                         reference.cancel(s);
-                        (None, None, None)
+                        (None, None, None, None)
                     }
-                    Op::Pop => (lazy.pop(), indexed.pop(), reference.pop()),
-                    Op::Peek => (lazy.peek(), indexed.peek(), reference.peek()),
+                    Op::Pop => (lazy.pop(), indexed.pop(), blocks.pop(), reference.pop()),
+                    Op::Peek => (lazy.peek(), indexed.peek(), blocks.peek(), reference.peek()),
                 };
                 prop_assert_eq!(bits(a), bits(want), "LazyHeap after {:?}", op);
                 prop_assert_eq!(bits(b), bits(want), "IndexedQueue after {:?}", op);
+                prop_assert_eq!(bits(c), bits(want), "Blocks after {:?}", op);
+                prop_assert_eq!(blocks.len(), reference.len());
+                prop_assert!(blocks.stored() <= 4 * slots, "Blocks memory unbounded");
                 prop_assert_eq!(lazy.len(), reference.len());
                 prop_assert_eq!(indexed.len(), reference.len());
                 prop_assert!(lazy.heap.len() <= 4 * slots, "LazyHeap memory unbounded");
@@ -460,6 +480,7 @@ mod tests {
                 let want = reference.pop();
                 prop_assert_eq!(bits(lazy.pop()), bits(want));
                 prop_assert_eq!(bits(indexed.pop()), bits(want));
+                prop_assert_eq!(bits(blocks.pop()), bits(want));
                 if want.is_none() {
                     break;
                 }
