@@ -17,7 +17,7 @@ use crate::report::write_atomic;
 /// A line: a theory curve.
 #[derive(Debug, Clone)]
 pub struct Curve {
-    /// Legend text.
+    /// Legend text; empty for no legend entry (a further branch of the curve before it).
     pub label: String,
     /// Points in x order.
     pub points: Vec<(f64, f64)>,
@@ -171,6 +171,28 @@ fn draw_all<DB: DrawingBackend>(
     Ok(())
 }
 
+/// An axis label: at most three significant digits, in exponent form for very small or large
+/// values (log axes span decades, and plotters' default prints every digit of `2e-5`).
+fn tick(v: &f64) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        return "0".into();
+    }
+    if !(1e-3..1e5).contains(&a) {
+        let text = format!("{v:.2e}");
+        let (mantissa, exponent) = text.split_once('e').unwrap_or((&text, "0"));
+        let mantissa = mantissa.trim_end_matches('0').trim_end_matches('.');
+        return format!("{mantissa}e{exponent}");
+    }
+    let digits = (2 - a.log10().floor() as i32).max(0) as usize;
+    let text = format!("{v:.digits$}");
+    if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_owned()
+    } else {
+        text
+    }
+}
+
 fn draw_panel<DB, X, Y>(
     area: &DrawingArea<DB, Shift>,
     panel: &Panel,
@@ -196,6 +218,8 @@ where
         .y_desc(panel.y_label.as_str())
         .x_labels(12)
         .y_labels(12)
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 18))
         .light_line_style(RGBColor(235, 235, 235))
@@ -208,9 +232,12 @@ where
         } else {
             chart.draw_series(LineSeries::new(c.points.iter().copied(), style))?
         };
-        series.label(c.label.as_str()).legend(move |(px, py)| {
-            PathElement::new(vec![(px, py), (px + 24, py)], legend.stroke_width(2))
-        });
+        // An unlabelled curve continues the previous one's legend entry.
+        if !c.label.is_empty() {
+            series.label(c.label.as_str()).legend(move |(px, py)| {
+                PathElement::new(vec![(px, py), (px + 24, py)], legend.stroke_width(2))
+            });
+        }
     }
     for m in &panel.marks {
         let (color, filled) = (m.color, m.filled);
@@ -245,4 +272,20 @@ where
         .position(panel.legend.clone())
         .draw()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_are_short() {
+        assert_eq!(tick(&2.0000000000000003e-5), "2e-5");
+        assert_eq!(tick(&1.5e-4), "1.5e-4");
+        assert_eq!(tick(&100000000.0), "1e8");
+        assert_eq!(tick(&0.25), "0.25");
+        assert_eq!(tick(&12.0), "12");
+        assert_eq!(tick(&0.001), "0.001");
+        assert_eq!(tick(&-0.02), "-0.02");
+    }
 }

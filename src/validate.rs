@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 
+use crate::figures::pm;
 use crate::report::write_atomic;
 use crate::run::RunError;
 use crate::sweep::{self, Sweep, SweepControl};
@@ -112,11 +113,7 @@ fn num(s: &Value, key: &str) -> f64 {
 }
 
 fn cell(s: &Value, key: &str) -> String {
-    format!(
-        "{} ± {}",
-        sig(num(s, key)),
-        sig(num(s, &format!("{key}_stderr")))
-    )
+    pm((num(s, key), num(s, &format!("{key}_stderr"))))
 }
 
 /// Four significant digits.
@@ -245,13 +242,7 @@ fn convergence(title: &str, field: &str, summaries: &[Value], note: &str) -> Str
             "---|".repeat(keys.len())
         );
         for s in &rows {
-            let cells: Vec<String> = keys
-                .iter()
-                .map(|k| {
-                    let (m, e) = value(s, k);
-                    format!("{} ± {}", sig(m), sig(e))
-                })
-                .collect();
+            let cells: Vec<String> = keys.iter().map(|k| pm(value(s, k))).collect();
             let distance = reference.map_or(String::from("–"), |r| {
                 keys.iter()
                     .map(|k| {

@@ -34,9 +34,11 @@ pub fn against_phi(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureE
         &t,
         &phi,
         &groups,
+        "phi",
         "volume fraction phi",
         &format!("Steady temperature, St = {st}"),
         |x, c| composite::branches(st, x, c).ok(),
+        SeriesLabelPosition::MiddleRight,
         &out.join("fig7"),
     )
 }
@@ -64,9 +66,11 @@ pub fn against_stokes(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, Figu
         &t,
         &st,
         &groups,
+        "St",
         "Stokes number St",
         &format!("Steady temperature, phi = {phi}"),
         |x, c| composite::branches(x, phi, c).ok(),
+        SeriesLabelPosition::UpperLeft,
         &out.join("fig8"),
     )
 }
@@ -87,9 +91,11 @@ fn draw(
     t: &Table,
     x: &[f64],
     groups: &[Group],
+    x_name: &str,
     x_label: &str,
     title: &str,
     roots: impl Fn(f64, Coefficients) -> Option<composite::Branches>,
+    legend: SeriesLabelPosition,
     stem: &Path,
 ) -> Result<Vec<PathBuf>, FigureError> {
     let temp = t.with_errors("temperature")?;
@@ -130,11 +136,18 @@ fn draw(
             ("unstable", |b| b.unstable),
             ("ignited", |b| b.ignited),
         ];
+        let mut labelled = false;
         for ((name, pick), color) in named.into_iter().zip(colors) {
             let points = branch(pick);
             if !points.is_empty() {
+                let label = if labelled {
+                    String::new()
+                } else {
+                    format!("composite theory, {what} (unstable root dashed)")
+                };
+                labelled = true;
                 curves.push(Curve {
-                    label: format!("composite theory, {name}, {what}"),
+                    label,
                     points,
                     color,
                     dashed: coeffs == Coefficients::Published || name == "unstable",
@@ -142,10 +155,12 @@ fn draw(
             }
         }
     }
+    // The second group is drawn first and hollow, so that the first shows where both coincide.
     let marks: Vec<Marks> = groups
         .iter()
         .zip([MD, MD_N2])
         .enumerate()
+        .rev()
         .map(|(g, ((label, member), color))| Marks {
             label: (*label).to_owned(),
             points: (0..t.len())
@@ -176,11 +191,11 @@ fn draw(
         log_y: true,
         curves,
         marks,
-        legend: SeriesLabelPosition::LowerRight,
+        legend,
     };
     let mut files = plot::render(&[panel], stem)?;
-    let mut s = String::from(
-        "| x | start | T | state | theory roots T (re-derived) |\n|---|---|---|---|---|\n",
+    let mut s = format!(
+        "| {x_name} | start | T | state | theory roots T: quenched, unstable, ignited (re-derived) |\n|---|---|---|---|---|\n"
     );
     for i in 0..t.len() {
         let group = groups.iter().find(|g| g.1[i]).map_or("", |g| g.0);
