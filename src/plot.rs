@@ -280,7 +280,8 @@ mod tests {
 
     #[test]
     fn ticks_are_short() {
-        assert_eq!(tick(&2.0000000000000003e-5), "2e-5");
+        // 0.1 * 2e-4 is 2.0000000000000002e-5 in floating point.
+        assert_eq!(tick(&(0.1 * 2e-4)), "2e-5");
         assert_eq!(tick(&1.5e-4), "1.5e-4");
         assert_eq!(tick(&100000000.0), "1e8");
         assert_eq!(tick(&0.25), "0.25");

@@ -140,6 +140,14 @@ impl Table {
     }
 }
 
+/// The first finite value of a column (the fixed parameter of a one-parameter sweep).
+fn first_finite(v: &[f64]) -> f64 {
+    v.iter()
+        .copied()
+        .find(|x| x.is_finite())
+        .unwrap_or(f64::NAN)
+}
+
 /// Write a figure's Markdown table beside it.
 fn write_table(path: &Path, text: &str) -> Result<PathBuf, FigureError> {
     write_atomic(path, text.as_bytes()).map_err(|reason| PlotError::Write {

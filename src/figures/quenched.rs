@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use plotters::chart::SeriesLabelPosition;
 use plotters::style::RGBColor;
 
-use super::{FigureError, PRINTED, Table, pm, write_table};
+use super::{FigureError, PRINTED, Table, first_finite, pm, write_table};
 use crate::plot::{self, Curve, Marks, Panel};
 use crate::theory::{Coefficients, Stress, quenched};
 
@@ -91,13 +91,6 @@ pub fn against_stokes(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, Figu
         |st, c| quenched::stress(st, phi, c),
         &out.join("fig4"),
     )
-}
-
-fn first_finite(v: &[f64]) -> f64 {
-    v.iter()
-        .copied()
-        .find(|x| x.is_finite())
-        .unwrap_or(f64::NAN)
 }
 
 fn draw(

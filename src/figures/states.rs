@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use plotters::chart::SeriesLabelPosition;
 use plotters::style::RGBColor;
 
-use super::{FigureError, MD, MD_N2, PRINTED, THEORY, Table, pm, write_table};
+use super::{FigureError, MD, MD_N2, PRINTED, THEORY, Table, first_finite, pm, write_table};
 use crate::plot::{self, Curve, Marks, Panel};
 use crate::theory::{Coefficients, composite};
 
@@ -30,15 +30,18 @@ pub fn against_phi(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureE
             start.iter().map(|&s| s > 0.0).collect(),
         ),
     ];
+    let spec = Spec {
+        x: phi,
+        groups,
+        x_name: "phi",
+        x_label: "volume fraction phi",
+        title: format!("Steady temperature, St = {st}"),
+        legend: SeriesLabelPosition::MiddleRight,
+    };
     draw(
         &t,
-        &phi,
-        &groups,
-        "phi",
-        "volume fraction phi",
-        &format!("Steady temperature, St = {st}"),
+        spec,
         |x, c| composite::branches(st, x, c).ok(),
-        SeriesLabelPosition::MiddleRight,
         &out.join("fig7"),
     )
 }
@@ -62,24 +65,20 @@ pub fn against_stokes(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, Figu
             (0..st.len()).map(|i| i > turn).collect(),
         ),
     ];
+    let spec = Spec {
+        x: st,
+        groups,
+        x_name: "St",
+        x_label: "Stokes number St",
+        title: format!("Steady temperature, phi = {phi}"),
+        legend: SeriesLabelPosition::UpperLeft,
+    };
     draw(
         &t,
-        &st,
-        &groups,
-        "St",
-        "Stokes number St",
-        &format!("Steady temperature, phi = {phi}"),
+        spec,
         |x, c| composite::branches(x, phi, c).ok(),
-        SeriesLabelPosition::UpperLeft,
         &out.join("fig8"),
     )
-}
-
-fn first_finite(v: &[f64]) -> f64 {
-    v.iter()
-        .copied()
-        .find(|x| x.is_finite())
-        .unwrap_or(f64::NAN)
 }
 
 type Group = (&'static str, Vec<bool>);
@@ -87,17 +86,37 @@ type Group = (&'static str, Vec<bool>);
 /// One root of the composite theory, picked from its branches.
 type Pick = fn(&composite::Branches) -> Option<f64>;
 
+/// What a temperature figure plots against, and how it looks.
+struct Spec<'a> {
+    /// The abscissa of each row.
+    x: Vec<f64>,
+    /// Named subsets of the rows, drawn as separate marks.
+    groups: [Group; 2],
+    /// The abscissa's name in the table.
+    x_name: &'a str,
+    /// The abscissa's axis label.
+    x_label: &'a str,
+    /// The panel's title.
+    title: String,
+    /// Where the legend goes.
+    legend: SeriesLabelPosition,
+}
+
 fn draw(
     t: &Table,
-    x: &[f64],
-    groups: &[Group],
-    x_name: &str,
-    x_label: &str,
-    title: &str,
+    spec: Spec,
     roots: impl Fn(f64, Coefficients) -> Option<composite::Branches>,
-    legend: SeriesLabelPosition,
     stem: &Path,
 ) -> Result<Vec<PathBuf>, FigureError> {
+    let Spec {
+        x,
+        groups,
+        x_name,
+        x_label,
+        title,
+        legend,
+    } = spec;
+    let x = &x[..];
     let temp = t.with_errors("temperature")?;
     let state = t.text("state")?;
     let finite: Vec<f64> = x.iter().copied().filter(|v| v.is_finite()).collect();
@@ -178,7 +197,7 @@ fn draw(
         .filter(|v| *v > 0.0);
     let (y0, y1) = ys.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
     let panel = Panel {
-        title: title.into(),
+        title,
         x_label: x_label.into(),
         y_label: "granular temperature T / (gamma a)^2".into(),
         x: (x0, x1),
