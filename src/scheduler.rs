@@ -157,7 +157,73 @@ struct Entry {
     stamp: u32,
 }
 
-/// Binary heap with lazy deletion through per-slot generation stamps.
+/// Per-slot generation stamps: the lazy-deletion bookkeeping of [`LazyHeap`] and [`Blocks`].
+///
+/// A slot's stamp is odd while an event is pending, and that event's stored entry carries exactly
+/// this stamp; every other stored entry of the slot is stale. Keeping "pending" in the parity
+/// avoids a second per-slot array. Moving to a new generation can wrap the counter, after which
+/// it revisits stamps that buried entries of the slot may carry: the owner must then drop the
+/// slot's stored entries by slot, not by stamp (they are all stale, since the new entry is
+/// stored only after the stamp moves).
+#[derive(Clone, Debug)]
+pub(crate) struct Stamps {
+    of: Vec<u32>,
+    pending: usize,
+}
+
+impl Stamps {
+    fn new(slots: usize) -> Self {
+        Stamps {
+            of: vec![0; slots],
+            pending: 0,
+        }
+    }
+
+    /// Whether an entry of `slot` with `stamp` is the slot's live one.
+    #[inline]
+    fn live(&self, slot: u32, stamp: u32) -> bool {
+        self.of[slot as usize] == stamp
+    }
+
+    /// The stamp of a new event for `slot` (the next odd one: +1 from idle, +2 when replacing),
+    /// and whether the counter wrapped.
+    #[inline]
+    fn renew(&mut self, slot: usize) -> (u32, bool) {
+        let step = if self.of[slot] % 2 == 0 {
+            self.pending += 1;
+            1
+        } else {
+            2
+        };
+        self.advance(slot, step)
+    }
+
+    /// End `slot`'s pending event (popped or cancelled), if it has one: `Some(wrapped)`.
+    #[inline]
+    fn end(&mut self, slot: usize) -> Option<bool> {
+        (self.of[slot] % 2 == 1).then(|| {
+            self.pending -= 1;
+            self.advance(slot, 1).1
+        })
+    }
+
+    fn advance(&mut self, slot: usize, step: u32) -> (u32, bool) {
+        // 2^32 is even, so wrapping keeps the pending parity.
+        let (stamp, wrapped) = self.of[slot].overflowing_add(step);
+        self.of[slot] = stamp;
+        (stamp, wrapped)
+    }
+
+    fn slots(&self) -> usize {
+        self.of.len()
+    }
+
+    fn bytes(&self) -> usize {
+        self.of.capacity() * std::mem::size_of::<u32>()
+    }
+}
+
+/// Binary heap with lazy deletion through per-slot generation stamps ([`Stamps`]).
 ///
 /// `schedule` is one heap push and `cancel` is O(1); entries made stale by
 /// either are discarded when they reach the top. When stale entries exceed
@@ -168,18 +234,14 @@ struct Entry {
 #[derive(Clone, Debug)]
 pub struct LazyHeap {
     heap: BinaryHeap<Reverse<Entry>>,
-    /// Generation per slot. Odd means an event is pending and its heap entry
-    /// carries exactly this stamp; every other entry of the slot is stale.
-    /// Keeping "pending" in the parity avoids a second per-slot array.
-    stamps: Vec<u32>,
-    pending: usize,
+    stamps: Stamps,
 }
 
 impl LazyHeap {
     /// Drops stale entries off the top and returns the live minimum, if any.
     fn live_top(&mut self) -> Option<Entry> {
         while let Some(&Reverse(top)) = self.heap.peek() {
-            if self.stamps[top.slot as usize] == top.stamp {
+            if self.stamps.live(top.slot, top.stamp) {
                 return Some(top);
             }
             self.heap.pop();
@@ -187,27 +249,11 @@ impl LazyHeap {
         None
     }
 
-    /// Removes every stale entry.
-    fn compact(&mut self) {
+    /// Removes every stale entry, and with `wrapped` every entry of that slot (see [`Stamps`]).
+    fn compact(&mut self, wrapped: Option<usize>) {
         let stamps = &self.stamps;
         self.heap
-            .retain(|Reverse(e)| stamps[e.slot as usize] == e.stamp);
-    }
-
-    /// Moves `slot` to a new generation, making all its current entries stale.
-    fn advance(&mut self, slot: usize, step: u32) -> u32 {
-        // 2^32 is even, so wrapping keeps the pending parity.
-        let (stamp, wrapped) = self.stamps[slot].overflowing_add(step);
-        self.stamps[slot] = stamp;
-        if wrapped {
-            // The counter now revisits stamps that buried entries of `slot`
-            // may carry, so drop those by slot, not by stamp. They are all
-            // stale: callers push the new entry only after advancing.
-            let stamps = &self.stamps;
-            self.heap
-                .retain(|Reverse(e)| e.slot as usize != slot && stamps[e.slot as usize] == e.stamp);
-        }
-        stamp
+            .retain(|Reverse(e)| Some(e.slot as usize) != wrapped && stamps.live(e.slot, e.stamp));
     }
 }
 
@@ -219,8 +265,7 @@ impl Calendar for LazyHeap {
         );
         Self {
             heap: BinaryHeap::with_capacity(slots),
-            stamps: vec![0; slots],
-            pending: 0,
+            stamps: Stamps::new(slots),
         }
     }
 
@@ -230,13 +275,10 @@ impl Calendar for LazyHeap {
             self.cancel(slot);
             return;
         }
-        // Step to the next odd stamp: +1 from idle, +2 when replacing.
-        let stamp = if self.stamps[slot] % 2 == 0 {
-            self.pending += 1;
-            self.advance(slot, 1)
-        } else {
-            self.advance(slot, 2)
-        };
+        let (stamp, wrapped) = self.stamps.renew(slot);
+        if wrapped {
+            self.compact(Some(slot));
+        }
         self.heap.push(Reverse(Entry {
             time: Time::new(time),
             // Lossless: `with_slots` checked that every slot fits in `u32`.
@@ -246,23 +288,23 @@ impl Calendar for LazyHeap {
         // Only pushes grow the heap, so checking here bounds memory. A sweep
         // costs O(heap) and happens after >= 3 * slots stale entries piled
         // up, i.e. amortised O(1) per schedule.
-        if self.heap.len() > self.pending + 3 * self.stamps.len() {
-            self.compact();
+        if self.heap.len() > self.stamps.pending + 3 * self.stamps.slots() {
+            self.compact(None);
         }
     }
 
     fn cancel(&mut self, slot: usize) {
-        if self.stamps[slot] % 2 == 1 {
-            self.pending -= 1;
-            self.advance(slot, 1);
+        if self.stamps.end(slot) == Some(true) {
+            self.compact(Some(slot));
         }
     }
 
     fn pop(&mut self) -> Option<(usize, f64)> {
         let top = self.live_top()?;
         self.heap.pop();
-        self.pending -= 1;
-        self.advance(top.slot as usize, 1);
+        if self.stamps.end(top.slot as usize) == Some(true) {
+            self.compact(Some(top.slot as usize));
+        }
         Some((top.slot as usize, top.time.get()))
     }
 
@@ -271,12 +313,11 @@ impl Calendar for LazyHeap {
     }
 
     fn len(&self) -> usize {
-        self.pending
+        self.stamps.pending
     }
 
     fn heap_bytes(&self) -> usize {
-        self.heap.capacity() * std::mem::size_of::<Reverse<Entry>>()
-            + self.stamps.capacity() * std::mem::size_of::<u32>()
+        self.heap.capacity() * std::mem::size_of::<Reverse<Entry>>() + self.stamps.bytes()
     }
 }
 
@@ -506,10 +547,10 @@ mod tests {
         // idle counter to just before the wrap; after it, the counter passes
         // stamp 1 again, which must not revive that entry.
         assert_eq!(lazy.heap.len(), 1);
-        lazy.stamps[0] = u32::MAX - 1;
+        lazy.stamps.of[0] = u32::MAX - 1;
         lazy.schedule(0, 7.0);
         lazy.schedule(0, 8.0);
-        assert_eq!(lazy.stamps[0], 1);
+        assert_eq!(lazy.stamps.of[0], 1);
         assert_eq!(lazy.pop(), Some((0, 8.0)));
         assert_eq!(lazy.pop(), None);
     }

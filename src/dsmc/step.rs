@@ -19,9 +19,10 @@
 
 use std::f64::consts::PI;
 
-/// Automatic step as a fraction of the shortest time scale. The convergence table in the README
-/// (`shearbox validate dsmc-convergence`) shows the stresses at this step within their error bars
-/// of the `dt -> 0` extrapolation.
+/// Automatic step as a fraction of the shortest time scale. The convergence table of
+/// `shearbox validate dsmc` (README, `docs/validation/dsmc.md`) shows the ignited state at this
+/// step within 1.1 standard errors of a step five times shorter, and off by 5 at a step ten times
+/// longer.
 pub const SAFETY: f64 = 0.1;
 /// A given step longer than this fraction of the shortest time scale is warned about.
 pub const WARN_ABOVE: f64 = 0.25;

@@ -10,7 +10,7 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-use super::{Calendar, Entry, Time, debug_check_time};
+use super::{Calendar, Entry, Stamps, Time, debug_check_time};
 
 /// Served events per block the width is tuned for, and the band outside which it is re-tuned.
 const PER_BLOCK: f64 = 2.0;
@@ -39,9 +39,8 @@ pub struct Blocks {
     far: Vec<Entry>,
     /// Smallest block in `far` (`u64::MAX` if none).
     far_min: u64,
-    /// Generation per slot, odd while an event is pending (see [`super::LazyHeap`]).
-    stamps: Vec<u32>,
-    pending: usize,
+    /// Generation per slot (see [`Stamps`]).
+    stamps: Stamps,
     /// Entries held anywhere, stale ones included.
     stored: usize,
     tuned: bool,
@@ -59,7 +58,7 @@ impl Blocks {
 
     #[inline]
     fn live(&self, e: &Entry) -> bool {
-        self.stamps[e.slot as usize] == e.stamp
+        self.stamps.live(e.slot, e.stamp)
     }
 
     /// File `e` under its block.
@@ -101,7 +100,7 @@ impl Blocks {
             all.append(list);
         }
         all.append(&mut self.far);
-        all.retain(|e| self.stamps[e.slot as usize] == e.stamp);
+        all.retain(|e| self.stamps.live(e.slot, e.stamp));
         self.in_ring = 0;
         self.far_min = u64::MAX;
         all
@@ -198,22 +197,14 @@ impl Blocks {
         }
     }
 
-    /// Moves `slot` to a new generation, making all its current entries stale.
-    fn advance(&mut self, slot: usize, step: u32) -> u32 {
-        // 2^32 is even, so wrapping keeps the pending parity.
-        let (stamp, wrapped) = self.stamps[slot].overflowing_add(step);
-        self.stamps[slot] = stamp;
-        if wrapped {
-            // Buried entries of `slot` may carry the stamps the counter now revisits; they are
-            // all stale (the new entry is filed after advancing), so drop them by slot.
-            let mut all = self.take_live();
-            all.retain(|e| e.slot as usize != slot);
-            self.stored = all.len();
-            self.far = all;
-            let width = self.width;
-            self.rebuild(width);
-        }
-        stamp
+    /// After `slot`'s stamp wrapped: drop its buried entries by slot (see [`Stamps`]).
+    fn drop_slot(&mut self, slot: usize) {
+        let mut all = self.take_live();
+        all.retain(|e| e.slot as usize != slot);
+        self.stored = all.len();
+        self.far = all;
+        let width = self.width;
+        self.rebuild(width);
     }
 }
 
@@ -232,8 +223,7 @@ impl Calendar for Blocks {
             in_ring: 0,
             far: Vec::new(),
             far_min: u64::MAX,
-            stamps: vec![0; slots],
-            pending: 0,
+            stamps: Stamps::new(slots),
             stored: 0,
             tuned: false,
             advanced: 0,
@@ -247,13 +237,10 @@ impl Calendar for Blocks {
             self.cancel(slot);
             return;
         }
-        // Step to the next odd stamp: +1 from idle, +2 when replacing.
-        let stamp = if self.stamps[slot] % 2 == 0 {
-            self.pending += 1;
-            self.advance(slot, 1)
-        } else {
-            self.advance(slot, 2)
-        };
+        let (stamp, wrapped) = self.stamps.renew(slot);
+        if wrapped {
+            self.drop_slot(slot);
+        }
         self.place(Entry {
             time: Time::new(time),
             // Lossless: `with_slots` checked that every slot fits in `u32`.
@@ -263,16 +250,15 @@ impl Calendar for Blocks {
         self.stored += 1;
         // As in `LazyHeap`: a sweep after >= 3 * slots stale entries bounds memory at
         // amortised O(1) per schedule.
-        if self.stored > self.pending + 3 * self.stamps.len() {
+        if self.stored > self.stamps.pending + 3 * self.stamps.slots() {
             let width = self.width;
             self.rebuild(width);
         }
     }
 
     fn cancel(&mut self, slot: usize) {
-        if self.stamps[slot] % 2 == 1 {
-            self.pending -= 1;
-            self.advance(slot, 1);
+        if self.stamps.end(slot) == Some(true) {
+            self.drop_slot(slot);
         }
     }
 
@@ -281,8 +267,9 @@ impl Calendar for Blocks {
         self.near.pop();
         self.stored -= 1;
         self.served += 1;
-        self.pending -= 1;
-        self.advance(top.slot as usize, 1);
+        if self.stamps.end(top.slot as usize) == Some(true) {
+            self.drop_slot(top.slot as usize);
+        }
         Some((top.slot as usize, top.time.get()))
     }
 
@@ -291,7 +278,7 @@ impl Calendar for Blocks {
     }
 
     fn len(&self) -> usize {
-        self.pending
+        self.stamps.pending
     }
 
     fn heap_bytes(&self) -> usize {
@@ -300,7 +287,7 @@ impl Calendar for Blocks {
             + self.ring.capacity() * std::mem::size_of::<Vec<Entry>>()
             + self.ring.iter().map(Vec::capacity).sum::<usize>() * entry
             + self.far.capacity() * entry
-            + self.stamps.capacity() * std::mem::size_of::<u32>()
+            + self.stamps.bytes()
     }
 }
 
@@ -376,11 +363,11 @@ mod tests {
         // The stale entry (1.5, stamp 3) is still held. Jump the idle counter to just before
         // the wrap; after it the counter passes stamp 3 again, which must not revive that entry.
         assert_eq!(blocks.stored(), 1);
-        blocks.stamps[0] = u32::MAX - 1;
+        blocks.stamps.of[0] = u32::MAX - 1;
         blocks.schedule(0, 7.0);
         blocks.schedule(0, 8.0);
         blocks.schedule(0, 9.0);
-        assert_eq!(blocks.stamps[0], 3);
+        assert_eq!(blocks.stamps.of[0], 3);
         assert_eq!(blocks.pop(), Some((0, 9.0)));
         assert_eq!(blocks.pop(), None);
     }

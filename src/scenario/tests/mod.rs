@@ -191,7 +191,7 @@ fn unknown_field_suggests_the_closest() {
         "{msg}"
     );
     assert!(
-        msg.ends_with("blocks, max_events, time_step, enskog"),
+        msg.ends_with("blocks, max_events, time_step, enskog, nonlinear_drag"),
         "{msg}"
     );
 }
