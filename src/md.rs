@@ -26,6 +26,9 @@ use crate::predict::{Contact, contact, contact_any_x_image, line_within, line_wi
 use crate::scheduler::{Calendar, DefaultCalendar};
 use crate::trajectory::{Drag, Flow};
 
+mod snapshot;
+pub use snapshot::{Snapshot, SnapshotError};
+
 /// One sphere, stored at its own last-update time.
 ///
 /// Exactly one cache line: the neighbour scan reads a partner's state and its next full

@@ -165,6 +165,16 @@ impl Observer {
         }
     }
 
+    /// Continue with `current` as the open bin (a restored snapshot's).
+    pub fn resume(flow: Flow, current: Bin) -> Self {
+        Observer { flow, current }
+    }
+
+    /// The open bin.
+    pub fn current(&self) -> &Bin {
+        &self.current
+    }
+
     /// Record a free flight of duration `t` from peculiar velocity `c0`.
     #[inline]
     pub fn flight(&mut self, c0: &Vec3, t: f64) {

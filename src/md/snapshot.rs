@@ -1,0 +1,190 @@
+//! Exact engine snapshots: everything a [`Simulation`] needs to continue bit for bit.
+//!
+//! A run's future depends on more than its particles' positions and velocities: each particle
+//! is stored at its own last-update time, its pending [`Plan`] was predicted from earlier
+//! states, cell members are scanned in insertion order, and the open observation bin holds
+//! partial sums. A [`Snapshot`] keeps all of it. The calendar is not stored: it orders events by
+//! time and then slot, so rescheduling every plan rebuilds the same event order.
+
+use crate::Vec3;
+use crate::cells::Grid;
+use crate::observe::{Bin, Observer};
+use crate::scheduler::{Calendar, DefaultCalendar};
+
+use super::{Counters, Interaction, Particle, Plan, Setup, Simulation};
+
+/// A snapshot that does not describe a valid system for its setup.
+#[derive(Debug, thiserror::Error)]
+#[error("invalid engine snapshot: {0}")]
+pub struct SnapshotError(String);
+
+/// The complete engine state between two events.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Snapshot {
+    /// Current time.
+    pub now: f64,
+    /// Event counters.
+    pub counters: Counters,
+    /// The open observation bin.
+    pub bin: Bin,
+    /// Stored states: position, peculiar velocity and the time they are stored at.
+    pub stored: Vec<(Vec3, Vec3, f64)>,
+    /// Pending plans.
+    pub plans: Vec<Plan>,
+    /// Collisions per particle (the stamps contact predictions are checked against).
+    pub collisions: Vec<u32>,
+    /// Cell of each particle.
+    pub cells: Vec<u32>,
+    /// Every particle once, cell by cell, each cell's members in scanning order.
+    pub order: Vec<u32>,
+}
+
+impl Simulation {
+    /// The complete state, to be continued with [`Simulation::restore`]; valid between events.
+    pub fn snapshot(&self) -> Snapshot {
+        let grid = &self.grid;
+        let cells = grid.dims().iter().product::<usize>();
+        Snapshot {
+            now: self.now,
+            counters: self.counters,
+            bin: *self.observer.current(),
+            stored: self.particles.iter().map(|q| (q.r, q.c, q.t)).collect(),
+            plans: self.plans.clone(),
+            collisions: self.collisions.clone(),
+            cells: (0..self.particles.len())
+                .map(|p| grid.cell_of(p) as u32)
+                .collect(),
+            order: (0..cells)
+                .flat_map(|c| grid.members(c).map(|p| p as u32))
+                .collect(),
+        }
+    }
+
+    /// The system `snapshot` was taken of, with `setup` (the one it was built with). Its events,
+    /// collisions and bins are bit for bit those of the system the snapshot was taken of.
+    pub fn restore(setup: Setup, snapshot: Snapshot) -> Result<Self, SnapshotError> {
+        let n = snapshot.stored.len();
+        let mut grid = Grid::new(&setup.bx, setup.cells, n);
+        let cells = setup.cells.iter().product::<usize>();
+        check(&snapshot, n, cells)?;
+        // Insertion puts a particle first in its cell, so inserting in reverse keeps the order.
+        for &p in snapshot.order.iter().rev() {
+            grid.insert(p as usize, snapshot.cells[p as usize] as usize);
+        }
+        let mut sim = Simulation::new(setup, Vec::new(), snapshot.now);
+        sim.particles = snapshot
+            .stored
+            .iter()
+            .map(|&(r, c, t)| Particle {
+                r,
+                c,
+                t,
+                full_at: f64::INFINITY,
+            })
+            .collect();
+        sim.grid = grid;
+        sim.plans = snapshot.plans;
+        sim.collisions = snapshot.collisions;
+        sim.calendar = DefaultCalendar::with_slots(n);
+        sim.observer = Observer::resume(setup.flow, snapshot.bin);
+        sim.counters = snapshot.counters;
+        for p in 0..n {
+            sim.reschedule(p);
+        }
+        Ok(sim)
+    }
+}
+
+/// Lengths, indices and times that the engine relies on.
+fn check(s: &Snapshot, n: usize, cells: usize) -> Result<(), SnapshotError> {
+    let bad = |why: String| Err(SnapshotError(why));
+    if [s.plans.len(), s.collisions.len(), s.cells.len(), s.order.len()] != [n; 4] {
+        return bad(format!("its per-particle lists do not all have {n} entries"));
+    }
+    if u32::try_from(n).is_err() || !s.now.is_finite() || s.now < 0.0 {
+        return bad(format!("{n} particles at time {}", s.now));
+    }
+    let mut seen = vec![false; n];
+    for &p in &s.order {
+        let p = p as usize;
+        if p >= n || std::mem::replace(&mut seen[p], true) {
+            return bad("its cell order is not a permutation of the particles".into());
+        }
+    }
+    if let Some(c) = s.cells.iter().find(|&&c| c as usize >= cells) {
+        return bad(format!("cell {c} of a grid of {cells}"));
+    }
+    for (p, (plan, stored)) in s.plans.iter().zip(&s.stored).enumerate() {
+        let partner_ok = match plan.contact {
+            Interaction::Collision { partner, .. } => (partner as usize) < n,
+            _ => true,
+        };
+        let times = [plan.contact_t, plan.transit_t, plan.horizon_t];
+        let (axis, dir) = plan.transit;
+        if !partner_ok
+            || times.iter().any(|t| t.is_nan() || *t < 0.0)
+            || !(stored.2 <= s.now)
+            || axis > 2
+            || !(-1..=1).contains(&dir)
+        {
+            return bad(format!("particle {p} has an impossible plan or stored time"));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::run;
+    use crate::scenario::Scenario;
+
+    use super::*;
+
+    fn events(sim: &mut Simulation, count: usize) -> Vec<super::super::Record> {
+        (0..count).map_while(|_| sim.step()).collect()
+    }
+
+    #[test]
+    fn a_restored_system_continues_bit_for_bit() {
+        let sc = Scenario::from_ron_str(
+            "(method: MD, particles: 60, volume_fraction: 0.1, shear_rate: 1.0, drag_time: Some(5.0),
+              initial_temperature: 10.0, seed: 3, warmup: 0.0, measure: 1.0)",
+            "test",
+        )
+        .unwrap();
+        let mut sim = run::build(&sc).unwrap();
+        events(&mut sim, 3000);
+        let snap = sim.snapshot();
+        let mut copy = Simulation::restore(*sim.setup(), snap.clone()).unwrap();
+        assert_eq!(copy.snapshot(), snap);
+        let (a, b) = (events(&mut sim, 5000), events(&mut copy, 5000));
+        assert!(a.iter().any(|r| matches!(r, super::super::Record::Collision { .. })));
+        assert_eq!(a, b);
+        assert_eq!(sim.snapshot(), copy.snapshot());
+        assert_eq!(sim.close_bin(), copy.close_bin());
+        // Positions and velocities alone are not enough: a system rebuilt from them diverges.
+        let mut rebuilt = run::build_from(&sc, &run::FinalState::of(&sim)).unwrap();
+        let mut again = Simulation::restore(*sim.setup(), sim.snapshot()).unwrap();
+        assert_ne!(events(&mut rebuilt, 5000), events(&mut again, 5000));
+    }
+
+    #[test]
+    fn a_damaged_snapshot_is_refused() {
+        let sc = Scenario::from_ron_str(
+            "(method: MD, particles: 20, volume_fraction: 0.05, shear_rate: 1.0, drag_time: None,
+              initial_temperature: 1.0, seed: 1, warmup: 0.0, measure: 1.0)",
+            "test",
+        )
+        .unwrap();
+        let sim = run::build(&sc).unwrap();
+        let mut snap = sim.snapshot();
+        snap.order[0] = snap.order[1];
+        assert!(Simulation::restore(*sim.setup(), snap).is_err());
+        let mut snap = sim.snapshot();
+        snap.cells[3] = u32::MAX;
+        assert!(Simulation::restore(*sim.setup(), snap).is_err());
+        let mut snap = sim.snapshot();
+        snap.plans.pop();
+        assert!(Simulation::restore(*sim.setup(), snap).is_err());
+    }
+}
