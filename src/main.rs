@@ -60,6 +60,10 @@ enum Command {
         /// Chunk compression of the log.
         #[arg(long, value_enum, default_value_t = Compression::Zstd, requires = "mcap")]
         mcap_compression: Compression,
+        /// Continue the run logged in this MCAP file from its last state, bit for bit as if it
+        /// had not stopped, to the scenario's end (the scenario must be the logged one).
+        #[arg(long, value_name = "LOG")]
+        resume: Option<PathBuf>,
     },
     /// Read an MCAP log, audit its states for overlaps and re-simulate the run to check that it
     /// reproduces every logged state (and collision) bit for bit; print a summary.
@@ -209,6 +213,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             scene_particles,
             collisions,
             mcap_compression,
+            resume,
         } => {
             let sc = Scenario::load(&scenario, &set).map_err(|e| Failure {
                 message: e.to_string(),
@@ -228,24 +233,38 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             let flag = stop.clone();
             // If the handler cannot be installed, Ctrl-C simply ends the process as usual.
             let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
-            let (outcome, log_file) = match mcap {
-                Some(path) => {
-                    let spec = LogSpec {
-                        state_every,
-                        scene_fps,
-                        scene_particles,
-                        collisions,
-                        compression: match mcap_compression {
-                            Compression::Zstd => Compress::Zstd,
-                            Compression::Lz4 => Compress::Lz4,
-                            Compression::None => Compress::None,
-                        },
-                        ..LogSpec::new(path)
-                    };
+            let spec = mcap.map(|path| LogSpec {
+                state_every,
+                scene_fps,
+                scene_particles,
+                collisions,
+                compression: match mcap_compression {
+                    Compression::Zstd => Compress::Zstd,
+                    Compression::Lz4 => Compress::Lz4,
+                    Compression::None => Compress::None,
+                },
+                ..LogSpec::new(path)
+            });
+            let (outcome, log_file) = match (&resume, spec) {
+                (Some(from), spec) => {
+                    let (outcome, path, cp) = log::resume_run(&sc, &control, from, spec.as_ref())?;
+                    if let Some(why) = &cp.truncated {
+                        eprintln!(
+                            "note: {} is truncated ({why}); resumed from its last complete state",
+                            from.display()
+                        );
+                    }
+                    eprintln!(
+                        "resumed at t = {} after {} collisions",
+                        cp.snapshot.now, cp.snapshot.counters.collisions
+                    );
+                    (outcome, path)
+                }
+                (None, Some(spec)) => {
                     let (outcome, path) = log::run_logged(&sc, &control, &spec)?;
                     (outcome, Some(path))
                 }
-                None => (run::execute(&sc, &control)?, None),
+                (None, None) => (run::execute(&sc, &control)?, None),
             };
             let mut files = run::write_outcome(&out, &outcome)?;
             files.extend(log_file);

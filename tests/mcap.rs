@@ -198,7 +198,7 @@ fn a_log_claiming_another_scenario_fails_after_the_first_collision() {
     claimed.restitution = 0.999;
     let path = dir.join("claim.mcap");
     let spec = spec(&path);
-    let sink = FileSink::create(&spec, &claimed).unwrap();
+    let sink = FileSink::create(&spec, &claimed, None).unwrap();
     let schedule = Schedule {
         state_every: spec.state_every,
         scene_fps: 0.0,

@@ -4,7 +4,8 @@
 //! reader in any language can decode them from the schema text alone.
 
 use crate::Vec3;
-use crate::md::Simulation;
+use crate::md::{Counters, Interaction, Plan, Simulation, Snapshot};
+use crate::observe::Bin;
 
 use super::LogError;
 
@@ -18,20 +19,27 @@ pub const BINARY_ENCODING: &str = "shearbox.le";
 /// First four bytes of every `/state` message.
 pub const STATE_MAGIC: [u8; 4] = *b"SBST";
 /// Layout version stored after the magic.
-pub const STATE_VERSION: u32 = 1;
+pub const STATE_VERSION: u32 = 2;
 /// Bytes before the particle records.
 pub const STATE_HEADER: usize = 64;
 /// Bytes per particle record.
 pub const STATE_RECORD: usize = 48;
+/// Bytes of the engine section before its particle records.
+pub const ENGINE_HEADER: usize = 184;
+/// Bytes per particle in the engine section (its record and its place in the cell order).
+pub const ENGINE_RECORD: usize = 104;
+/// Bytes of a particle's record in the engine section.
+const ENGINE_PARTICLE: usize = ENGINE_RECORD - 4;
 /// Bytes of one `/collisions` message.
 pub const COLLISION_BYTES: usize = 16;
 
 /// Schema text of `/state`.
 pub const STATE_LAYOUT: &str = "\
-shearbox.State, layout version 1: one exact system state, all numbers little-endian.
+shearbox.State, layout version 2: one exact system state, all numbers little-endian.
+The physical state (what a reader needs to look at the system):
 offset  type     field
 0       [u8; 4]  magic \"SBST\"
-4       u32      layout version (1)
+4       u32      layout version (2)
 8       f64      t: simulated time of the state
 16      f64      delta: sliding-brick x offset of the image layer above, delta(t) = gamma Ly t mod Lx
 24      f64      L: box side (cube [-L/2, L/2)^3)
@@ -40,7 +48,24 @@ offset  type     field
 48      u64      events processed since the run started
 56      u64      N: number of particles
 64      N x 6 f64  per particle: x, y, z, Cx, Cy, Cz (position, peculiar velocity C = v - gamma y e_x)
-Total length 64 + 48 N bytes. Units: length = particle radius, time = 1/gamma.
+The engine section at E = 64 + 48 N (what makes a restart exact):
+E+0     f64      time the run started (its bins fall at fixed times from it)
+E+8     u64 x 4  transits, rechecks, stale predictions, grazes since the run started
+E+40    f64 x 18 open bin: t0, t1, kinetic[6], collisional[6] (xx yy zz xy xz yz), collisions (u64),
+                 inelastic loss, energy at t0, energy at t1
+E+184   N x 100 bytes, per particle:
+        0  f64 x 7  stored state x, y, z, Cx, Cy, Cz at its own stored time, then that time
+        56 f64      time of its best known contact
+        64 f64      time of its next cell transit (+inf if none)
+        72 f64      time of its next forced full prediction
+        80 u32      contact partner
+        84 u32      partner's collision count when predicted
+        88 u32      its own collision count
+        92 u32      its cell
+        96 u8       contact kind: 0 none, 1 recheck, 2 collision with the partner
+        97 u8       transit axis (0 x, 1 y, 2 z); 98 i8 transit direction (+1, -1, or 0 if none); 99 u8 0
+E+184+100 N  N x u32: every particle once, cell by cell, each cell's members in scanning order
+Total length 248 + 152 N bytes. Units: length = particle radius, time = 1/gamma.
 ";
 
 /// Schema text of `/collisions`.
@@ -72,34 +97,91 @@ pub struct StateFrame {
     pub particles: Vec<(Vec3, Vec3)>,
 }
 
-/// Encode the state of `sim` at its current time into `out` (cleared first, capacity reused).
+/// Encode the state of `sim` at its current time into `out` (cleared first, capacity reused);
+/// `origin` is the time its run started.
 ///
 /// Valid only between events, when no particle is stored past `sim.now()`.
-pub fn encode_state(sim: &Simulation, out: &mut Vec<u8>) {
+pub fn encode_state(sim: &Simulation, origin: f64, out: &mut Vec<u8>) {
     let t = sim.now();
     let bx = sim.setup().bx;
     let n = sim.particles().len();
     let counters = sim.counters();
     out.clear();
-    out.reserve(STATE_HEADER + STATE_RECORD * n);
+    out.reserve(STATE_HEADER + ENGINE_HEADER + (STATE_RECORD + ENGINE_RECORD) * n);
     out.extend_from_slice(&STATE_MAGIC);
     out.extend_from_slice(&STATE_VERSION.to_le_bytes());
-    for v in [t, bx.offset(t), bx.l.x, bx.shear] {
-        out.extend_from_slice(&v.to_le_bytes());
-    }
-    for v in [counters.collisions, counters.events, n as u64] {
-        out.extend_from_slice(&v.to_le_bytes());
-    }
-    for p in 0..n {
-        let (r, c) = sim.state_at(p, t);
-        for v in [r.x, r.y, r.z, c.x, c.y, c.z] {
+    let f64s = |out: &mut Vec<u8>, vs: &[f64]| {
+        for v in vs {
             out.extend_from_slice(&v.to_le_bytes());
         }
+    };
+    let u64s = |out: &mut Vec<u8>, vs: &[u64]| {
+        for v in vs {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    };
+    f64s(out, &[t, bx.offset(t), bx.l.x, bx.shear]);
+    u64s(out, &[counters.collisions, counters.events, n as u64]);
+    for p in 0..n {
+        let (r, c) = sim.state_at(p, t);
+        f64s(out, &[r.x, r.y, r.z, c.x, c.y, c.z]);
+    }
+    let snap = sim.snapshot();
+    f64s(out, &[origin]);
+    u64s(
+        out,
+        &[
+            counters.transits,
+            counters.rechecks,
+            counters.stale,
+            counters.grazes,
+        ],
+    );
+    let bin = &snap.bin;
+    f64s(out, &[bin.t0, bin.t1]);
+    f64s(out, &bin.kinetic);
+    f64s(out, &bin.collisional);
+    u64s(out, &[bin.collisions]);
+    f64s(out, &[bin.inelastic_loss, bin.energy_start, bin.energy_end]);
+    for p in 0..n {
+        let ((r, c, at), plan) = (snap.stored[p], &snap.plans[p]);
+        f64s(out, &[r.x, r.y, r.z, c.x, c.y, c.z, at]);
+        f64s(out, &[plan.contact_t, plan.transit_t, plan.horizon_t]);
+        let (kind, partner, stamp) = match plan.contact {
+            Interaction::Nothing => (0u8, 0, 0),
+            Interaction::Recheck => (1, 0, 0),
+            Interaction::Collision { partner, stamp } => (2, partner, stamp),
+        };
+        for v in [partner, stamp, snap.collisions[p], snap.cells[p]] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        out.extend_from_slice(&[kind, plan.transit.0, plan.transit.1 as u8, 0]);
+    }
+    for p in &snap.order {
+        out.extend_from_slice(&p.to_le_bytes());
     }
 }
 
-/// Decode a `/state` message, checking its magic, version and length.
-pub fn decode_state(data: &[u8]) -> Result<StateFrame, LogError> {
+/// Little-endian reads at byte offsets of a message whose length has been checked.
+struct Bytes<'a>(&'a [u8]);
+
+impl Bytes<'_> {
+    fn u32(&self, o: usize) -> u32 {
+        u32::from_le_bytes(self.0[o..o + 4].try_into().expect("4 bytes"))
+    }
+    fn u64(&self, o: usize) -> u64 {
+        u64::from_le_bytes(self.0[o..o + 8].try_into().expect("8 bytes"))
+    }
+    fn f64(&self, o: usize) -> f64 {
+        f64::from_bits(self.u64(o))
+    }
+    fn vec3(&self, o: usize) -> Vec3 {
+        Vec3::new(self.f64(o), self.f64(o + 8), self.f64(o + 16))
+    }
+}
+
+/// Check a `/state` message's magic, version and length; its particle count.
+fn check_state(data: &[u8]) -> Result<usize, LogError> {
     let bad = |why: String| LogError::Corrupt {
         reason: format!("a /state message {why}"),
     };
@@ -109,39 +191,112 @@ pub fn decode_state(data: &[u8]) -> Result<StateFrame, LogError> {
             data.len()
         )));
     }
-    let u32_at = |o: usize| u32::from_le_bytes(data[o..o + 4].try_into().expect("4 bytes"));
-    let u64_at = |o: usize| u64::from_le_bytes(data[o..o + 8].try_into().expect("8 bytes"));
-    let f64_at = |o: usize| f64::from_bits(u64_at(o));
-    if u32_at(4) != STATE_VERSION {
+    let b = Bytes(data);
+    if b.u32(4) != STATE_VERSION {
         return Err(bad(format!(
             "has layout version {}, this build reads {STATE_VERSION}",
-            u32_at(4)
+            b.u32(4)
         )));
     }
-    let n = u64_at(56);
-    let expected = (n as u128) * STATE_RECORD as u128 + STATE_HEADER as u128;
+    let n = b.u64(56);
+    let per = (STATE_RECORD + ENGINE_RECORD) as u128;
+    let expected = (n as u128) * per + (STATE_HEADER + ENGINE_HEADER) as u128;
     if data.len() as u128 != expected {
         return Err(bad(format!(
             "for {n} particles has {} bytes instead of {expected}",
             data.len()
         )));
     }
-    let particles = (0..n as usize)
+    Ok(n as usize)
+}
+
+/// Decode the physical part of a `/state` message, checking its magic, version and length.
+pub fn decode_state(data: &[u8]) -> Result<StateFrame, LogError> {
+    let n = check_state(data)?;
+    let b = Bytes(data);
+    let particles = (0..n)
         .map(|p| {
             let o = STATE_HEADER + STATE_RECORD * p;
-            let v = |k: usize| f64_at(o + 8 * k);
-            (Vec3::new(v(0), v(1), v(2)), Vec3::new(v(3), v(4), v(5)))
+            (b.vec3(o), b.vec3(o + 24))
         })
         .collect();
     Ok(StateFrame {
-        time: f64_at(8),
-        offset: f64_at(16),
-        box_side: f64_at(24),
-        shear_rate: f64_at(32),
-        collisions: u64_at(40),
-        events: u64_at(48),
+        time: b.f64(8),
+        offset: b.f64(16),
+        box_side: b.f64(24),
+        shear_rate: b.f64(32),
+        collisions: b.u64(40),
+        events: b.u64(48),
         particles,
     })
+}
+
+/// Decode the engine section of a `/state` message: the time its run started and the snapshot
+/// to restore (checked further by [`Simulation::restore`]).
+pub fn decode_snapshot(data: &[u8]) -> Result<(f64, Snapshot), LogError> {
+    let n = check_state(data)?;
+    let b = Bytes(data);
+    let e = STATE_HEADER + STATE_RECORD * n;
+    let sym = |o: usize| std::array::from_fn(|k| b.f64(o + 8 * k));
+    let counters = Counters {
+        events: b.u64(48),
+        collisions: b.u64(40),
+        transits: b.u64(e + 8),
+        rechecks: b.u64(e + 16),
+        stale: b.u64(e + 24),
+        grazes: b.u64(e + 32),
+    };
+    let o = e + 40;
+    let bin = Bin {
+        t0: b.f64(o),
+        t1: b.f64(o + 8),
+        kinetic: sym(o + 16),
+        collisional: sym(o + 64),
+        collisions: b.u64(o + 112),
+        inelastic_loss: b.f64(o + 120),
+        energy_start: b.f64(o + 128),
+        energy_end: b.f64(o + 136),
+    };
+    let records = e + ENGINE_HEADER;
+    let mut snap = Snapshot {
+        now: b.f64(8),
+        counters,
+        bin,
+        stored: Vec::with_capacity(n),
+        plans: Vec::with_capacity(n),
+        collisions: Vec::with_capacity(n),
+        cells: Vec::with_capacity(n),
+        order: Vec::with_capacity(n),
+    };
+    for p in 0..n {
+        let o = records + ENGINE_PARTICLE * p;
+        snap.stored.push((b.vec3(o), b.vec3(o + 24), b.f64(o + 48)));
+        let contact = match data[o + 96] {
+            0 => Interaction::Nothing,
+            1 => Interaction::Recheck,
+            2 => Interaction::Collision {
+                partner: b.u32(o + 80),
+                stamp: b.u32(o + 84),
+            },
+            k => {
+                return Err(LogError::Corrupt {
+                    reason: format!("a /state message has contact kind {k} for particle {p}"),
+                });
+            }
+        };
+        snap.plans.push(Plan {
+            contact_t: b.f64(o + 56),
+            contact,
+            transit_t: b.f64(o + 64),
+            transit: (data[o + 97], data[o + 98] as i8),
+            horizon_t: b.f64(o + 72),
+        });
+        snap.collisions.push(b.u32(o + 88));
+        snap.cells.push(b.u32(o + 92));
+    }
+    let order = records + ENGINE_PARTICLE * n;
+    snap.order = (0..n).map(|k| b.u32(order + 4 * k)).collect();
+    Ok((b.f64(e), snap))
 }
 
 /// Encode one collision.
@@ -196,8 +351,8 @@ mod tests {
     fn a_state_decodes_to_the_exact_bits_it_was_taken_from() {
         let sim = sim();
         let mut buf = Vec::new();
-        encode_state(&sim, &mut buf);
-        assert_eq!(buf.len(), STATE_HEADER + STATE_RECORD * 30);
+        encode_state(&sim, 0.25, &mut buf);
+        assert_eq!(buf.len(), 248 + 152 * 30);
         let f = decode_state(&buf).unwrap();
         assert_eq!(f.time, 0.7);
         assert_eq!(f.offset, sim.setup().bx.offset(0.7));
@@ -205,6 +360,7 @@ mod tests {
         for (p, state) in f.particles.iter().enumerate() {
             assert_eq!(*state, sim.state_at(p, 0.7));
         }
+        assert_eq!(decode_snapshot(&buf).unwrap(), (0.25, sim.snapshot()));
         assert!(decode_state(&buf[..buf.len() - 1]).is_err());
         let mut wrong = buf.clone();
         wrong[0] = b'X';

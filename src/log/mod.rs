@@ -12,16 +12,18 @@
 
 pub mod encode;
 pub mod replay;
+pub mod resume;
 pub mod scene;
 pub mod writer;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use crate::md::{Record, Simulation};
-use crate::run::{self, Control, Outcome, Phased, Recorder, RunError};
+use crate::run::{self, Control, Measurement, Outcome, Phased, Recorder, Resumed, RunError};
 use crate::scenario::Scenario;
 
 pub use replay::{Replay, ReplayOptions, replay};
+pub use resume::{Checkpoint, resume_run};
 pub use writer::FileSink;
 
 /// Topic of exact states.
@@ -82,6 +84,12 @@ pub enum LogError {
     #[error("verification failed: {reason}")]
     Mismatch {
         /// The first disagreement.
+        reason: String,
+    },
+    /// A log that cannot be resumed with the scenario given.
+    #[error("cannot resume: {reason}")]
+    Resume {
+        /// Why.
         reason: String,
     },
     /// A spec the run cannot log with.
@@ -195,6 +203,9 @@ pub struct Tap<S> {
     frames: (f64, u64),
     /// Time and event count of the last state taken.
     last: Option<(f64, u64)>,
+    /// Time the run started (stored in every state); the start time of the tap's first state
+    /// unless the tap continues an earlier run.
+    origin: Option<f64>,
     buf: Vec<u8>,
 }
 
@@ -206,7 +217,16 @@ impl<S: Sink> Tap<S> {
             schedule,
             frames: (0.0, 0),
             last: None,
+            origin: None,
             buf: Vec::new(),
+        }
+    }
+
+    /// A tap on the continuation of a run that started at time `origin`.
+    pub fn resumed(sink: S, schedule: Schedule, origin: f64) -> Self {
+        Tap {
+            origin: Some(origin),
+            ..Tap::new(sink, schedule)
         }
     }
 
@@ -215,7 +235,8 @@ impl<S: Sink> Tap<S> {
         if self.last == Some(key) {
             return Ok(());
         }
-        encode::encode_state(sim, &mut self.buf);
+        let origin = *self.origin.get_or_insert(key.0);
+        encode::encode_state(sim, origin, &mut self.buf);
         self.last = Some(key);
         self.sink.state(key.0, &self.buf)
     }
@@ -283,24 +304,46 @@ pub fn run_logged(
 ) -> Result<(Outcome, PathBuf), RunError> {
     spec.validate()?;
     let mut sim = run::build(sc)?;
-    let sink = FileSink::create(spec, sc)?;
+    let now = sim.now();
+    let from = Resumed {
+        start: now,
+        bin_start: now,
+        bins: Vec::new(),
+    };
+    let (m, path) = drive(sc, &mut sim, control, spec, from, None)?;
+    Ok((run::summarize(sc, sim.setup(), &[m]), path))
+}
+
+/// Measure `sim` from `from` under `control`, logging as `spec` asks (see [`run_logged`]);
+/// a continued run first logs the bins closed before it, so that its log is complete.
+fn drive(
+    sc: &Scenario,
+    sim: &mut Simulation,
+    control: &Control,
+    spec: &LogSpec,
+    from: Resumed,
+    resumed_from: Option<&Path>,
+) -> Result<(Measurement, PathBuf), RunError> {
+    let mut sink = FileSink::create(spec, sc, resumed_from)?;
+    for bin in &from.bins {
+        sink.observables(sim, bin)?;
+    }
     let schedule = Schedule {
         state_every: spec.state_every,
         scene_fps: spec.scene_fps,
         collisions: spec.collisions,
     };
-    let mut tap = Tap::new(sink, schedule);
-    let measured = run::measure_recorded(sc, &mut sim, control, Some(&mut tap));
+    let mut tap = Tap::resumed(sink, schedule, from.start);
+    let measured = run::measure_resumed(sc, sim, control, Some(&mut tap), from);
     let sink = match &measured {
-        Ok(_) => tap.close(&sim)?,
+        Ok(_) => tap.close(sim)?,
         Err(_) => tap.into_sink(),
     };
     let ending = match &measured {
         Ok(m) => writer::Ending::Ran { partial: m.partial },
         Err(e) => writer::Ending::Failed(e.to_string()),
     };
-    let path = sink.finish(&sim, ending);
+    let path = sink.finish(sim, ending);
     let m = measured?;
-    let path = path?;
-    Ok((run::summarize(sc, sim.setup(), &[m]), path))
+    Ok((m, path?))
 }

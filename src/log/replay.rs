@@ -5,13 +5,9 @@
 //!   [`run::OVERLAP_TOLERANCE`] (independent parry audit);
 //! - the collision counters of successive states grow, and by exactly the number of
 //!   `/collisions` messages between them when collisions were logged;
-//! - the run is re-simulated from the scenario in the metadata with the logged schedule, and
-//!   every state and collision it produces must equal the logged bytes bit for bit.
-//!
-//! The re-simulation starts from the scenario's initial state rather than from each logged
-//! state: the engine's future depends on its pending predictions (made from earlier states),
-//! not only on the particle states, so a system rebuilt from a logged state follows a path that
-//! differs from the run in the last bits after its first collision.
+//! - the run is re-simulated with the logged schedule from its first state (an exact engine
+//!   snapshot; for a log that is not a continuation it must be the scenario's initial state),
+//!   and every state and collision it produces must equal the logged bytes bit for bit.
 //!
 //! A file cut short (a killed writer) is read up to its last complete chunk; the replay says so.
 
@@ -27,7 +23,7 @@ use mcap::records::Record;
 use super::encode::{self, StateFrame};
 use super::{LogError, Schedule, Sink, Tap};
 use crate::audit;
-use crate::run::{self, Control, RADIUS};
+use crate::run::{self, Control, RADIUS, Resumed};
 use crate::scenario::Scenario;
 
 /// What a replay does besides reading.
@@ -107,7 +103,7 @@ pub fn replay(path: &Path, options: ReplayOptions) -> Result<Replay, LogError> {
 }
 
 /// Records of the file in order, chunks unpacked, stopping at the first unreadable record.
-fn records(buf: &[u8]) -> impl Iterator<Item = Result<Record<'_>, String>> {
+pub(super) fn records(buf: &[u8]) -> impl Iterator<Item = Result<Record<'_>, String>> {
     let options = Options::IgnoreEndMagic | Options::ValidateChunkCrcs;
     let reader =
         ChunkFlattener::new_with_options(buf, options).expect("the reader takes any buffer");
@@ -430,7 +426,7 @@ fn difference(logged: &[u8], made: &[u8]) -> String {
             b.particles[p].0.as_slice(),
             b.particles[p].1.as_slice()
         ),
-        None => "the headers differ".into(),
+        None => "the headers or engine sections differ".into(),
     }
 }
 
@@ -461,18 +457,40 @@ fn resimulate(buf: &[u8], found: &Replay) -> Result<(usize, u64), LogError> {
         matched: (0, 0),
         stop: control.stop.clone(),
     };
-    let mut tap = Tap::new(sink, schedule);
     let sc = &found.scenario;
-    let mut sim = run::build(sc).map_err(|e| LogError::Mismatch {
-        reason: format!("the logged scenario cannot be rebuilt: {e}"),
-    })?;
+    let first = payloads(buf, state_id)
+        .next()
+        .expect("scan read a first state");
+    let (origin, snapshot) = encode::decode_snapshot(&first)?;
+    if !found.metadata.contains_key("resumed_from") {
+        let initial = run::build(sc).map_err(|e| LogError::Mismatch {
+            reason: format!("the logged scenario cannot be rebuilt: {e}"),
+        })?;
+        let mut expected = Vec::new();
+        encode::encode_state(&initial, initial.now(), &mut expected);
+        if expected != first {
+            return Err(LogError::Mismatch {
+                reason: format!(
+                    "the first state is not the scenario's initial state: {}",
+                    difference(&expected, &first)
+                ),
+            });
+        }
+    }
+    let mut sim = super::resume::restore(sc, &snapshot)?;
+    let from = Resumed {
+        start: origin,
+        bin_start: snapshot.bin.t0,
+        bins: Vec::new(),
+    };
+    let mut tap = Tap::resumed(sink, schedule, origin);
     let unwrap = |e: run::RunError| match e {
         run::RunError::Log(e) => e,
         other => LogError::Mismatch {
             reason: format!("the re-simulation failed: {other}"),
         },
     };
-    run::measure_recorded(sc, &mut sim, &control, Some(&mut tap)).map_err(unwrap)?;
+    run::measure_resumed(sc, &mut sim, &control, Some(&mut tap), from).map_err(unwrap)?;
     let sink = tap.close(&sim)?;
     if sink.matched.0 < wanted {
         return Err(LogError::Mismatch {

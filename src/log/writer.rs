@@ -40,9 +40,10 @@ const OBSERVABLES_SCHEMA_TEXT: &str = r#"{
     "p_xy": {"type": "number", "description": "total (kinetic + collisional) shear stress"},
     "collision_rate": {"type": "number", "description": "collisions per particle per unit time"},
     "kinetic_energy": {"type": "number", "description": "sum of C.C/2 at the bin end"},
-    "energy_residual": {"type": "number", "description": "bin's energy-identity residual"}
+    "energy_residual": {"type": "number", "description": "bin's energy-identity residual"},
+    "exact": {"type": "object", "description": "the bin's sums as the run holds them (shortest round-trip decimals), from which --resume continues the measurement"}
   },
-  "required": ["t0", "t", "warmup", "temperature", "p_xx", "p_yy", "p_zz", "p_xy", "collision_rate", "kinetic_energy", "energy_residual"]
+  "required": ["t0", "t", "warmup", "temperature", "p_xx", "p_yy", "p_zz", "p_xy", "collision_rate", "kinetic_energy", "energy_residual", "exact"]
 }
 "#;
 
@@ -76,7 +77,11 @@ pub struct FileSink {
 
 impl FileSink {
     /// Create `<spec.path>.partial` and write the header, metadata, schemas and channels.
-    pub fn create(spec: &LogSpec, sc: &Scenario) -> Result<Self, LogError> {
+    pub fn create(
+        spec: &LogSpec,
+        sc: &Scenario,
+        resumed_from: Option<&Path>,
+    ) -> Result<Self, LogError> {
         let path = spec.path.clone();
         let partial_path = partial_name(&path);
         let file = File::create(&partial_path).map_err(|e| LogError::Create {
@@ -98,7 +103,7 @@ impl FileSink {
         let mut writer = options
             .create(BufWriter::with_capacity(1 << 20, file))
             .map_err(&fail)?;
-        let run = BTreeMap::from([
+        let mut run = BTreeMap::from([
             ("scenario".to_string(), sc.to_ron_string()),
             ("version".into(), env!("CARGO_PKG_VERSION").into()),
             ("seed".into(), sc.seed.to_string()),
@@ -110,6 +115,9 @@ impl FileSink {
                 format!("{} v{}", encode::STATE_SCHEMA, encode::STATE_VERSION),
             ),
         ]);
+        if let Some(from) = resumed_from {
+            run.insert("resumed_from".into(), from.display().to_string());
+        }
         writer
             .write_metadata(&Metadata {
                 name: super::RUN_METADATA.into(),
@@ -256,6 +264,7 @@ impl Sink for FileSink {
             "collision_rate": m.collision_rate,
             "kinetic_energy": bin.bin.energy_end,
             "energy_residual": bin.bin.energy_residual(&sim.setup().flow),
+            "exact": bin,
         });
         let text = json.to_string();
         self.put(self.observables, bin.bin.t1, text.as_bytes())

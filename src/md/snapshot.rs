@@ -60,6 +60,28 @@ impl Simulation {
         }
     }
 
+    /// The open bin as [`Simulation::close_bin`] would close it now, leaving the system as it
+    /// is: a run stopped early reports its last bin and can still be continued bit for bit.
+    pub fn peek_bin(&self) -> Bin {
+        let t = self.now;
+        let mut observer = self.observer.clone();
+        let energy = self
+            .particles
+            .iter()
+            .map(|q| {
+                let dt = t - q.t;
+                let c = if dt > 0.0 {
+                    observer.flight(&q.c, dt);
+                    self.setup.flow.advance(&q.r, &q.c, dt).1
+                } else {
+                    q.c
+                };
+                0.5 * c.norm_squared()
+            })
+            .sum();
+        observer.close(t, energy)
+    }
+
     /// The system `snapshot` was taken of, with `setup` (the one it was built with). Its events,
     /// collisions and bins are bit for bit those of the system the snapshot was taken of.
     pub fn restore(setup: Setup, snapshot: Snapshot) -> Result<Self, SnapshotError> {
@@ -98,8 +120,16 @@ impl Simulation {
 /// Lengths, indices and times that the engine relies on.
 fn check(s: &Snapshot, n: usize, cells: usize) -> Result<(), SnapshotError> {
     let bad = |why: String| Err(SnapshotError(why));
-    if [s.plans.len(), s.collisions.len(), s.cells.len(), s.order.len()] != [n; 4] {
-        return bad(format!("its per-particle lists do not all have {n} entries"));
+    if [
+        s.plans.len(),
+        s.collisions.len(),
+        s.cells.len(),
+        s.order.len(),
+    ] != [n; 4]
+    {
+        return bad(format!(
+            "its per-particle lists do not all have {n} entries"
+        ));
     }
     if u32::try_from(n).is_err() || !s.now.is_finite() || s.now < 0.0 {
         return bad(format!("{n} particles at time {}", s.now));
@@ -123,11 +153,14 @@ fn check(s: &Snapshot, n: usize, cells: usize) -> Result<(), SnapshotError> {
         let (axis, dir) = plan.transit;
         if !partner_ok
             || times.iter().any(|t| t.is_nan() || *t < 0.0)
-            || !(stored.2 <= s.now)
+            || stored.2.is_nan()
+            || stored.2 > s.now
             || axis > 2
             || !(-1..=1).contains(&dir)
         {
-            return bad(format!("particle {p} has an impossible plan or stored time"));
+            return bad(format!(
+                "particle {p} has an impossible plan or stored time"
+            ));
         }
     }
     Ok(())
@@ -158,10 +191,15 @@ mod tests {
         let mut copy = Simulation::restore(*sim.setup(), snap.clone()).unwrap();
         assert_eq!(copy.snapshot(), snap);
         let (a, b) = (events(&mut sim, 5000), events(&mut copy, 5000));
-        assert!(a.iter().any(|r| matches!(r, super::super::Record::Collision { .. })));
+        assert!(
+            a.iter()
+                .any(|r| matches!(r, super::super::Record::Collision { .. }))
+        );
         assert_eq!(a, b);
         assert_eq!(sim.snapshot(), copy.snapshot());
-        assert_eq!(sim.close_bin(), copy.close_bin());
+        let peeked = copy.peek_bin();
+        assert_eq!(copy.snapshot(), sim.snapshot());
+        assert_eq!(sim.close_bin(), peeked);
         // Positions and velocities alone are not enough: a system rebuilt from them diverges.
         let mut rebuilt = run::build_from(&sc, &run::FinalState::of(&sim)).unwrap();
         let mut again = Simulation::restore(*sim.setup(), sim.snapshot()).unwrap();

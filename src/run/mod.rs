@@ -308,16 +308,49 @@ pub fn measure_recorded(
     sc: &Scenario,
     sim: &mut Simulation,
     control: &Control,
+    recorder: Option<&mut dyn Recorder>,
+) -> Result<Measurement, RunError> {
+    let now = sim.now();
+    let from = Resumed {
+        start: now,
+        bin_start: now,
+        bins: Vec::new(),
+    };
+    measure_resumed(sc, sim, control, recorder, from)
+}
+
+/// Where a run restored from a snapshot stands in its measurement.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Resumed {
+    /// Time the run started: its warm-up and measurement are timed from here.
+    pub start: f64,
+    /// Start of the open bin.
+    pub bin_start: f64,
+    /// Bins closed before the snapshot (empty if they are not wanted in the measurement).
+    pub bins: Vec<Phased>,
+}
+
+/// [`measure_recorded`] for a system restored from a snapshot: the run goes on to the scenario's
+/// end with the bin edges of the run the snapshot was taken of, and the measurement covers it
+/// from `from.start`.
+pub fn measure_resumed(
+    sc: &Scenario,
+    sim: &mut Simulation,
+    control: &Control,
     mut recorder: Option<&mut dyn Recorder>,
+    from: Resumed,
 ) -> Result<Measurement, RunError> {
     let started = Instant::now();
+    let Resumed {
+        start: t_start,
+        bin_start,
+        mut bins,
+    } = from;
     let interval = sc.effective_sample_interval();
-    let t_start = sim.now();
     let (warm_end, end) = (t_start + sc.warmup, t_start + sc.warmup + sc.measure);
     let bar = matches!(control.progress, Progress::Bar).then(|| progress_bar(end - t_start));
-    let mut bins = Vec::new();
     let mut partial = false;
-    let mut t = t_start;
+    let mut t = bin_start;
     let mut audited = 0u64;
     let mut reported = sim.counters().collisions;
     if control.check {
@@ -365,7 +398,12 @@ pub fn measure_recorded(
         };
         partial = !completed;
         let warmup = t < warm_end;
-        let bin = sim.close_bin();
+        // A stopped run leaves its system unclosed so that it can be resumed bit for bit.
+        let bin = if completed {
+            sim.close_bin()
+        } else {
+            sim.peek_bin()
+        };
         if bin.duration() > 0.0 {
             let phased = Phased { warmup, bin };
             if let Some(r) = recorder.as_deref_mut() {

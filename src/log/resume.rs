@@ -1,0 +1,169 @@
+//! Continuing a logged run from its last state (`shearbox run --resume`).
+//!
+//! Every `/state` is an exact engine snapshot, and every closed bin is on `/observables` with
+//! its exact sums, so a run can go on from its last logged state as if it had never stopped:
+//! the continuation is event for event, bit for bit the uninterrupted run. It finishes the
+//! scenario's warm-up and measurement, and its summary covers the whole run from its start
+//! (its wall-clock figures only the continuation). A log cut short by a killed writer is read
+//! up to its last complete chunk.
+
+use std::path::{Path, PathBuf};
+
+use super::replay::records;
+use super::{LogError, LogSpec, encode};
+use crate::md::{Simulation, Snapshot};
+use crate::run::{self, Control, Outcome, Phased, Resumed, RunError};
+use crate::scenario::Scenario;
+
+/// What a log holds to continue its run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Checkpoint {
+    /// The logged run's scenario.
+    pub scenario: Scenario,
+    /// Time the run started.
+    pub origin: f64,
+    /// The last logged state.
+    pub snapshot: Snapshot,
+    /// Its message.
+    pub state: Vec<u8>,
+    /// Bins closed before that state.
+    pub bins: Vec<Phased>,
+    /// Why reading stopped before the end of the file, if it did.
+    pub truncated: Option<String>,
+}
+
+impl Checkpoint {
+    /// Read the last state of the log at `path`, and the bins before it.
+    pub fn read(path: &Path) -> Result<Self, LogError> {
+        let shown = path.display().to_string();
+        let buf = std::fs::read(path).map_err(|e| LogError::Read {
+            path: shown.clone(),
+            reason: e.to_string(),
+        })?;
+        let foreign = |reason: &str| LogError::Foreign {
+            path: shown.clone(),
+            reason: reason.into(),
+        };
+        if !buf.starts_with(mcap::MAGIC) {
+            return Err(foreign("not an MCAP file (no MCAP magic at the start)"));
+        }
+        let (mut scenario, mut topics) = (None, std::collections::BTreeMap::new());
+        let (mut last, mut bins, mut truncated) = (None, Vec::new(), None);
+        for record in records(&buf) {
+            match record {
+                Err(e) => truncated = Some(e),
+                Ok(mcap::records::Record::Channel(c)) => {
+                    topics.insert(c.id, c.topic);
+                }
+                Ok(mcap::records::Record::Metadata(m)) if m.name == super::RUN_METADATA => {
+                    let text = m.metadata.get("scenario").cloned().unwrap_or_default();
+                    let sc = Scenario::from_ron_str(&text, "the log's metadata")
+                        .and_then(|s| s.validate().map(|()| s))
+                        .map_err(|e| LogError::Foreign {
+                            path: shown.clone(),
+                            reason: format!("its scenario does not read back: {e}"),
+                        })?;
+                    scenario = Some(sc);
+                }
+                Ok(mcap::records::Record::Message { header, data }) => {
+                    match topics.get(&header.channel_id).map(String::as_str) {
+                        Some(super::STATE_TOPIC) => last = Some(data.into_owned()),
+                        Some(super::OBSERVABLES_TOPIC) => bins.push(exact_bin(&data)?),
+                        _ => {}
+                    }
+                }
+                Ok(_) => {}
+            }
+        }
+        let scenario = scenario.ok_or_else(|| foreign("no \"shearbox\" metadata record"))?;
+        let last = last.ok_or_else(|| foreign("no complete /state message to resume from"))?;
+        let (origin, snapshot) = encode::decode_snapshot(&last)?;
+        // Bins are logged as they close, in time order.
+        bins.retain(|b: &Phased| b.bin.t1 <= snapshot.bin.t0);
+        Ok(Checkpoint {
+            scenario,
+            origin,
+            snapshot,
+            state: last,
+            bins,
+            truncated,
+        })
+    }
+}
+
+/// The exact bin of an `/observables` message.
+fn exact_bin(data: &[u8]) -> Result<Phased, LogError> {
+    #[derive(serde::Deserialize)]
+    struct Message {
+        exact: Phased,
+    }
+    serde_json::from_slice::<Message>(data)
+        .map(|m| m.exact)
+        .map_err(|e| LogError::Corrupt {
+            reason: format!("an /observables message has no exact bin: {e}"),
+        })
+}
+
+/// Continue the run logged in `from` (scenario `sc`, which must be the logged one up to its
+/// `max_events`) to the end of the scenario, logging the continuation as `spec` asks if given.
+/// Returns the whole run's outcome, the new log's path, and the checkpoint it resumed from.
+pub fn resume_run(
+    sc: &Scenario,
+    control: &Control,
+    from: &Path,
+    spec: Option<&LogSpec>,
+) -> Result<(Outcome, Option<PathBuf>, Checkpoint), RunError> {
+    let cp = Checkpoint::read(from)?;
+    let comparable = |s: &Scenario| {
+        Scenario {
+            max_events: None,
+            ..s.clone()
+        }
+        .to_ron_string()
+    };
+    if comparable(sc) != comparable(&cp.scenario) {
+        return Err(LogError::Resume {
+            reason: format!(
+                "{} was written by another scenario (only max_events may differ); its scenario is in the log's \"shearbox\" metadata",
+                from.display()
+            ),
+        }
+        .into());
+    }
+    let mut sim = restore(sc, &cp.snapshot)?;
+    let mut again = Vec::new();
+    encode::encode_state(&sim, cp.origin, &mut again);
+    if again != cp.state {
+        return Err(LogError::Mismatch {
+            reason: format!(
+                "the last state of {} does not describe the system it restores",
+                from.display()
+            ),
+        }
+        .into());
+    }
+    let resumed = Resumed {
+        start: cp.origin,
+        bin_start: cp.snapshot.bin.t0,
+        bins: cp.bins.clone(),
+    };
+    let (m, path) = match spec {
+        Some(spec) => {
+            spec.validate()?;
+            let (m, path) = super::drive(sc, &mut sim, control, spec, resumed, Some(from))?;
+            (m, Some(path))
+        }
+        None => (
+            run::measure_resumed(sc, &mut sim, control, None, resumed)?,
+            None,
+        ),
+    };
+    Ok((run::summarize(sc, sim.setup(), &[m]), path, cp))
+}
+
+/// The system of scenario `sc` restored from `snapshot`.
+pub fn restore(sc: &Scenario, snapshot: &Snapshot) -> Result<Simulation, LogError> {
+    Simulation::restore(run::setup(sc), snapshot.clone()).map_err(|e| LogError::Corrupt {
+        reason: e.to_string(),
+    })
+}

@@ -1,0 +1,182 @@
+//! `run --resume`: a run continued from the last state of its log (cut short by a killed
+//! writer, or stopped early) is bit for bit the run that was never interrupted: the same
+//! states, collisions and summary.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use shearbox::log::{self, LogError, LogSpec, ReplayOptions};
+use shearbox::run::{Control, RunError};
+use shearbox::scenario::Scenario;
+
+const SHEARED: &str = "(method: MD, particles: 200, volume_fraction: 0.05, shear_rate: 1.0,
+  drag_time: Some(5.0), initial_temperature: 50.0, seed: 3, warmup: 0.5, measure: 2.0)";
+
+/// Summary fields that measure the machine rather than the run.
+const MACHINE: [&str; 6] = [
+    "wall_seconds",
+    "events_per_second",
+    "collisions_per_second",
+    "peak_memory_bytes",
+    "peak_memory_per_particle",
+    "state_bytes_per_particle",
+];
+
+fn scenario() -> Scenario {
+    let s = Scenario::from_ron_str(SHEARED, "test").expect("valid scenario");
+    s.validate().expect("valid scenario");
+    s
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("shearbox-resume-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn spec(path: &Path) -> LogSpec {
+    LogSpec {
+        state_every: 100,
+        collisions: true,
+        // Frames fill several 1 MiB chunks, so a cut file keeps some of them.
+        scene_fps: 200.0,
+        ..LogSpec::new(path)
+    }
+}
+
+fn messages(path: &Path, topic: &str) -> Vec<Vec<u8>> {
+    let buf = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&buf)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == topic)
+        .map(|m| m.data.into_owned())
+        .collect()
+}
+
+fn physics(mut summary: serde_json::Value) -> serde_json::Value {
+    for key in MACHINE {
+        summary.as_object_mut().unwrap().remove(key);
+    }
+    summary
+}
+
+fn shearbox(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_shearbox"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+#[test]
+fn a_run_resumed_from_a_cut_log_is_the_uninterrupted_run() {
+    let dir = scratch("cut");
+    let sc = scenario();
+    let full = dir.join("full.mcap");
+    let (whole, _) = log::run_logged(&sc, &Control::default(), &spec(&full)).unwrap();
+    let bytes = std::fs::read(&full).unwrap();
+    let states = messages(&full, "/state");
+    let collisions = messages(&full, "/collisions");
+    for tenths in [3, 7] {
+        let cut = dir.join(format!("cut{tenths}.mcap.partial"));
+        std::fs::write(&cut, &bytes[..bytes.len() * tenths / 10]).unwrap();
+        let cont = dir.join(format!("cont{tenths}.mcap"));
+        let (resumed, path, cp) =
+            log::resume_run(&sc, &Control::default(), &cut, Some(&spec(&cont))).unwrap();
+        assert!(cp.truncated.is_some());
+        assert!(
+            cp.snapshot.now > 0.0 && cp.snapshot.now < 2.5,
+            "{}",
+            cp.snapshot.now
+        );
+        assert_eq!(path.as_deref(), Some(cont.as_path()));
+        assert_eq!(physics(resumed.summary), physics(whole.summary.clone()));
+        assert_eq!(resumed.timeseries, whole.timeseries);
+        // The continuation logs the uninterrupted run's states and collisions from where it
+        // resumed, bit for bit, and verifies on its own.
+        let again = messages(&cont, "/state");
+        assert!(again.len() >= 2 && again.len() < states.len());
+        assert_eq!(again[..], states[states.len() - again.len()..]);
+        let after = messages(&cont, "/collisions");
+        assert!(!after.is_empty());
+        assert_eq!(after[..], collisions[collisions.len() - after.len()..]);
+        let found = log::replay(&cont, ReplayOptions { resimulate: true }).unwrap();
+        assert_eq!(found.reproduced.unwrap().0, again.len());
+        assert_eq!(
+            found
+                .channels
+                .values()
+                .find(|c| c.topic == "/observables")
+                .unwrap()
+                .messages as usize,
+            messages(&full, "/observables").len()
+        );
+    }
+}
+
+#[test]
+fn a_stopped_run_resumed_from_the_cli_is_the_uninterrupted_run() {
+    let dir = scratch("cli");
+    let file = dir.join("s.ron");
+    std::fs::write(&file, SHEARED).unwrap();
+    let file = file.to_str().unwrap();
+    let path = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    let summary = |out: &str| -> serde_json::Value {
+        let text = std::fs::read_to_string(Path::new(out).join("summary.json")).unwrap();
+        physics(serde_json::from_str(&text).unwrap())
+    };
+    // Bins long enough for the run to poll its event limit (every 4096 events) inside one.
+    let longer = [
+        "--set",
+        "measure=20.0",
+        "--set",
+        "sample_interval=Some(5.0)",
+    ];
+    let run = |extra: &[&str]| shearbox(&[&["run", file, "--quiet"], &longer[..], extra].concat());
+    let whole = run(&["--out", &path("whole")]);
+    assert!(whole.status.success(), "{whole:?}");
+    let (log1, log2) = (path("first.mcap"), path("second.mcap"));
+    let stopped = run(&[
+        "--set",
+        "max_events=Some(20000)",
+        "--out",
+        &path("first"),
+        "--mcap",
+        &log1,
+    ]);
+    assert!(stopped.status.success(), "{stopped:?}");
+    assert_eq!(summary(&path("first"))["partial"], true);
+    let resumed = run(&["--resume", &log1, "--out", &path("second"), "--mcap", &log2]);
+    assert!(resumed.status.success(), "{resumed:?}");
+    assert!(String::from_utf8_lossy(&resumed.stderr).contains("resumed at t = "));
+    let mut expected = summary(&path("whole"));
+    assert_eq!(expected["partial"], false);
+    assert_eq!(summary(&path("second")), expected);
+    // The stopped run's own summary is a different (shorter) run.
+    expected["partial"] = true.into();
+    assert_ne!(summary(&path("first")), expected);
+    assert!(shearbox(&["replay", &log2]).status.success());
+}
+
+#[test]
+fn resuming_with_another_scenario_or_no_log_is_refused() {
+    let dir = scratch("refused");
+    let sc = scenario();
+    let path = dir.join("a.mcap");
+    log::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();
+    let mut other = sc.clone();
+    other.drag_time = Some(6.0);
+    let err = log::resume_run(&other, &Control::default(), &path, None).unwrap_err();
+    assert!(
+        matches!(err, RunError::Log(LogError::Resume { .. })),
+        "{err}"
+    );
+    assert!(err.is_user_error());
+    let missing = dir.join("missing.mcap");
+    let err = log::resume_run(&sc, &Control::default(), &missing, None).unwrap_err();
+    assert!(matches!(err, RunError::Log(LogError::Read { .. })), "{err}");
+    // A log of a finished run resumes to the same finished run.
+    let (done, _, _) = log::resume_run(&sc, &Control::default(), &path, None).unwrap();
+    assert_eq!(done.summary["partial"], false);
+}
