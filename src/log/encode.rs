@@ -4,7 +4,7 @@
 //! reader in any language can decode them from the schema text alone.
 
 use crate::Vec3;
-use crate::md::{Counters, Interaction, Plan, Simulation, Snapshot};
+use crate::md::{Counters, Interaction, Plan, Setup, Simulation, Snapshot};
 use crate::observe::Bin;
 
 use super::LogError;
@@ -102,10 +102,15 @@ pub struct StateFrame {
 ///
 /// Valid only between events, when no particle is stored past `sim.now()`.
 pub fn encode_state(sim: &Simulation, origin: f64, out: &mut Vec<u8>) {
-    let t = sim.now();
-    let bx = sim.setup().bx;
-    let n = sim.particles().len();
-    let counters = sim.counters();
+    encode_snapshot(sim.setup(), origin, &sim.snapshot(), out);
+}
+
+/// [`encode_state`] of the system `snap` was taken of, with setup `setup`.
+pub fn encode_snapshot(setup: &Setup, origin: f64, snap: &Snapshot, out: &mut Vec<u8>) {
+    let t = snap.now;
+    let bx = setup.bx;
+    let n = snap.stored.len();
+    let counters = snap.counters;
     out.clear();
     out.reserve(STATE_HEADER + ENGINE_HEADER + (STATE_RECORD + ENGINE_RECORD) * n);
     out.extend_from_slice(&STATE_MAGIC);
@@ -122,11 +127,11 @@ pub fn encode_state(sim: &Simulation, origin: f64, out: &mut Vec<u8>) {
     };
     f64s(out, &[t, bx.offset(t), bx.l.x, bx.shear]);
     u64s(out, &[counters.collisions, counters.events, n as u64]);
-    for p in 0..n {
-        let (r, c) = sim.state_at(p, t);
+    for &(r, c, at) in &snap.stored {
+        // What `Simulation::state_at` computes, to the bit.
+        let (r, c) = setup.flow.advance(&r, &c, t - at);
         f64s(out, &[r.x, r.y, r.z, c.x, c.y, c.z]);
     }
-    let snap = sim.snapshot();
     f64s(out, &[origin]);
     u64s(
         out,

@@ -18,7 +18,7 @@ pub mod writer;
 
 use std::path::{Path, PathBuf};
 
-use crate::md::{Record, Simulation};
+use crate::md::{Record, Setup, Simulation, Snapshot};
 use crate::run::{self, Control, Measurement, Outcome, Phased, Recorder, Resumed, RunError};
 use crate::scenario::Scenario;
 
@@ -167,8 +167,9 @@ impl LogSpec {
 
 /// Where a [`Tap`] sends what it takes from the run.
 pub trait Sink {
-    /// An encoded state (see [`encode::STATE_LAYOUT`]) at time `t`.
-    fn state(&mut self, t: f64, data: &[u8]) -> Result<(), LogError>;
+    /// The state `snapshot` of a system with `setup`, in a run that started at time `origin`
+    /// (to be encoded as [`encode::STATE_LAYOUT`] says).
+    fn state(&mut self, setup: &Setup, origin: f64, snapshot: Snapshot) -> Result<(), LogError>;
     /// An encoded collision.
     fn collision(&mut self, t: f64, data: &[u8; encode::COLLISION_BYTES]) -> Result<(), LogError>;
     /// A 3D frame of `sim` at time `t`; only called when the schedule has frames.
@@ -206,7 +207,6 @@ pub struct Tap<S> {
     /// Time the run started (stored in every state); the start time of the tap's first state
     /// unless the tap continues an earlier run.
     origin: Option<f64>,
-    buf: Vec<u8>,
 }
 
 impl<S: Sink> Tap<S> {
@@ -218,7 +218,6 @@ impl<S: Sink> Tap<S> {
             frames: (0.0, 0),
             last: None,
             origin: None,
-            buf: Vec::new(),
         }
     }
 
@@ -236,9 +235,8 @@ impl<S: Sink> Tap<S> {
             return Ok(());
         }
         let origin = *self.origin.get_or_insert(key.0);
-        encode::encode_state(sim, origin, &mut self.buf);
         self.last = Some(key);
-        self.sink.state(key.0, &self.buf)
+        self.sink.state(sim.setup(), origin, sim.snapshot())
     }
 
     /// Take the run's last state (unless just taken) and hand back the sink.

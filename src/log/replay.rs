@@ -23,6 +23,7 @@ use mcap::records::Record;
 use super::encode::{self, StateFrame};
 use super::{LogError, Schedule, Sink, Tap};
 use crate::audit;
+use crate::md::{Setup, Snapshot};
 use crate::run::{self, Control, RADIUS, Resumed};
 use crate::scenario::Scenario;
 
@@ -354,13 +355,13 @@ struct Expect<S, C> {
     wanted: usize,
     matched: (usize, u64),
     stop: Arc<AtomicBool>,
+    /// Encoding buffer.
+    buf: Vec<u8>,
 }
 
-impl<S: Iterator<Item = Vec<u8>>, C: Iterator<Item = Vec<u8>>> Sink for Expect<S, C> {
-    fn state(&mut self, t: f64, data: &[u8]) -> Result<(), LogError> {
-        if self.matched.0 == self.wanted {
-            return Ok(());
-        }
+impl<S: Iterator<Item = Vec<u8>>, C: Iterator<Item = Vec<u8>>> Expect<S, C> {
+    /// Compare the re-simulation's next state, encoded as `data`, with the log's.
+    fn compare(&mut self, t: f64, data: &[u8]) -> Result<(), LogError> {
         let k = self.matched.0;
         let Some(logged) = self.states.next() else {
             return Err(LogError::Corrupt {
@@ -377,6 +378,20 @@ impl<S: Iterator<Item = Vec<u8>>, C: Iterator<Item = Vec<u8>>> Sink for Expect<S
             self.stop.store(true, Ordering::Relaxed);
         }
         Ok(())
+    }
+}
+
+impl<S: Iterator<Item = Vec<u8>>, C: Iterator<Item = Vec<u8>>> Sink for Expect<S, C> {
+    fn state(&mut self, setup: &Setup, origin: f64, snapshot: Snapshot) -> Result<(), LogError> {
+        if self.matched.0 == self.wanted {
+            return Ok(());
+        }
+        let t = snapshot.now;
+        let mut made = std::mem::take(&mut self.buf);
+        encode::encode_snapshot(setup, origin, &snapshot, &mut made);
+        let compared = self.compare(t, &made);
+        self.buf = made;
+        compared
     }
 
     fn collision(&mut self, _t: f64, data: &[u8; encode::COLLISION_BYTES]) -> Result<(), LogError> {
@@ -456,6 +471,7 @@ fn resimulate(buf: &[u8], found: &Replay) -> Result<(usize, u64), LogError> {
         wanted,
         matched: (0, 0),
         stop: control.stop.clone(),
+        buf: Vec::new(),
     };
     let sc = &found.scenario;
     let first = payloads(buf, state_id)

@@ -7,7 +7,8 @@
 
 use std::fmt::Write;
 
-use crate::md::Simulation;
+use crate::Vec3;
+use crate::md::Setup;
 
 /// Schema name Foxglove recognises for 3D scenes.
 pub const SCENE_SCHEMA: &str = "foxglove.SceneUpdate";
@@ -86,15 +87,17 @@ impl Painter {
         Painter { tails, diameter }
     }
 
-    /// Write the frame of `sim` at time `t` (not before any stored state) into `out`, showing
-    /// the first `shown` particles.
+    /// Write the frame at time `t` of the particles with stored states `stored` (position,
+    /// peculiar velocity, time; none after `t`) in a system with `setup` into `out`.
     ///
     /// Positions are rounded to 0.01 radii and colours to 1 of 100 levels: a frame is for the
     /// eye (the exact state is on `/state`), and fixed-point text is several times cheaper to
     /// write than shortest round-trip floats.
-    pub fn frame(&self, sim: &Simulation, t: f64, shown: usize, out: &mut String) {
-        let n = sim.particles().len().min(shown);
-        let states = (0..n).map(|p| sim.state_at(p, t));
+    pub fn frame(&self, setup: &Setup, stored: &[(Vec3, Vec3, f64)], t: f64, out: &mut String) {
+        let n = stored.len();
+        let states = stored
+            .iter()
+            .map(|(r, c, at)| setup.flow.advance(r, c, t - at));
         let mean_sq = states.clone().map(|(_, c)| c.norm_squared()).sum::<f64>() / n.max(1) as f64;
         let scale = 2.0 * mean_sq.sqrt();
         let (sec, nsec) = split_time(t);
@@ -126,7 +129,7 @@ impl Painter {
             r#"],"cylinders":[],"lines":[{{"type":2,"pose":{IDENTITY},"thickness":{},"scale_invariant":false,"points":["#,
             0.25 * self.diameter
         );
-        let h = 0.5 * sim.setup().bx.l.x;
+        let h = 0.5 * setup.bx.l.x;
         let corner = |k: usize| [1, 2, 4].map(|bit| if k & bit == 0 { -h } else { h });
         let mut first = true;
         // The 12 edges join corners that differ in exactly one coordinate bit.
@@ -195,8 +198,12 @@ mod tests {
         )
         .unwrap();
         let sim = run::build(&sc).unwrap();
+        let stored: Vec<_> = sim.particles()[..25]
+            .iter()
+            .map(|q| (q.r, q.c, q.t))
+            .collect();
         let mut text = String::new();
-        Painter::new(2.0).frame(&sim, 1.5, 25, &mut text);
+        Painter::new(2.0).frame(sim.setup(), &stored, 1.5, &mut text);
         let v: serde_json::Value = serde_json::from_str(&text).expect("valid JSON");
         let schema: serde_json::Value = serde_json::from_str(SCENE_SCHEMA_TEXT).expect("schema");
         let entity = &v["entities"][0];

@@ -1,7 +1,8 @@
 //! Writing a log: the MCAP file, its schemas, channels and metadata, and its atomic finish.
 //!
-//! Messages stream into compressed chunks of about 1 MiB written straight to the file, so
-//! memory stays bounded by one chunk whatever the run's length. The file is written as
+//! The run hands copies of what it logs to a writer thread through a queue of a few jobs; the
+//! thread encodes them into compressed chunks of about 1 MiB written straight to the file, so
+//! memory stays bounded by the queue and one chunk whatever the run's length. The file is written as
 //! `<name>.partial` and renamed once its summary and footer are written; a killed process leaves
 //! only the `.partial` file, which `replay` reads up to its last complete chunk.
 
@@ -9,6 +10,8 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::thread::JoinHandle;
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
@@ -16,7 +19,8 @@ use mcap::{Compression, WriteOptions, Writer};
 use super::encode::{self, BINARY_ENCODING, COLLISION_LAYOUT, STATE_LAYOUT};
 use super::scene::{Painter, SCENE_SCHEMA, SCENE_SCHEMA_TEXT};
 use super::{Compress, LogError, LogSpec, Sink};
-use crate::md::Simulation;
+use crate::Vec3;
+use crate::md::{Setup, Simulation, Snapshot};
 use crate::observe::{XX, XY, YY, ZZ};
 use crate::report::Moments;
 use crate::run::Phased;
@@ -59,24 +63,126 @@ pub enum Ending {
     Failed(String),
 }
 
-/// The [`Sink`] writing an MCAP file.
-pub struct FileSink {
-    writer: Writer<BufWriter<File>>,
-    path: PathBuf,
-    partial_path: PathBuf,
+/// Work for the writer thread, in file order.
+enum Job {
+    State {
+        setup: Setup,
+        origin: f64,
+        snapshot: Box<Snapshot>,
+    },
+    Scene {
+        t: f64,
+        setup: Setup,
+        stored: Vec<(Vec3, Vec3, f64)>,
+    },
+    Observables {
+        t: f64,
+        text: String,
+    },
+    Collisions(Vec<(f64, [u8; encode::COLLISION_BYTES])>),
+}
+
+/// Jobs waiting for the writer thread: enough to keep it busy, few enough to bound memory (a
+/// state at N = 10^4 is 1.5 MB).
+const QUEUE: usize = 4;
+/// Collisions sent to the writer thread at once.
+const COLLISION_BATCH: usize = 4096;
+
+/// Channel ids of a log.
+#[derive(Debug, Clone, Copy)]
+struct Channels {
     state: u16,
     collisions: Option<u16>,
     observables: u16,
     scene: Option<u16>,
+}
+
+/// The writer thread's side: encodes, compresses and writes.
+struct Encoder {
+    writer: Writer<BufWriter<File>>,
+    path: PathBuf,
+    channels: Channels,
     /// Next sequence number per channel, by channel id.
     sequence: BTreeMap<u16, u32>,
-    shown: usize,
     painter: Painter,
+    bytes: Vec<u8>,
     text: String,
 }
 
+impl Encoder {
+    fn put(&mut self, channel_id: u16, t: f64, data: &[u8]) -> Result<(), LogError> {
+        let seq = self.sequence.entry(channel_id).or_insert(0);
+        *seq = seq.wrapping_add(1);
+        let time = encode::log_time(t);
+        let header = MessageHeader {
+            channel_id,
+            sequence: *seq,
+            log_time: time,
+            publish_time: time,
+        };
+        self.writer
+            .write_to_known_channel(&header, data)
+            .map_err(write_error(&self.path))
+    }
+
+    fn run(mut self, jobs: Receiver<Job>) -> Result<Self, LogError> {
+        for job in jobs {
+            match job {
+                Job::State {
+                    setup,
+                    origin,
+                    snapshot,
+                } => {
+                    let mut bytes = std::mem::take(&mut self.bytes);
+                    encode::encode_snapshot(&setup, origin, &snapshot, &mut bytes);
+                    self.put(self.channels.state, snapshot.now, &bytes)?;
+                    self.bytes = bytes;
+                }
+                Job::Scene { t, setup, stored } => {
+                    let Some(id) = self.channels.scene else {
+                        continue;
+                    };
+                    let mut text = std::mem::take(&mut self.text);
+                    self.painter.frame(&setup, &stored, t, &mut text);
+                    self.put(id, t, text.as_bytes())?;
+                    self.text = text;
+                }
+                Job::Observables { t, text } => {
+                    self.put(self.channels.observables, t, text.as_bytes())?;
+                }
+                Job::Collisions(batch) => {
+                    let Some(id) = self.channels.collisions else {
+                        continue;
+                    };
+                    for (t, data) in batch {
+                        self.put(id, t, &data)?;
+                    }
+                }
+            }
+        }
+        Ok(self)
+    }
+}
+
+/// The [`Sink`] writing an MCAP file.
+///
+/// The run only copies what it logs; encoding, compression and writing happen on a writer
+/// thread fed through a short queue, so on a machine with a spare core a logged run takes
+/// nearly the time of the unlogged one.
+pub struct FileSink {
+    jobs: Option<SyncSender<Job>>,
+    thread: Option<JoinHandle<Result<Encoder, LogError>>>,
+    path: PathBuf,
+    partial_path: PathBuf,
+    collisions: Vec<(f64, [u8; encode::COLLISION_BYTES])>,
+    logs_collisions: bool,
+    logs_scene: bool,
+    shown: usize,
+}
+
 impl FileSink {
-    /// Create `<spec.path>.partial` and write the header, metadata, schemas and channels.
+    /// Create `<spec.path>.partial`, write the header, metadata (naming the log a resumed run
+    /// continues), schemas and channels, and start the writer thread.
     pub fn create(
         spec: &LogSpec,
         sc: &Scenario,
@@ -96,7 +202,7 @@ impl FileSink {
                 Compress::None => None,
             })
             .compression_level(ZSTD_LEVEL)
-            // One thread: the logged run's cost shows in its own time, not on another core.
+            // The writer thread compresses; more threads would only compete with the run.
             .compression_threads(0)
             .profile("shearbox")
             .library(format!("shearbox {}", env!("CARGO_PKG_VERSION")));
@@ -165,39 +271,85 @@ impl FileSink {
         } else {
             None
         };
-        Ok(FileSink {
+        let encoder = Encoder {
             writer,
+            path: path.clone(),
+            channels: Channels {
+                state,
+                collisions,
+                observables,
+                scene,
+            },
+            sequence: BTreeMap::new(),
+            painter: Painter::new(2.0 * crate::run::RADIUS),
+            bytes: Vec::new(),
+            text: String::new(),
+        };
+        let (jobs, queue) = sync_channel(QUEUE);
+        let thread = std::thread::Builder::new()
+            .name("mcap-writer".into())
+            .spawn(move || encoder.run(queue))
+            .map_err(|e| fail_io(&path, &e))?;
+        Ok(FileSink {
+            jobs: Some(jobs),
+            thread: Some(thread),
             path,
             partial_path,
-            state,
-            collisions,
-            observables,
-            scene,
-            sequence: BTreeMap::new(),
+            collisions: Vec::new(),
+            logs_collisions: spec.collisions,
+            logs_scene: spec.scene_fps > 0.0,
             shown: spec.scene_particles.unwrap_or(usize::MAX),
-            painter: Painter::new(2.0 * crate::run::RADIUS),
-            text: String::new(),
         })
     }
 
-    fn put(&mut self, channel_id: u16, t: f64, data: &[u8]) -> Result<(), LogError> {
-        let seq = self.sequence.entry(channel_id).or_insert(0);
-        *seq = seq.wrapping_add(1);
-        let time = encode::log_time(t);
-        let header = MessageHeader {
-            channel_id,
-            sequence: *seq,
-            log_time: time,
-            publish_time: time,
+    /// Queue `job` after any collisions still held back.
+    fn send(&mut self, job: Job) -> Result<(), LogError> {
+        if !self.collisions.is_empty() && !matches!(job, Job::Collisions(_)) {
+            let batch = std::mem::take(&mut self.collisions);
+            self.send(Job::Collisions(batch))?;
+        }
+        let sent = match &self.jobs {
+            Some(jobs) => jobs.send(job).is_ok(),
+            None => false,
         };
-        self.writer
-            .write_to_known_channel(&header, data)
-            .map_err(write_error(&self.path))
+        if sent { Ok(()) } else { Err(self.stop()) }
+    }
+
+    /// Stop the writer thread and take back its encoder, or the error it stopped with.
+    fn join(&mut self) -> Result<Encoder, LogError> {
+        if !self.collisions.is_empty() {
+            let batch = std::mem::take(&mut self.collisions);
+            if let Some(jobs) = &self.jobs {
+                // A failed send shows as the thread's error below.
+                let _ = jobs.send(Job::Collisions(batch));
+            }
+        }
+        self.jobs = None;
+        let lost = || LogError::Write {
+            path: self.path.display().to_string(),
+            reason: "the writer thread stopped".into(),
+        };
+        match self.thread.take() {
+            Some(thread) => thread.join().map_err(|_| lost())?,
+            None => Err(lost()),
+        }
+    }
+
+    /// The error the writer thread stopped with.
+    fn stop(&mut self) -> LogError {
+        match self.join() {
+            Ok(_) => LogError::Write {
+                path: self.path.display().to_string(),
+                reason: "the writer thread stopped".into(),
+            },
+            Err(e) => e,
+        }
     }
 
     /// Write the end record, summary and footer, and rename the file to its final name.
     pub fn finish(mut self, sim: &Simulation, ending: Ending) -> Result<PathBuf, LogError> {
         let fail = write_error(&self.path);
+        let mut encoder = self.join()?;
         let (partial, error) = match ending {
             Ending::Ran { partial } => (partial, String::new()),
             Ending::Failed(e) => (true, e),
@@ -209,14 +361,15 @@ impl FileSink {
             ("collisions".into(), sim.counters().collisions.to_string()),
             ("events".into(), sim.counters().events.to_string()),
         ]);
-        self.writer
+        encoder
+            .writer
             .write_metadata(&Metadata {
                 name: super::END_METADATA.into(),
                 metadata: end,
             })
             .map_err(&fail)?;
-        self.writer.finish().map_err(&fail)?;
-        let file = self
+        encoder.writer.finish().map_err(&fail)?;
+        let file = encoder
             .writer
             .into_inner()
             .into_inner()
@@ -228,24 +381,40 @@ impl FileSink {
 }
 
 impl Sink for FileSink {
-    fn state(&mut self, t: f64, data: &[u8]) -> Result<(), LogError> {
-        self.put(self.state, t, data)
+    fn state(&mut self, setup: &Setup, origin: f64, snapshot: Snapshot) -> Result<(), LogError> {
+        self.send(Job::State {
+            setup: *setup,
+            origin,
+            snapshot: Box::new(snapshot),
+        })
     }
 
     fn collision(&mut self, t: f64, data: &[u8; encode::COLLISION_BYTES]) -> Result<(), LogError> {
-        match self.collisions {
-            Some(id) => self.put(id, t, data),
-            None => Ok(()),
+        if !self.logs_collisions {
+            return Ok(());
         }
+        self.collisions.push((t, *data));
+        if self.collisions.len() == COLLISION_BATCH {
+            let batch = std::mem::take(&mut self.collisions);
+            self.send(Job::Collisions(batch))?;
+        }
+        Ok(())
     }
 
     fn scene(&mut self, sim: &Simulation, t: f64) -> Result<(), LogError> {
-        let Some(id) = self.scene else { return Ok(()) };
-        let mut text = std::mem::take(&mut self.text);
-        self.painter.frame(sim, t, self.shown, &mut text);
-        let written = self.put(id, t, text.as_bytes());
-        self.text = text;
-        written
+        if !self.logs_scene {
+            return Ok(());
+        }
+        let n = sim.particles().len().min(self.shown);
+        let stored = sim.particles()[..n]
+            .iter()
+            .map(|q| (q.r, q.c, q.t))
+            .collect();
+        self.send(Job::Scene {
+            t,
+            setup: *sim.setup(),
+            stored,
+        })
     }
 
     fn observables(&mut self, sim: &Simulation, bin: &Phased) -> Result<(), LogError> {
@@ -266,8 +435,10 @@ impl Sink for FileSink {
             "energy_residual": bin.bin.energy_residual(&sim.setup().flow),
             "exact": bin,
         });
-        let text = json.to_string();
-        self.put(self.observables, bin.bin.t1, text.as_bytes())
+        self.send(Job::Observables {
+            t: bin.bin.t1,
+            text: json.to_string(),
+        })
     }
 }
 
