@@ -19,6 +19,7 @@ use std::time::Instant;
 
 use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
+use rayon::prelude::*;
 
 use super::encode::{self, StateFrame};
 use super::{LogError, Schedule, Sink, Tap};
@@ -141,6 +142,7 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
     let (mut states, mut span, mut last) = (0usize, (f64::NAN, f64::NAN), None::<(f64, u64)>);
     let mut collisions_since = 0u64;
     let mut audit_seconds = 0.0;
+    let mut pending = Vec::with_capacity(AUDIT_BATCH);
     for record in records(buf) {
         let record = match record {
             Ok(r) => r,
@@ -195,9 +197,7 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
                         ));
                     };
                     let frame = encode::decode_state(&data)?;
-                    let audit_started = Instant::now();
                     check_state(&frame, sc, states, last)?;
-                    audit_seconds += audit_started.elapsed().as_secs_f64();
                     if let Some((_, before)) = last {
                         let logged = has_collisions(&channels);
                         if logged && frame.collisions - before != collisions_since {
@@ -216,12 +216,19 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
                     }
                     span.1 = frame.time;
                     last = Some((frame.time, frame.collisions));
+                    pending.push((states, frame));
                     states += 1;
+                    if pending.len() == AUDIT_BATCH {
+                        audit_seconds += audit_all(&mut pending, sc)?;
+                    }
                 }
             }
             Record::DataEnd(_) => ended = true,
             _ => {}
         }
+    }
+    if let Some(sc) = &scenario {
+        audit_seconds += audit_all(&mut pending, sc)?;
     }
     if truncated.is_none() && !ended {
         truncated = Some("the file ends without its data-end record and footer".into());
@@ -274,7 +281,33 @@ fn has_collisions(channels: &BTreeMap<u16, ChannelSummary>) -> bool {
     channels.values().any(|c| c.topic == super::COLLISION_TOPIC)
 }
 
-/// A logged state fits the scenario's box, follows the previous one, and has no overlap.
+/// States audited for overlap at once, in parallel.
+const AUDIT_BATCH: usize = 16;
+
+/// Audit the `pending` states (numbered) for overlap on every core, and empty the list; the
+/// error is the first state's that fails. Returns the seconds it took.
+fn audit_all(pending: &mut Vec<(usize, StateFrame)>, sc: &Scenario) -> Result<f64, LogError> {
+    let started = Instant::now();
+    let l = run::setup(sc).bx.l;
+    let failures: Vec<LogError> = pending
+        .par_iter()
+        .filter_map(|(k, frame)| {
+            let positions: Vec<_> = frame.particles.iter().map(|p| p.0).collect();
+            audit::check_all(&positions, &l, frame.offset, RADIUS, run::OVERLAP_TOLERANCE)
+                .err()
+                .map(|o| LogError::Mismatch {
+                    reason: format!("state {k} at t = {}: {o}", frame.time),
+                })
+        })
+        .collect();
+    pending.clear();
+    match failures.into_iter().next() {
+        Some(e) => Err(e),
+        None => Ok(started.elapsed().as_secs_f64()),
+    }
+}
+
+/// A logged state fits the scenario's box and follows the previous one.
 fn check_state(
     frame: &StateFrame,
     sc: &Scenario,
@@ -313,15 +346,7 @@ fn check_state(
             frame.time, frame.collisions
         )));
     }
-    let positions: Vec<_> = frame.particles.iter().map(|p| p.0).collect();
-    audit::check_all(
-        &positions,
-        &bx.l,
-        frame.offset,
-        RADIUS,
-        run::OVERLAP_TOLERANCE,
-    )
-    .map_err(|o| bad(format!("state {k} at t = {}: {o}", frame.time)))
+    Ok(())
 }
 
 /// The schedule the log was written with, from its metadata.
