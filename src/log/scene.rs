@@ -13,49 +13,10 @@ use crate::md::Setup;
 /// Schema name Foxglove recognises for 3D scenes.
 pub const SCENE_SCHEMA: &str = "foxglove.SceneUpdate";
 
-/// JSON Schema of the frames as written: the part of `foxglove.SceneUpdate` they use, with the
-/// same names, types and required fields (other primitive kinds are typed as arrays only).
-pub const SCENE_SCHEMA_TEXT: &str = r##"{
-  "title": "foxglove.SceneUpdate",
-  "description": "An update to the entities displayed in a 3D scene (fields written by shearbox)",
-  "type": "object",
-  "$defs": {
-    "time": {"type": "object", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}},
-    "vector3": {"title": "foxglove.Vector3", "type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}, "required": ["x", "y", "z"]},
-    "quaternion": {"title": "foxglove.Quaternion", "type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}, "required": ["x", "y", "z", "w"]},
-    "pose": {"title": "foxglove.Pose", "type": "object", "properties": {"position": {"$ref": "#/$defs/vector3"}, "orientation": {"$ref": "#/$defs/quaternion"}}, "required": ["position", "orientation"]},
-    "color": {"title": "foxglove.Color", "type": "object", "properties": {"r": {"type": "number"}, "g": {"type": "number"}, "b": {"type": "number"}, "a": {"type": "number"}}, "required": ["r", "g", "b", "a"]}
-  },
-  "properties": {
-    "deletions": {"type": "array", "items": {"title": "foxglove.SceneEntityDeletion", "type": "object"}},
-    "entities": {
-      "type": "array",
-      "items": {
-        "title": "foxglove.SceneEntity",
-        "type": "object",
-        "properties": {
-          "timestamp": {"$ref": "#/$defs/time"},
-          "frame_id": {"type": "string"},
-          "id": {"type": "string"},
-          "lifetime": {"$ref": "#/$defs/time"},
-          "frame_locked": {"type": "boolean"},
-          "metadata": {"type": "array", "items": {"title": "foxglove.KeyValuePair", "type": "object", "properties": {"key": {"type": "string"}, "value": {"type": "string"}}, "required": ["key", "value"]}},
-          "arrows": {"type": "array"},
-          "cubes": {"type": "array"},
-          "spheres": {"type": "array", "items": {"title": "foxglove.SpherePrimitive", "type": "object", "properties": {"pose": {"$ref": "#/$defs/pose"}, "size": {"$ref": "#/$defs/vector3"}, "color": {"$ref": "#/$defs/color"}}, "required": ["pose", "size", "color"]}},
-          "cylinders": {"type": "array"},
-          "lines": {"type": "array", "items": {"title": "foxglove.LinePrimitive", "type": "object", "properties": {"type": {"title": "foxglove.LineType", "enum": [0, 1, 2]}, "pose": {"$ref": "#/$defs/pose"}, "thickness": {"type": "number"}, "scale_invariant": {"type": "boolean"}, "points": {"type": "array", "items": {"$ref": "#/$defs/vector3"}}, "color": {"$ref": "#/$defs/color"}, "colors": {"type": "array", "items": {"$ref": "#/$defs/color"}}, "indices": {"type": "array", "items": {"type": "integer", "minimum": 0}}}, "required": ["type", "pose", "thickness", "scale_invariant", "points", "color", "colors", "indices"]}},
-          "triangles": {"type": "array"},
-          "texts": {"type": "array"},
-          "models": {"type": "array"}
-        },
-        "required": ["timestamp", "frame_id", "id", "lifetime", "frame_locked", "metadata", "arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models"]
-      }
-    }
-  },
-  "required": ["deletions", "entities"]
-}
-"##;
+/// Foxglove's JSON Schema of `foxglove.SceneUpdate`, as published in the @foxglove/schemas npm
+/// package (version 2.1.0, MIT licence, by Foxglove); `tests/interop.rs` checks the copy against
+/// the package and validates written frames with it.
+pub const SCENE_SCHEMA_TEXT: &str = include_str!("scene_update.schema.json");
 
 const IDENTITY: &str =
     r#"{"position":{"x":0,"y":0,"z":0},"orientation":{"x":0,"y":0,"z":0,"w":1}}"#;
