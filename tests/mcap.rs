@@ -101,6 +101,11 @@ fn a_logged_sheared_run_replays_bit_for_bit() {
     assert_eq!(count("/collisions"), collisions);
     let bins = outcome.timeseries.lines().count() - 1;
     assert_eq!(count("/observables") as usize, bins, "one per bin");
+    assert_eq!(
+        found.energy,
+        Some(bins),
+        "the energy identity is recomputed"
+    );
     assert_eq!(count("/scene"), 25, "10 frames per time unit over 2.5");
     let frame: serde_json::Value =
         serde_json::from_slice(&messages(&path, "/scene")[3]).expect("a frame is JSON");
@@ -208,8 +213,11 @@ fn a_log_claiming_another_scenario_fails_after_the_first_collision() {
     let mut sim = run::build(&ran).unwrap();
     run::measure_recorded(&ran, &mut sim, &Control::default(), Some(&mut tap)).unwrap();
     let sink = tap.close(&sim).unwrap();
-    sink.finish(&sim, writer::Ending::Ran { partial: false })
-        .unwrap();
+    let ending = writer::Ending::Ran {
+        partial: false,
+        summary: serde_json::Value::Null,
+    };
+    sink.finish(&sim, ending).unwrap();
     let err = verify(&path).unwrap_err();
     let text = err.to_string();
     assert!(matches!(err, LogError::Mismatch { .. }), "{text}");
@@ -365,5 +373,79 @@ fn the_cli_writes_and_replays_a_log() {
             dir.join("no/such/dir/x.mcap").to_str().unwrap(),
         ]),
         "cannot write MCAP log",
+    );
+}
+
+#[test]
+fn a_bin_altered_on_observables_fails_the_energy_identity() {
+    let dir = scratch("energy");
+    let sc = scenario(SHEARED);
+    let good = dir.join("good.mcap");
+    log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
+    let bad = dir.join("bad.mcap");
+    // A measured bin (the first 50 are the warm-up's).
+    rewrite(&good, &bad, |topic, k, data| {
+        if topic == "/observables" && k == 120 {
+            let mut v: serde_json::Value = serde_json::from_slice(data).unwrap();
+            let loss = &mut v["exact"]["bin"]["inelastic_loss"];
+            *loss = (loss.as_f64().unwrap() + 1e-3).into();
+            *data = serde_json::to_vec(&v).unwrap();
+        }
+    });
+    let err = log::replay(&bad, ReplayOptions { resimulate: false }).unwrap_err();
+    assert!(matches!(err, LogError::Mismatch { .. }), "{err}");
+    assert!(err.to_string().contains("energy_"), "{err}");
+}
+
+#[test]
+fn a_shearbox_log_without_states_is_refused() {
+    let dir = scratch("nostate");
+    let sc = scenario(SHEARED);
+    let good = dir.join("good.mcap");
+    log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
+    let buf = std::fs::read(&good).unwrap();
+    let summary = mcap::Summary::read(&buf).unwrap().expect("a summary");
+    let path = dir.join("nostate.mcap");
+    let mut out = mcap::Writer::new(std::io::BufWriter::new(
+        std::fs::File::create(&path).unwrap(),
+    ))
+    .unwrap();
+    for index in &summary.metadata_indexes {
+        out.write_metadata(&mcap::read::metadata(&buf, index).unwrap())
+            .unwrap();
+    }
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic != "/state" {
+            out.write(&m).unwrap();
+        }
+    }
+    out.finish().unwrap();
+    drop(out);
+    let err = verify(&path).unwrap_err();
+    assert!(matches!(err, LogError::Foreign { .. }), "{err}");
+    let p = path.to_str().unwrap();
+    refused(&shearbox(&["replay", p]), "no /state channel");
+    let file = dir.join("s.ron");
+    std::fs::write(&file, SHEARED).unwrap();
+    let f = file.to_str().unwrap();
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    refused(
+        &shearbox(&["run", f, "--resume", p, "--out", o, "--quiet"]),
+        "no complete /state message",
+    );
+    let missing = dir.join("missing.mcap");
+    let m = missing.to_str().unwrap();
+    refused(
+        &shearbox(&["run", f, "--resume", m, "--out", o, "--quiet"]),
+        "cannot read",
+    );
+    let text = dir.join("notes.mcap");
+    std::fs::write(&text, "not an mcap file").unwrap();
+    let t = text.to_str().unwrap();
+    refused(
+        &shearbox(&["run", f, "--resume", t, "--out", o, "--quiet"]),
+        "not an MCAP file",
     );
 }

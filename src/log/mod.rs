@@ -19,7 +19,7 @@ pub mod writer;
 use std::path::{Path, PathBuf};
 
 use crate::md::{Record, Setup, Simulation, Snapshot};
-use crate::run::{self, Control, Measurement, Outcome, Phased, Recorder, Resumed, RunError};
+use crate::run::{self, Control, Outcome, Phased, Recorder, Resumed, RunError};
 use crate::scenario::Scenario;
 
 pub use replay::{Replay, ReplayOptions, replay};
@@ -308,12 +308,11 @@ pub fn run_logged(
         bin_start: now,
         bins: Vec::new(),
     };
-    let (m, path) = drive(sc, &mut sim, control, spec, from, None)?;
-    Ok((run::summarize(sc, sim.setup(), &[m]), path))
+    drive(sc, &mut sim, control, spec, from, None)
 }
 
-/// Measure `sim` from `from` under `control`, logging as `spec` asks (see [`run_logged`]);
-/// a continued run first logs the bins closed before it, so that its log is complete.
+/// Measure `sim` from `from` under `control`, logging as `spec` asks (see [`run_logged`]), and
+/// summarize; a continued run first logs the bins closed before it, so that its log is complete.
 fn drive(
     sc: &Scenario,
     sim: &mut Simulation,
@@ -321,7 +320,7 @@ fn drive(
     spec: &LogSpec,
     from: Resumed,
     resumed_from: Option<&Path>,
-) -> Result<(Measurement, PathBuf), RunError> {
+) -> Result<(Outcome, PathBuf), RunError> {
     let mut sink = FileSink::create(spec, sc, resumed_from)?;
     for bin in &from.bins {
         sink.observables(sim, bin)?;
@@ -337,11 +336,18 @@ fn drive(
         Ok(_) => tap.close(sim)?,
         Err(_) => tap.into_sink(),
     };
-    let ending = match &measured {
-        Ok(m) => writer::Ending::Ran { partial: m.partial },
-        Err(e) => writer::Ending::Failed(e.to_string()),
-    };
-    let path = sink.finish(sim, ending);
-    let m = measured?;
-    Ok((m, path?))
+    match measured {
+        Ok(m) => {
+            let partial = m.partial;
+            let outcome = run::summarize(sc, sim.setup(), &[m]);
+            let summary = outcome.summary.clone();
+            let path = sink.finish(sim, writer::Ending::Ran { partial, summary })?;
+            Ok((outcome, path))
+        }
+        Err(e) => {
+            // The run's error is the one to report; the log is finished as far as it can be.
+            let _ = sink.finish(sim, writer::Ending::Failed(e.to_string()));
+            Err(e)
+        }
+    }
 }

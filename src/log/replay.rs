@@ -22,10 +22,11 @@ use mcap::records::Record;
 use rayon::prelude::*;
 
 use super::encode::{self, StateFrame};
+use super::writer::SUMMARY_CHECKS;
 use super::{LogError, Schedule, Sink, Tap};
 use crate::audit;
-use crate::md::{Setup, Snapshot};
-use crate::run::{self, Control, RADIUS, Resumed};
+use crate::md::{Counters, Setup, Snapshot};
+use crate::run::{self, Control, Measurement, Phased, RADIUS, Resumed};
 use crate::scenario::Scenario;
 
 /// What a replay does besides reading.
@@ -65,6 +66,9 @@ pub struct Replay {
     pub states: usize,
     /// Collisions counted by the last state.
     pub collisions: u64,
+    /// Bins on `/observables` from which the summary's energy identity was recomputed and found
+    /// equal to the one in the end record (none for a log without a complete end record).
+    pub energy: Option<usize>,
     /// States and collisions the re-simulation reproduced, if run.
     pub reproduced: Option<(usize, u64)>,
     /// Why reading stopped before the end of the file, if it did.
@@ -143,6 +147,7 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
     let mut collisions_since = 0u64;
     let mut audit_seconds = 0.0;
     let mut pending = Vec::with_capacity(AUDIT_BATCH);
+    let mut bins = Vec::new();
     for record in records(buf) {
         let record = match record {
             Ok(r) => r,
@@ -189,6 +194,9 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
                 if is_collision {
                     encode::decode_collision(&data)?;
                     collisions_since += 1;
+                }
+                if ch.topic == super::OBSERVABLES_TOPIC {
+                    bins.push(super::resume::exact_bin(&data)?);
                 }
                 if is_state {
                     let Some(sc) = &scenario else {
@@ -260,7 +268,9 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
             },
         });
     }
+    let energy = check_summary(&scenario, bins, end.as_ref())?;
     Ok(Replay {
+        energy,
         scenario,
         metadata,
         end,
@@ -279,6 +289,41 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
 
 fn has_collisions(channels: &BTreeMap<u16, ChannelSummary>) -> bool {
     channels.values().any(|c| c.topic == super::COLLISION_TOPIC)
+}
+
+/// Recompute from the logged `bins` the summary fields the end record repeats, and compare.
+fn check_summary(
+    sc: &Scenario,
+    bins: Vec<Phased>,
+    end: Option<&BTreeMap<String, String>>,
+) -> Result<Option<usize>, LogError> {
+    let Some(end) = end.filter(|e| SUMMARY_CHECKS.iter().all(|k| e.contains_key(*k))) else {
+        return Ok(None);
+    };
+    let count = bins.len();
+    let m = Measurement {
+        seed: sc.seed,
+        start: bins.first().map_or(0.0, |b| b.bin.t0),
+        end: bins.last().map_or(0.0, |b| b.bin.t1),
+        bins,
+        counters: Counters::default(),
+        partial: false,
+        wall_seconds: 0.0,
+        state_bytes: 0,
+    };
+    let summary = run::summarize(sc, &run::setup(sc), &[m]).summary;
+    for key in SUMMARY_CHECKS {
+        let again = summary.get(key).map(|v| v.to_string()).unwrap_or_default();
+        if again != end[key] {
+            return Err(LogError::Mismatch {
+                reason: format!(
+                    "the run's summary has {key} = {}, the {count} bins on /observables give {again}",
+                    end[key]
+                ),
+            });
+        }
+    }
+    Ok(Some(count))
 }
 
 /// States audited for overlap at once, in parallel.
@@ -596,6 +641,16 @@ impl std::fmt::Display for Replay {
                 f,
                 "collision log: matches the collision counts of the states"
             )?;
+        }
+        match self.energy {
+            Some(bins) => writeln!(
+                f,
+                "energy identity: recomputed from the {bins} logged bins, equal to the run's summary"
+            )?,
+            None => writeln!(
+                f,
+                "energy identity: not checked (no summary in the log's end record)"
+            )?,
         }
         let reading = (self.read_seconds - self.audit_seconds).max(1e-9);
         writeln!(

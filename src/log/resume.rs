@@ -92,7 +92,7 @@ impl Checkpoint {
 }
 
 /// The exact bin of an `/observables` message.
-fn exact_bin(data: &[u8]) -> Result<Phased, LogError> {
+pub(super) fn exact_bin(data: &[u8]) -> Result<Phased, LogError> {
     #[derive(serde::Deserialize)]
     struct Message {
         exact: Phased,
@@ -147,18 +147,17 @@ pub fn resume_run(
         bin_start: cp.snapshot.bin.t0,
         bins: cp.bins.clone(),
     };
-    let (m, path) = match spec {
+    match spec {
         Some(spec) => {
             spec.validate()?;
-            let (m, path) = super::drive(sc, &mut sim, control, spec, resumed, Some(from))?;
-            (m, Some(path))
+            let (outcome, path) = super::drive(sc, &mut sim, control, spec, resumed, Some(from))?;
+            Ok((outcome, Some(path), cp))
         }
-        None => (
-            run::measure_resumed(sc, &mut sim, control, None, resumed)?,
-            None,
-        ),
-    };
-    Ok((run::summarize(sc, sim.setup(), &[m]), path, cp))
+        None => {
+            let m = run::measure_resumed(sc, &mut sim, control, None, resumed)?;
+            Ok((run::summarize(sc, sim.setup(), &[m]), None, cp))
+        }
+    }
 }
 
 /// The system of scenario `sc` restored from `snapshot`.

@@ -51,13 +51,19 @@ const OBSERVABLES_SCHEMA_TEXT: &str = r#"{
 }
 "#;
 
+/// Summary fields the end record repeats, so that a replay can recompute them from the bins on
+/// `/observables` and compare.
+pub const SUMMARY_CHECKS: [&str; 2] = ["energy_identity_residual", "energy_balance"];
+
 /// How the run behind a log ended, for its end record.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Ending {
-    /// It ran to its end, or was stopped early (`partial`).
+    /// It ran to its end, or was stopped early (`partial`), with this summary.
     Ran {
         /// Stopped before the scenario's end.
         partial: bool,
+        /// The run's summary (see [`SUMMARY_CHECKS`]).
+        summary: serde_json::Value,
     },
     /// It failed with this error.
     Failed(String),
@@ -350,17 +356,22 @@ impl FileSink {
     pub fn finish(mut self, sim: &Simulation, ending: Ending) -> Result<PathBuf, LogError> {
         let fail = write_error(&self.path);
         let mut encoder = self.join()?;
-        let (partial, error) = match ending {
-            Ending::Ran { partial } => (partial, String::new()),
-            Ending::Failed(e) => (true, e),
+        let (partial, error, summary) = match ending {
+            Ending::Ran { partial, summary } => (partial, String::new(), summary),
+            Ending::Failed(e) => (true, e, serde_json::Value::Null),
         };
-        let end = BTreeMap::from([
+        let mut end = BTreeMap::from([
             ("partial".to_string(), partial.to_string()),
             ("error".into(), error),
             ("time".into(), sim.now().to_string()),
             ("collisions".into(), sim.counters().collisions.to_string()),
             ("events".into(), sim.counters().events.to_string()),
         ]);
+        for key in SUMMARY_CHECKS {
+            if let Some(v) = summary.get(key) {
+                end.insert(key.into(), v.to_string());
+            }
+        }
         encoder
             .writer
             .write_metadata(&Metadata {
