@@ -449,3 +449,22 @@ fn a_shearbox_log_without_states_is_refused() {
         "not an MCAP file",
     );
 }
+
+#[test]
+fn a_collision_logged_at_another_time_is_not_in_contact() {
+    let dir = scratch("contact");
+    let sc = scenario(SHEARED);
+    let good = dir.join("good.mcap");
+    log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
+    let bad = dir.join("bad.mcap");
+    // The first collision: neither particle has collided since the first state.
+    rewrite(&good, &bad, |topic, k, data| {
+        if topic == "/collisions" && k == 0 {
+            let t = f64::from_le_bytes(data[..8].try_into().unwrap()) + 0.01;
+            data[..8].copy_from_slice(&t.to_le_bytes());
+        }
+    });
+    let err = log::replay(&bad, ReplayOptions { resimulate: false }).unwrap_err();
+    assert!(matches!(err, LogError::Mismatch { .. }), "{err}");
+    assert!(err.to_string().contains("radii from contact"), "{err}");
+}

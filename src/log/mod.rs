@@ -10,6 +10,7 @@
 //! The tap only reads the system, so a logged run is bit for bit the run without a log. States
 //! are taken between events, where every particle's state at the current time is exact.
 
+mod checks;
 pub mod encode;
 pub mod replay;
 pub mod resume;
@@ -22,6 +23,7 @@ use crate::md::{Record, Setup, Simulation, Snapshot};
 use crate::run::{self, Control, Outcome, Phased, Recorder, Resumed, RunError};
 use crate::scenario::Scenario;
 
+pub use checks::CONTACT_TOLERANCE;
 pub use replay::{Replay, ReplayOptions, replay};
 pub use resume::{Checkpoint, resume_run};
 pub use writer::FileSink;

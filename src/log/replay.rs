@@ -1,8 +1,10 @@
 //! Reading a log back and verifying it (`shearbox replay`).
 //!
 //! Verification has three parts:
-//! - every `/state` decodes, belongs to the scenario's box, and has no overlap deeper than
-//!   [`run::OVERLAP_TOLERANCE`] (independent parry audit);
+//! - the checks of the log against itself (module `checks`): every `/state` in the scenario's
+//!   box, in order and free of overlap deeper than [`run::OVERLAP_TOLERANCE`] (independent
+//!   parry audit); every logged collision in contact at its time; the summary's energy
+//!   identity recomputed from the logged bins;
 //! - the collision counters of successive states grow, and by exactly the number of
 //!   `/collisions` messages between them when collisions were logged;
 //! - the run is re-simulated with the logged schedule from its first state (an exact engine
@@ -19,14 +21,14 @@ use std::time::Instant;
 
 use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
-use rayon::prelude::*;
 
-use super::encode::{self, StateFrame};
-use super::writer::SUMMARY_CHECKS;
+use super::checks::{
+    AUDIT_BATCH, CONTACT_TOLERANCE, Contacts, audit_all, check_state, check_summary,
+};
+use super::encode;
 use super::{LogError, Schedule, Sink, Tap};
-use crate::audit;
-use crate::md::{Counters, Setup, Snapshot};
-use crate::run::{self, Control, Measurement, Phased, RADIUS, Resumed};
+use crate::md::{Setup, Snapshot};
+use crate::run::{self, Control, Resumed};
 use crate::scenario::Scenario;
 
 /// What a replay does besides reading.
@@ -66,6 +68,9 @@ pub struct Replay {
     pub states: usize,
     /// Collisions counted by the last state.
     pub collisions: u64,
+    /// Logged collisions found in contact at their logged time, and all logged collisions
+    /// after the first state (see [`CONTACT_TOLERANCE`]).
+    pub contacts: (u64, u64),
     /// Bins on `/observables` from which the summary's energy identity was recomputed and found
     /// equal to the one in the end record (none for a log without a complete end record).
     pub energy: Option<usize>,
@@ -148,6 +153,7 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
     let mut audit_seconds = 0.0;
     let mut pending = Vec::with_capacity(AUDIT_BATCH);
     let mut bins = Vec::new();
+    let mut contacts: Option<Contacts> = None;
     for record in records(buf) {
         let record = match record {
             Ok(r) => r,
@@ -192,8 +198,11 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
                     ch.topic == super::COLLISION_TOPIC,
                 );
                 if is_collision {
-                    encode::decode_collision(&data)?;
+                    let (t, i, j) = encode::decode_collision(&data)?;
                     collisions_since += 1;
+                    if let Some(contacts) = &mut contacts {
+                        contacts.check(t, i as usize, j as usize)?;
+                    }
                 }
                 if ch.topic == super::OBSERVABLES_TOPIC {
                     bins.push(super::resume::exact_bin(&data)?);
@@ -219,6 +228,8 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
                         }
                     }
                     collisions_since = 0;
+                    let checked = contacts.as_ref().map_or((0, 0), |c| c.checked);
+                    contacts = Some(Contacts::new(run::setup(sc), frame.clone(), checked));
                     if states == 0 {
                         span.0 = frame.time;
                     }
@@ -270,6 +281,7 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
     }
     let energy = check_summary(&scenario, bins, end.as_ref())?;
     Ok(Replay {
+        contacts: contacts.map_or((0, 0), |c| c.checked),
         energy,
         scenario,
         metadata,
@@ -289,109 +301,6 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
 
 fn has_collisions(channels: &BTreeMap<u16, ChannelSummary>) -> bool {
     channels.values().any(|c| c.topic == super::COLLISION_TOPIC)
-}
-
-/// Recompute from the logged `bins` the summary fields the end record repeats, and compare.
-fn check_summary(
-    sc: &Scenario,
-    bins: Vec<Phased>,
-    end: Option<&BTreeMap<String, String>>,
-) -> Result<Option<usize>, LogError> {
-    let Some(end) = end.filter(|e| SUMMARY_CHECKS.iter().all(|k| e.contains_key(*k))) else {
-        return Ok(None);
-    };
-    let count = bins.len();
-    let m = Measurement {
-        seed: sc.seed,
-        start: bins.first().map_or(0.0, |b| b.bin.t0),
-        end: bins.last().map_or(0.0, |b| b.bin.t1),
-        bins,
-        counters: Counters::default(),
-        partial: false,
-        wall_seconds: 0.0,
-        state_bytes: 0,
-    };
-    let summary = run::summarize(sc, &run::setup(sc), &[m]).summary;
-    for key in SUMMARY_CHECKS {
-        let again = summary.get(key).map(|v| v.to_string()).unwrap_or_default();
-        if again != end[key] {
-            return Err(LogError::Mismatch {
-                reason: format!(
-                    "the run's summary has {key} = {}, the {count} bins on /observables give {again}",
-                    end[key]
-                ),
-            });
-        }
-    }
-    Ok(Some(count))
-}
-
-/// States audited for overlap at once, in parallel.
-const AUDIT_BATCH: usize = 16;
-
-/// Audit the `pending` states (numbered) for overlap on every core, and empty the list; the
-/// error is the first state's that fails. Returns the seconds it took.
-fn audit_all(pending: &mut Vec<(usize, StateFrame)>, sc: &Scenario) -> Result<f64, LogError> {
-    let started = Instant::now();
-    let l = run::setup(sc).bx.l;
-    let failures: Vec<LogError> = pending
-        .par_iter()
-        .filter_map(|(k, frame)| {
-            let positions: Vec<_> = frame.particles.iter().map(|p| p.0).collect();
-            audit::check_all(&positions, &l, frame.offset, RADIUS, run::OVERLAP_TOLERANCE)
-                .err()
-                .map(|o| LogError::Mismatch {
-                    reason: format!("state {k} at t = {}: {o}", frame.time),
-                })
-        })
-        .collect();
-    pending.clear();
-    match failures.into_iter().next() {
-        Some(e) => Err(e),
-        None => Ok(started.elapsed().as_secs_f64()),
-    }
-}
-
-/// A logged state fits the scenario's box and follows the previous one.
-fn check_state(
-    frame: &StateFrame,
-    sc: &Scenario,
-    k: usize,
-    last: Option<(f64, u64)>,
-) -> Result<(), LogError> {
-    let bad = |reason: String| LogError::Mismatch { reason };
-    let bx = run::setup(sc).bx;
-    if frame.particles.len() != sc.particles
-        || frame.box_side != bx.l.x
-        || frame.shear_rate != bx.shear
-    {
-        return Err(bad(format!(
-            "state {k} has {} particles in a box of side {} at shear rate {}, the scenario {} in {} at {}",
-            frame.particles.len(),
-            frame.box_side,
-            frame.shear_rate,
-            sc.particles,
-            bx.l.x,
-            bx.shear
-        )));
-    }
-    if frame.offset != bx.offset(frame.time) {
-        return Err(bad(format!(
-            "state {k} at t = {} has offset {}, the box gives {}",
-            frame.time,
-            frame.offset,
-            bx.offset(frame.time)
-        )));
-    }
-    if let Some((t, n)) = last
-        && (frame.time < t || frame.collisions < n)
-    {
-        return Err(bad(format!(
-            "state {k} (t = {}, {} collisions) comes before the previous one (t = {t}, {n} collisions)",
-            frame.time, frame.collisions
-        )));
-    }
-    Ok(())
 }
 
 /// The schedule the log was written with, from its metadata.
@@ -640,6 +549,13 @@ impl std::fmt::Display for Replay {
             writeln!(
                 f,
                 "collision log: matches the collision counts of the states"
+            )?;
+        }
+        if has_collisions(&self.channels) {
+            writeln!(
+                f,
+                "contacts: {} of {} logged collisions checked touching (to {:e} radii) by a flight from the state before; the others' particles had collided since",
+                self.contacts.0, self.contacts.1, CONTACT_TOLERANCE
             )?;
         }
         match self.energy {
