@@ -73,6 +73,22 @@ enum Command {
         /// Only read and audit; skip the re-simulation.
         #[arg(long)]
         quick: bool,
+        /// Instead of verifying, write the logged states within --from/--to to this file.
+        #[arg(long, value_name = "FILE")]
+        export: Option<PathBuf>,
+        /// Format of --export.
+        #[arg(long, value_enum, default_value_t = FrameFormat::Csv, requires = "export")]
+        format: FrameFormat,
+        /// Instead of verifying, print the run's summary recomputed from the logged bins
+        /// within --from/--to.
+        #[arg(long, conflicts_with = "export")]
+        observables: bool,
+        /// Start of the time window of --export and --observables.
+        #[arg(long, value_name = "T", default_value_t = 0.0)]
+        from: f64,
+        /// End of the time window of --export and --observables.
+        #[arg(long, value_name = "T", default_value_t = f64::INFINITY)]
+        to: f64,
     },
     /// Print the paper's moment theory (Tsao & Koch 1995, sections 3-6) as a table.
     Theory {
@@ -124,6 +140,15 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+/// Formats of `replay --export`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum FrameFormat {
+    /// t,particle,x,y,z,cx,cy,cz rows.
+    Csv,
+    /// XYZ frames.
+    Xyz,
 }
 
 /// Chunk compression of `--mcap` logs.
@@ -297,12 +322,40 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             }
             Ok(())
         }
-        Command::Replay { file, quick } => {
-            let found =
-                log::replay(&file, ReplayOptions { resimulate: !quick }).map_err(|e| Failure {
-                    code: if e.is_user_error() { 2 } else { 1 },
-                    message: e.to_string(),
-                })?;
+        Command::Replay {
+            file,
+            quick,
+            export,
+            format,
+            observables,
+            from,
+            to,
+        } => {
+            let failed = |e: log::LogError| Failure {
+                code: if e.is_user_error() { 2 } else { 1 },
+                message: e.to_string(),
+            };
+            let window = log::export::Window { from, to };
+            if let Some(out) = export {
+                let format = match format {
+                    FrameFormat::Csv => log::export::Format::Csv,
+                    FrameFormat::Xyz => log::export::Format::Xyz,
+                };
+                let frames =
+                    log::export::export_frames(&file, window, format, &out).map_err(failed)?;
+                eprintln!("wrote {frames} frames to {}", out.display());
+                return Ok(());
+            }
+            if observables {
+                let (outcome, bins) = log::export::observables(&file, window).map_err(failed)?;
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&outcome.summary).expect("plain JSON")
+                );
+                eprintln!("recomputed from the {bins} logged bins within t = {from} .. {to}");
+                return Ok(());
+            }
+            let found = log::replay(&file, ReplayOptions { resimulate: !quick }).map_err(failed)?;
             print!("{found}");
             match found.truncated {
                 Some(why) => Err(user_error(format!(

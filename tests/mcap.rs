@@ -468,3 +468,59 @@ fn a_collision_logged_at_another_time_is_not_in_contact() {
     assert!(matches!(err, LogError::Mismatch { .. }), "{err}");
     assert!(err.to_string().contains("radii from contact"), "{err}");
 }
+
+#[test]
+fn the_cli_exports_frames_and_recomputes_observables_over_a_window() {
+    let dir = scratch("export");
+    let sc = scenario(SHEARED);
+    let path = dir.join("run.mcap");
+    let (outcome, _) = log::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();
+    let p = path.to_str().unwrap();
+    let times: Vec<f64> = messages(&path, "/state")
+        .iter()
+        .map(|m| log::encode::decode_state(m).unwrap().time)
+        .collect();
+    let inside = times.iter().filter(|&&t| (1.0..=2.0).contains(&t)).count();
+    assert!(inside > 0 && inside < times.len());
+
+    let csv = dir.join("frames.csv");
+    let window = ["--from", "1.0", "--to", "2.0"];
+    let o = shearbox(
+        &[
+            &["replay", p, "--export", csv.to_str().unwrap()],
+            &window[..],
+        ]
+        .concat(),
+    );
+    assert!(o.status.success(), "{o:?}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(text.lines().count(), 1 + 200 * inside);
+    assert!(text.starts_with("t,particle,x,y,z,cx,cy,cz\n"));
+
+    let xyz = dir.join("frames.xyz");
+    let args = [
+        "replay",
+        p,
+        "--export",
+        xyz.to_str().unwrap(),
+        "--format",
+        "xyz",
+    ];
+    let o = shearbox(&[&args[..], &window[..]].concat());
+    assert!(o.status.success(), "{o:?}");
+    let text = std::fs::read_to_string(&xyz).unwrap();
+    assert_eq!(text.lines().count(), 202 * inside);
+    assert_eq!(text.lines().next(), Some("200"));
+
+    // Over the whole run the recomputed observables are the run's.
+    let o = shearbox(&["replay", p, "--observables"]);
+    assert!(o.status.success(), "{o:?}");
+    let again: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in ["temperature", "temperature_stderr", "energy_balance"] {
+        assert_eq!(again[key], outcome.summary[key], "{key}");
+    }
+    let o = shearbox(&[&["replay", p, "--observables"], &window[..]].concat());
+    let part: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(part["measured_time"].as_f64().unwrap().round(), 1.0);
+    assert_ne!(part["temperature"], outcome.summary["temperature"]);
+}

@@ -12,6 +12,7 @@
 
 mod checks;
 pub mod encode;
+pub mod export;
 pub mod replay;
 pub mod resume;
 pub mod scene;
