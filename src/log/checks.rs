@@ -95,6 +95,8 @@ pub(super) fn check_summary(
         partial: false,
         wall_seconds: 0.0,
         state_bytes: 0,
+        dsmc: None,
+        warnings: Vec::new(),
     };
     let summary = run::summarize(sc, &run::setup(sc), &[m]).summary;
     for key in SUMMARY_CHECKS {

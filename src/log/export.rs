@@ -150,6 +150,8 @@ pub fn observables(path: &Path, window: Window) -> Result<(Outcome, usize), LogE
         partial: false,
         wall_seconds: 0.0,
         state_bytes: 0,
+        dsmc: None,
+        warnings: Vec::new(),
     };
     Ok((run::summarize(&sc, &run::setup(&sc), &[m]), count))
 }
