@@ -1,11 +1,14 @@
-//! MCAP trajectory logs (issue 4): written during a run, read back and verified by replay.
+//! MCAP trajectory logs (issue 4): written during a run, read back, verified, exported, and
+//! continued.
 //!
-//! Owns the log format and its two ends:
+//! Owns the log format and its ends:
 //! - [`run_logged`] runs a scenario with a [`Tap`] on its event loop writing `/state` (exact
-//!   states, [`encode`]), `/collisions`, `/observables` (per-bin JSON) and `/scene` (Foxglove
-//!   frames, [`scene`]) through a [`writer::FileSink`];
-//! - [`replay`] reads a log, audits its states for overlaps and re-simulates the run to check
-//!   that it reproduces every logged state and collision bit for bit.
+//!   engine snapshots, [`encode`]), `/collisions`, `/observables` (per-bin JSON with the exact
+//!   bins) and `/scene` (Foxglove frames, [`scene`]) through a [`writer::FileSink`];
+//! - [`replay`] reads a log, checks it against itself and re-simulates the run to check that it
+//!   reproduces every logged state and collision bit for bit;
+//! - [`export`] writes its states as CSV or XYZ frames and recomputes observables over a window;
+//! - [`resume_run`] continues a logged run from its last state, bit for bit.
 //!
 //! The tap only reads the system, so a logged run is bit for bit the run without a log. States
 //! are taken between events, where every particle's state at the current time is exact.
@@ -127,9 +130,9 @@ pub struct LogSpec {
     pub compression: Compress,
 }
 
-/// Chunk compression of a log. At N = 10^4 with a state every 1000 collisions and 10 frames
-/// per time unit, zstd (level 1) makes the file 2.5 times smaller than none, and costs about
-/// 10% of the run's CPU time against 3% for none; lz4 sits between them.
+/// Chunk compression of a log, done on the writer thread. At N = 10^4 with a state every 1000
+/// collisions and 10 frames per time unit, zstd (level 1) writes 121 MB for 228 MB of messages
+/// and is 85% of the writer thread's work; lz4 is faster and compresses less.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Compress {
     /// zstd, level 1.
