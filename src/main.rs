@@ -60,6 +60,10 @@ enum Command {
         /// Chunk compression of the log.
         #[arg(long, value_enum, default_value_t = Compression::Zstd, requires = "mcap")]
         mcap_compression: Compression,
+        /// Continue the run logged in this MCAP file from its last state, bit for bit as if it
+        /// had not stopped, to the scenario's end (the scenario must be the logged one).
+        #[arg(long, value_name = "LOG")]
+        resume: Option<PathBuf>,
     },
     /// Read an MCAP log, audit its states for overlaps and re-simulate the run to check that it
     /// reproduces every logged state (and collision) bit for bit; print a summary.
@@ -69,6 +73,22 @@ enum Command {
         /// Only read and audit; skip the re-simulation.
         #[arg(long)]
         quick: bool,
+        /// Instead of verifying, write the logged states within --from/--to to this file.
+        #[arg(long, value_name = "FILE")]
+        export: Option<PathBuf>,
+        /// Format of --export.
+        #[arg(long, value_enum, default_value_t = FrameFormat::Csv, requires = "export")]
+        format: FrameFormat,
+        /// Instead of verifying, print the run's summary recomputed from the logged bins
+        /// within --from/--to.
+        #[arg(long, conflicts_with = "export")]
+        observables: bool,
+        /// Start of the time window of --export and --observables.
+        #[arg(long, value_name = "T", default_value_t = 0.0)]
+        from: f64,
+        /// End of the time window of --export and --observables.
+        #[arg(long, value_name = "T", default_value_t = f64::INFINITY)]
+        to: f64,
     },
     /// Print the paper's moment theory (Tsao & Koch 1995, sections 3-6) as a table.
     Theory {
@@ -140,6 +160,15 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+/// Formats of `replay --export`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum FrameFormat {
+    /// t,particle,x,y,z,cx,cy,cz rows.
+    Csv,
+    /// XYZ frames.
+    Xyz,
 }
 
 /// The long validations.
@@ -235,6 +264,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             scene_particles,
             collisions,
             mcap_compression,
+            resume,
         } => {
             let sc = Scenario::load(&scenario, &set).map_err(|e| Failure {
                 message: e.to_string(),
@@ -254,29 +284,43 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             let flag = stop.clone();
             // If the handler cannot be installed, Ctrl-C simply ends the process as usual.
             let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
-            let (outcome, log_file) = match mcap {
-                Some(_) if sc.method == Method::DSMC => {
-                    return Err(user_error(
-                        "--mcap logs MD trajectories, and DSMC has no positions; drop --mcap or use method: MD",
-                    ));
+            if sc.method == Method::DSMC && (mcap.is_some() || resume.is_some()) {
+                return Err(user_error(
+                    "--mcap and --resume work on MD trajectories, and DSMC has no positions; drop them or use method: MD",
+                ));
+            }
+            let spec = mcap.map(|path| LogSpec {
+                state_every,
+                scene_fps,
+                scene_particles,
+                collisions,
+                compression: match mcap_compression {
+                    Compression::Zstd => Compress::Zstd,
+                    Compression::Lz4 => Compress::Lz4,
+                    Compression::None => Compress::None,
+                },
+                ..LogSpec::new(path)
+            });
+            let (outcome, log_file) = match (&resume, spec) {
+                (Some(from), spec) => {
+                    let (outcome, path, cp) = log::resume_run(&sc, &control, from, spec.as_ref())?;
+                    if let Some(why) = &cp.truncated {
+                        eprintln!(
+                            "note: {} is truncated ({why}); resumed from its last complete state",
+                            from.display()
+                        );
+                    }
+                    eprintln!(
+                        "resumed at t = {} after {} collisions",
+                        cp.snapshot.now, cp.snapshot.counters.collisions
+                    );
+                    (outcome, path)
                 }
-                Some(path) => {
-                    let spec = LogSpec {
-                        state_every,
-                        scene_fps,
-                        scene_particles,
-                        collisions,
-                        compression: match mcap_compression {
-                            Compression::Zstd => Compress::Zstd,
-                            Compression::Lz4 => Compress::Lz4,
-                            Compression::None => Compress::None,
-                        },
-                        ..LogSpec::new(path)
-                    };
+                (None, Some(spec)) => {
                     let (outcome, path) = log::run_logged(&sc, &control, &spec)?;
                     (outcome, Some(path))
                 }
-                None => (run::execute(&sc, &control)?, None),
+                (None, None) => (run::execute(&sc, &control)?, None),
             };
             let mut files = run::write_outcome(&out, &outcome)?;
             files.extend(log_file);
@@ -312,12 +356,40 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             }
             Ok(())
         }
-        Command::Replay { file, quick } => {
-            let found =
-                log::replay(&file, ReplayOptions { resimulate: !quick }).map_err(|e| Failure {
-                    code: if e.is_user_error() { 2 } else { 1 },
-                    message: e.to_string(),
-                })?;
+        Command::Replay {
+            file,
+            quick,
+            export,
+            format,
+            observables,
+            from,
+            to,
+        } => {
+            let failed = |e: log::LogError| Failure {
+                code: if e.is_user_error() { 2 } else { 1 },
+                message: e.to_string(),
+            };
+            let window = log::export::Window { from, to };
+            if let Some(out) = export {
+                let format = match format {
+                    FrameFormat::Csv => log::export::Format::Csv,
+                    FrameFormat::Xyz => log::export::Format::Xyz,
+                };
+                let frames =
+                    log::export::export_frames(&file, window, format, &out).map_err(failed)?;
+                eprintln!("wrote {frames} frames to {}", out.display());
+                return Ok(());
+            }
+            if observables {
+                let (outcome, bins) = log::export::observables(&file, window).map_err(failed)?;
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&outcome.summary).expect("plain JSON")
+                );
+                eprintln!("recomputed from the {bins} logged bins within t = {from} .. {to}");
+                return Ok(());
+            }
+            let found = log::replay(&file, ReplayOptions { resimulate: !quick }).map_err(failed)?;
             print!("{found}");
             match found.truncated {
                 Some(why) => Err(user_error(format!(

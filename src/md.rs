@@ -39,6 +39,9 @@ use crate::trajectory::{Drag, Flow};
 /// for nearly every particle.
 const HORIZON_SPACINGS: f64 = 10.0;
 
+mod snapshot;
+pub use snapshot::{Snapshot, SnapshotError};
+
 /// One sphere, stored at its own last-update time.
 ///
 /// Exactly one cache line: the neighbour scan reads a partner's state and its next full

@@ -140,9 +140,9 @@ pub struct Bin {
     /// Energy lost to inelasticity: per collision, the peculiar kinetic energy that the shear
     /// work `-gamma (r (x) dp)_xy` does not account for.
     pub inelastic_loss: f64,
-    /// Drag dissipation `int sum_i (f_D,i / tau) C_i^2 dt`, accumulated flight by flight
-    /// (`f_D = 1` for linear drag). `None` in bins recorded before it was kept, for which
-    /// [`Bin::dissipation`] falls back to the linear-drag value.
+    /// Under a nonlinear drag law, the drag dissipation `int sum_i (f_D,i / tau) C_i^2 dt`,
+    /// accumulated flight by flight; `None` under linear drag, where it is
+    /// `(1/tau) tr(kinetic)` ([`Bin::dissipation`]).
     #[serde(default)]
     pub drag_loss: Option<f64>,
     /// Peculiar kinetic energy `sum C^2 / 2` at `t0`.
@@ -157,7 +157,8 @@ impl Bin {
         self.t1 - self.t0
     }
 
-    /// Drag dissipation, `(2/tau) int K dt = (1/tau) int sum C^2 dt` for linear drag.
+    /// Drag dissipation: `(2/tau) int K dt = (1/tau) int sum C^2 dt` for linear drag, the
+    /// accumulated [`Bin::drag_loss`] for a nonlinear one.
     pub fn dissipation(&self, flow: &Flow) -> f64 {
         self.drag_loss
             .unwrap_or_else(|| flow.drag_rate() * trace(&self.kinetic))
@@ -190,29 +191,39 @@ impl Observer {
             current: Bin {
                 t0,
                 energy_start: energy,
-                drag_loss: Some(0.0),
                 ..Bin::default()
             },
         }
+    }
+
+    /// Continue with `current` as the open bin (a restored snapshot's).
+    pub fn resume(flow: Flow, current: Bin) -> Self {
+        Observer { flow, current }
+    }
+
+    /// The open bin.
+    pub fn current(&self) -> &Bin {
+        &self.current
     }
 
     /// Record a free flight of duration `t` from peculiar velocity `c0`.
     #[inline]
     pub fn flight(&mut self, c0: &Vec3, t: f64) {
         if t > 0.0 {
-            let integral = flight_integral(&self.flow, c0, t);
-            self.flights(&integral, self.flow.drag_rate() * trace(&integral));
+            add(
+                &mut self.current.kinetic,
+                &flight_integral(&self.flow, c0, t),
+                1.0,
+            );
         }
     }
 
-    /// Record flights whose `int C (x) C dt`, summed, is `integral`, and whose drag dissipated
-    /// `drag_loss` (for a nonlinear drag law, which the observer's flow does not know).
+    /// Record flights under a nonlinear drag law (which the observer's flow does not know):
+    /// their `int C (x) C dt`, summed, is `integral`, and their drag dissipated `drag_loss`.
     #[inline]
-    pub fn flights(&mut self, integral: &Sym, drag_loss: f64) {
+    pub fn nonlinear_flights(&mut self, integral: &Sym, drag_loss: f64) {
         add(&mut self.current.kinetic, integral, 1.0);
-        if let Some(d) = &mut self.current.drag_loss {
-            *d += drag_loss;
-        }
+        *self.current.drag_loss.get_or_insert(0.0) += drag_loss;
     }
 
     /// Record the free flight of a whole system of duration `t` whose second moment
@@ -220,8 +231,11 @@ impl Observer {
     #[inline]
     pub fn flight_of_moments(&mut self, q: &Sym, t: f64) {
         if t > 0.0 {
-            let integral = flight_integral_of_moments(&self.flow, q, t);
-            self.flights(&integral, self.flow.drag_rate() * trace(&integral));
+            add(
+                &mut self.current.kinetic,
+                &flight_integral_of_moments(&self.flow, q, t),
+                1.0,
+            );
         }
     }
 
@@ -244,7 +258,6 @@ impl Observer {
         self.current = Bin {
             t0: t1,
             energy_start: energy,
-            drag_loss: Some(0.0),
             ..Bin::default()
         };
         done

@@ -101,6 +101,11 @@ fn a_logged_sheared_run_replays_bit_for_bit() {
     assert_eq!(count("/collisions"), collisions);
     let bins = outcome.timeseries.lines().count() - 1;
     assert_eq!(count("/observables") as usize, bins, "one per bin");
+    assert_eq!(
+        found.energy,
+        Some(bins),
+        "the energy identity is recomputed"
+    );
     assert_eq!(count("/scene"), 25, "10 frames per time unit over 2.5");
     let frame: serde_json::Value =
         serde_json::from_slice(&messages(&path, "/scene")[3]).expect("a frame is JSON");
@@ -198,7 +203,7 @@ fn a_log_claiming_another_scenario_fails_after_the_first_collision() {
     claimed.restitution = 0.999;
     let path = dir.join("claim.mcap");
     let spec = spec(&path);
-    let sink = FileSink::create(&spec, &claimed).unwrap();
+    let sink = FileSink::create(&spec, &claimed, None).unwrap();
     let schedule = Schedule {
         state_every: spec.state_every,
         scene_fps: 0.0,
@@ -208,8 +213,11 @@ fn a_log_claiming_another_scenario_fails_after_the_first_collision() {
     let mut sim = run::build(&ran).unwrap();
     run::measure_recorded(&ran, &mut sim, &Control::default(), Some(&mut tap)).unwrap();
     let sink = tap.close(&sim).unwrap();
-    sink.finish(&sim, writer::Ending::Ran { partial: false })
-        .unwrap();
+    let ending = writer::Ending::Ran {
+        partial: false,
+        summary: serde_json::Value::Null,
+    };
+    sink.finish(&sim, ending).unwrap();
     let err = verify(&path).unwrap_err();
     let text = err.to_string();
     assert!(matches!(err, LogError::Mismatch { .. }), "{text}");
@@ -366,4 +374,153 @@ fn the_cli_writes_and_replays_a_log() {
         ]),
         "cannot write MCAP log",
     );
+}
+
+#[test]
+fn a_bin_altered_on_observables_fails_the_energy_identity() {
+    let dir = scratch("energy");
+    let sc = scenario(SHEARED);
+    let good = dir.join("good.mcap");
+    log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
+    let bad = dir.join("bad.mcap");
+    // A measured bin (the first 50 are the warm-up's).
+    rewrite(&good, &bad, |topic, k, data| {
+        if topic == "/observables" && k == 120 {
+            let mut v: serde_json::Value = serde_json::from_slice(data).unwrap();
+            let loss = &mut v["exact"]["bin"]["inelastic_loss"];
+            *loss = (loss.as_f64().unwrap() + 1e-3).into();
+            *data = serde_json::to_vec(&v).unwrap();
+        }
+    });
+    let err = log::replay(&bad, ReplayOptions { resimulate: false }).unwrap_err();
+    assert!(matches!(err, LogError::Mismatch { .. }), "{err}");
+    assert!(err.to_string().contains("energy_"), "{err}");
+}
+
+#[test]
+fn a_shearbox_log_without_states_is_refused() {
+    let dir = scratch("nostate");
+    let sc = scenario(SHEARED);
+    let good = dir.join("good.mcap");
+    log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
+    let buf = std::fs::read(&good).unwrap();
+    let summary = mcap::Summary::read(&buf).unwrap().expect("a summary");
+    let path = dir.join("nostate.mcap");
+    let mut out = mcap::Writer::new(std::io::BufWriter::new(
+        std::fs::File::create(&path).unwrap(),
+    ))
+    .unwrap();
+    for index in &summary.metadata_indexes {
+        out.write_metadata(&mcap::read::metadata(&buf, index).unwrap())
+            .unwrap();
+    }
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic != "/state" {
+            out.write(&m).unwrap();
+        }
+    }
+    out.finish().unwrap();
+    drop(out);
+    let err = verify(&path).unwrap_err();
+    assert!(matches!(err, LogError::Foreign { .. }), "{err}");
+    let p = path.to_str().unwrap();
+    refused(&shearbox(&["replay", p]), "no /state channel");
+    let file = dir.join("s.ron");
+    std::fs::write(&file, SHEARED).unwrap();
+    let f = file.to_str().unwrap();
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    refused(
+        &shearbox(&["run", f, "--resume", p, "--out", o, "--quiet"]),
+        "no complete /state message",
+    );
+    let missing = dir.join("missing.mcap");
+    let m = missing.to_str().unwrap();
+    refused(
+        &shearbox(&["run", f, "--resume", m, "--out", o, "--quiet"]),
+        "cannot read",
+    );
+    let text = dir.join("notes.mcap");
+    std::fs::write(&text, "not an mcap file").unwrap();
+    let t = text.to_str().unwrap();
+    refused(
+        &shearbox(&["run", f, "--resume", t, "--out", o, "--quiet"]),
+        "not an MCAP file",
+    );
+}
+
+#[test]
+fn a_collision_logged_at_another_time_is_not_in_contact() {
+    let dir = scratch("contact");
+    let sc = scenario(SHEARED);
+    let good = dir.join("good.mcap");
+    log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
+    let bad = dir.join("bad.mcap");
+    // The first collision: neither particle has collided since the first state.
+    rewrite(&good, &bad, |topic, k, data| {
+        if topic == "/collisions" && k == 0 {
+            let t = f64::from_le_bytes(data[..8].try_into().unwrap()) + 0.01;
+            data[..8].copy_from_slice(&t.to_le_bytes());
+        }
+    });
+    let err = log::replay(&bad, ReplayOptions { resimulate: false }).unwrap_err();
+    assert!(matches!(err, LogError::Mismatch { .. }), "{err}");
+    assert!(err.to_string().contains("radii from contact"), "{err}");
+}
+
+#[test]
+fn the_cli_exports_frames_and_recomputes_observables_over_a_window() {
+    let dir = scratch("export");
+    let sc = scenario(SHEARED);
+    let path = dir.join("run.mcap");
+    let (outcome, _) = log::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();
+    let p = path.to_str().unwrap();
+    let times: Vec<f64> = messages(&path, "/state")
+        .iter()
+        .map(|m| log::encode::decode_state(m).unwrap().time)
+        .collect();
+    let inside = times.iter().filter(|&&t| (1.0..=2.0).contains(&t)).count();
+    assert!(inside > 0 && inside < times.len());
+
+    let csv = dir.join("frames.csv");
+    let window = ["--from", "1.0", "--to", "2.0"];
+    let o = shearbox(
+        &[
+            &["replay", p, "--export", csv.to_str().unwrap()],
+            &window[..],
+        ]
+        .concat(),
+    );
+    assert!(o.status.success(), "{o:?}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(text.lines().count(), 1 + 200 * inside);
+    assert!(text.starts_with("t,particle,x,y,z,cx,cy,cz\n"));
+
+    let xyz = dir.join("frames.xyz");
+    let args = [
+        "replay",
+        p,
+        "--export",
+        xyz.to_str().unwrap(),
+        "--format",
+        "xyz",
+    ];
+    let o = shearbox(&[&args[..], &window[..]].concat());
+    assert!(o.status.success(), "{o:?}");
+    let text = std::fs::read_to_string(&xyz).unwrap();
+    assert_eq!(text.lines().count(), 202 * inside);
+    assert_eq!(text.lines().next(), Some("200"));
+
+    // Over the whole run the recomputed observables are the run's.
+    let o = shearbox(&["replay", p, "--observables"]);
+    assert!(o.status.success(), "{o:?}");
+    let again: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in ["temperature", "temperature_stderr", "energy_balance"] {
+        assert_eq!(again[key], outcome.summary[key], "{key}");
+    }
+    let o = shearbox(&[&["replay", p, "--observables"], &window[..]].concat());
+    let part: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(part["measured_time"].as_f64().unwrap().round(), 1.0);
+    assert_ne!(part["temperature"], outcome.summary["temperature"]);
 }

@@ -343,7 +343,7 @@ impl Dsmc {
                 |speed| horizon(&params, speed),
             );
             self.counters.rebases += 1;
-            self.observer.flights(&integral, loss);
+            self.observer.nonlinear_flights(&integral, loss);
         } else {
             let k = self.frame.coefficients(self.now);
             self.observer

@@ -1,27 +1,35 @@
-//! MCAP trajectory logs (issue 4): written during a run, read back and verified by replay.
+//! MCAP trajectory logs (issue 4): written during a run, read back, verified, exported, and
+//! continued.
 //!
-//! Owns the log format and its two ends:
+//! Owns the log format and its ends:
 //! - [`run_logged`] runs a scenario with a [`Tap`] on its event loop writing `/state` (exact
-//!   states, [`encode`]), `/collisions`, `/observables` (per-bin JSON) and `/scene` (Foxglove
-//!   frames, [`scene`]) through a [`writer::FileSink`];
-//! - [`replay`] reads a log, audits its states for overlaps and re-simulates the run to check
-//!   that it reproduces every logged state and collision bit for bit.
+//!   engine snapshots, [`encode`]), `/collisions`, `/observables` (per-bin JSON with the exact
+//!   bins) and `/scene` (Foxglove frames, [`scene`]) through a [`writer::FileSink`];
+//! - [`replay`] reads a log, checks it against itself and re-simulates the run to check that it
+//!   reproduces every logged state and collision bit for bit;
+//! - [`export`] writes its states as CSV or XYZ frames and recomputes observables over a window;
+//! - [`resume_run`] continues a logged run from its last state, bit for bit.
 //!
 //! The tap only reads the system, so a logged run is bit for bit the run without a log. States
 //! are taken between events, where every particle's state at the current time is exact.
 
+mod checks;
 pub mod encode;
+pub mod export;
 pub mod replay;
+pub mod resume;
 pub mod scene;
 pub mod writer;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use crate::md::{Record, Simulation};
-use crate::run::{self, Control, Outcome, Phased, Recorder, RunError};
+use crate::md::{Record, Setup, Simulation, Snapshot};
+use crate::run::{self, Control, Outcome, Phased, Recorder, Resumed, RunError};
 use crate::scenario::Scenario;
 
+pub use checks::CONTACT_TOLERANCE;
 pub use replay::{Replay, ReplayOptions, replay};
+pub use resume::{Checkpoint, resume_run};
 pub use writer::FileSink;
 
 /// Topic of exact states.
@@ -84,6 +92,12 @@ pub enum LogError {
         /// The first disagreement.
         reason: String,
     },
+    /// A log that cannot be resumed with the scenario given.
+    #[error("cannot resume: {reason}")]
+    Resume {
+        /// Why.
+        reason: String,
+    },
     /// A spec the run cannot log with.
     #[error("invalid log option: {reason}")]
     Spec {
@@ -116,9 +130,9 @@ pub struct LogSpec {
     pub compression: Compress,
 }
 
-/// Chunk compression of a log. At N = 10^4 with a state every 1000 collisions and 10 frames
-/// per time unit, zstd (level 1) makes the file 2.5 times smaller than none, and costs about
-/// 10% of the run's CPU time against 3% for none; lz4 sits between them.
+/// Chunk compression of a log, done on the writer thread. At N = 10^4 with a state every 1000
+/// collisions and 10 frames per time unit, zstd (level 1) writes 121 MB for 228 MB of messages
+/// and is 85% of the writer thread's work; lz4 is faster and compresses less.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Compress {
     /// zstd, level 1.
@@ -159,8 +173,9 @@ impl LogSpec {
 
 /// Where a [`Tap`] sends what it takes from the run.
 pub trait Sink {
-    /// An encoded state (see [`encode::STATE_LAYOUT`]) at time `t`.
-    fn state(&mut self, t: f64, data: &[u8]) -> Result<(), LogError>;
+    /// The state `snapshot` of a system with `setup`, in a run that started at time `origin`
+    /// (to be encoded as [`encode::STATE_LAYOUT`] says).
+    fn state(&mut self, setup: &Setup, origin: f64, snapshot: Snapshot) -> Result<(), LogError>;
     /// An encoded collision.
     fn collision(&mut self, t: f64, data: &[u8; encode::COLLISION_BYTES]) -> Result<(), LogError>;
     /// A 3D frame of `sim` at time `t`; only called when the schedule has frames.
@@ -195,7 +210,9 @@ pub struct Tap<S> {
     frames: (f64, u64),
     /// Time and event count of the last state taken.
     last: Option<(f64, u64)>,
-    buf: Vec<u8>,
+    /// Time the run started (stored in every state); the start time of the tap's first state
+    /// unless the tap continues an earlier run.
+    origin: Option<f64>,
 }
 
 impl<S: Sink> Tap<S> {
@@ -206,7 +223,15 @@ impl<S: Sink> Tap<S> {
             schedule,
             frames: (0.0, 0),
             last: None,
-            buf: Vec::new(),
+            origin: None,
+        }
+    }
+
+    /// A tap on the continuation of a run that started at time `origin`.
+    pub fn resumed(sink: S, schedule: Schedule, origin: f64) -> Self {
+        Tap {
+            origin: Some(origin),
+            ..Tap::new(sink, schedule)
         }
     }
 
@@ -215,9 +240,9 @@ impl<S: Sink> Tap<S> {
         if self.last == Some(key) {
             return Ok(());
         }
-        encode::encode_state(sim, &mut self.buf);
+        let origin = *self.origin.get_or_insert(key.0);
         self.last = Some(key);
-        self.sink.state(key.0, &self.buf)
+        self.sink.state(sim.setup(), origin, sim.snapshot())
     }
 
     /// Take the run's last state (unless just taken) and hand back the sink.
@@ -283,24 +308,52 @@ pub fn run_logged(
 ) -> Result<(Outcome, PathBuf), RunError> {
     spec.validate()?;
     let mut sim = run::build(sc)?;
-    let sink = FileSink::create(spec, sc)?;
+    let now = sim.now();
+    let from = Resumed {
+        start: now,
+        bin_start: now,
+        bins: Vec::new(),
+    };
+    drive(sc, &mut sim, control, spec, from, None)
+}
+
+/// Measure `sim` from `from` under `control`, logging as `spec` asks (see [`run_logged`]), and
+/// summarize; a continued run first logs the bins closed before it, so that its log is complete.
+fn drive(
+    sc: &Scenario,
+    sim: &mut Simulation,
+    control: &Control,
+    spec: &LogSpec,
+    from: Resumed,
+    resumed_from: Option<&Path>,
+) -> Result<(Outcome, PathBuf), RunError> {
+    let mut sink = FileSink::create(spec, sc, resumed_from)?;
+    for bin in &from.bins {
+        sink.observables(sim, bin)?;
+    }
     let schedule = Schedule {
         state_every: spec.state_every,
         scene_fps: spec.scene_fps,
         collisions: spec.collisions,
     };
-    let mut tap = Tap::new(sink, schedule);
-    let measured = run::measure_recorded(sc, &mut sim, control, Some(&mut tap));
+    let mut tap = Tap::resumed(sink, schedule, from.start);
+    let measured = run::measure_resumed(sc, sim, control, Some(&mut tap), from);
     let sink = match &measured {
-        Ok(_) => tap.close(&sim)?,
+        Ok(_) => tap.close(sim)?,
         Err(_) => tap.into_sink(),
     };
-    let ending = match &measured {
-        Ok(m) => writer::Ending::Ran { partial: m.partial },
-        Err(e) => writer::Ending::Failed(e.to_string()),
-    };
-    let path = sink.finish(&sim, ending);
-    let m = measured?;
-    let path = path?;
-    Ok((run::summarize(sc, sim.setup(), &[m]), path))
+    match measured {
+        Ok(m) => {
+            let partial = m.partial;
+            let outcome = run::summarize(sc, sim.setup(), &[m]);
+            let summary = outcome.summary.clone();
+            let path = sink.finish(sim, writer::Ending::Ran { partial, summary })?;
+            Ok((outcome, path))
+        }
+        Err(e) => {
+            // The run's error is the one to report; the log is finished as far as it can be.
+            let _ = sink.finish(sim, writer::Ending::Failed(e.to_string()));
+            Err(e)
+        }
+    }
 }

@@ -1,17 +1,15 @@
 //! Reading a log back and verifying it (`shearbox replay`).
 //!
 //! Verification has three parts:
-//! - every `/state` decodes, belongs to the scenario's box, and has no overlap deeper than
-//!   [`run::OVERLAP_TOLERANCE`] (independent parry audit);
+//! - the checks of the log against itself (module `checks`): every `/state` in the scenario's
+//!   box, in order and free of overlap deeper than [`run::OVERLAP_TOLERANCE`] (independent
+//!   parry audit); every logged collision in contact at its time; the summary's energy
+//!   identity recomputed from the logged bins;
 //! - the collision counters of successive states grow, and by exactly the number of
 //!   `/collisions` messages between them when collisions were logged;
-//! - the run is re-simulated from the scenario in the metadata with the logged schedule, and
-//!   every state and collision it produces must equal the logged bytes bit for bit.
-//!
-//! The re-simulation starts from the scenario's initial state rather than from each logged
-//! state: the engine's future depends on its pending predictions (made from earlier states),
-//! not only on the particle states, so a system rebuilt from a logged state follows a path that
-//! differs from the run in the last bits after its first collision.
+//! - the run is re-simulated with the logged schedule from its first state (an exact engine
+//!   snapshot; for a log that is not a continuation it must be the scenario's initial state),
+//!   and every state and collision it produces must equal the logged bytes bit for bit.
 //!
 //! A file cut short (a killed writer) is read up to its last complete chunk; the replay says so.
 
@@ -24,10 +22,13 @@ use std::time::Instant;
 use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
 
-use super::encode::{self, StateFrame};
+use super::checks::{
+    AUDIT_BATCH, CONTACT_TOLERANCE, Contacts, audit_all, check_state, check_summary,
+};
+use super::encode;
 use super::{LogError, Schedule, Sink, Tap};
-use crate::audit;
-use crate::run::{self, Control, RADIUS};
+use crate::md::{Setup, Snapshot};
+use crate::run::{self, Control, Resumed};
 use crate::scenario::Scenario;
 
 /// What a replay does besides reading.
@@ -67,6 +68,12 @@ pub struct Replay {
     pub states: usize,
     /// Collisions counted by the last state.
     pub collisions: u64,
+    /// Logged collisions found in contact at their logged time, and all logged collisions
+    /// after the first state (see [`CONTACT_TOLERANCE`]).
+    pub contacts: (u64, u64),
+    /// Bins on `/observables` from which the summary's energy identity was recomputed and found
+    /// equal to the one in the end record (none for a log without a complete end record).
+    pub energy: Option<usize>,
     /// States and collisions the re-simulation reproduced, if run.
     pub reproduced: Option<(usize, u64)>,
     /// Why reading stopped before the end of the file, if it did.
@@ -107,7 +114,7 @@ pub fn replay(path: &Path, options: ReplayOptions) -> Result<Replay, LogError> {
 }
 
 /// Records of the file in order, chunks unpacked, stopping at the first unreadable record.
-fn records(buf: &[u8]) -> impl Iterator<Item = Result<Record<'_>, String>> {
+pub(super) fn records(buf: &[u8]) -> impl Iterator<Item = Result<Record<'_>, String>> {
     let options = Options::IgnoreEndMagic | Options::ValidateChunkCrcs;
     let reader =
         ChunkFlattener::new_with_options(buf, options).expect("the reader takes any buffer");
@@ -144,6 +151,9 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
     let (mut states, mut span, mut last) = (0usize, (f64::NAN, f64::NAN), None::<(f64, u64)>);
     let mut collisions_since = 0u64;
     let mut audit_seconds = 0.0;
+    let mut pending = Vec::with_capacity(AUDIT_BATCH);
+    let mut bins = Vec::new();
+    let mut contacts: Option<Contacts> = None;
     for record in records(buf) {
         let record = match record {
             Ok(r) => r,
@@ -188,8 +198,14 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
                     ch.topic == super::COLLISION_TOPIC,
                 );
                 if is_collision {
-                    encode::decode_collision(&data)?;
+                    let (t, i, j) = encode::decode_collision(&data)?;
                     collisions_since += 1;
+                    if let Some(contacts) = &mut contacts {
+                        contacts.check(t, i as usize, j as usize)?;
+                    }
+                }
+                if ch.topic == super::OBSERVABLES_TOPIC {
+                    bins.push(super::resume::exact_bin(&data)?);
                 }
                 if is_state {
                     let Some(sc) = &scenario else {
@@ -198,9 +214,7 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
                         ));
                     };
                     let frame = encode::decode_state(&data)?;
-                    let audit_started = Instant::now();
                     check_state(&frame, sc, states, last)?;
-                    audit_seconds += audit_started.elapsed().as_secs_f64();
                     if let Some((_, before)) = last {
                         let logged = has_collisions(&channels);
                         if logged && frame.collisions - before != collisions_since {
@@ -214,17 +228,26 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
                         }
                     }
                     collisions_since = 0;
+                    let checked = contacts.as_ref().map_or((0, 0), |c| c.checked);
+                    contacts = Some(Contacts::new(run::setup(sc), frame.clone(), checked));
                     if states == 0 {
                         span.0 = frame.time;
                     }
                     span.1 = frame.time;
                     last = Some((frame.time, frame.collisions));
+                    pending.push((states, frame));
                     states += 1;
+                    if pending.len() == AUDIT_BATCH {
+                        audit_seconds += audit_all(&mut pending, sc)?;
+                    }
                 }
             }
             Record::DataEnd(_) => ended = true,
             _ => {}
         }
+    }
+    if let Some(sc) = &scenario {
+        audit_seconds += audit_all(&mut pending, sc)?;
     }
     if truncated.is_none() && !ended {
         truncated = Some("the file ends without its data-end record and footer".into());
@@ -256,7 +279,10 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
             },
         });
     }
+    let energy = check_summary(&scenario, bins, end.as_ref())?;
     Ok(Replay {
+        contacts: contacts.map_or((0, 0), |c| c.checked),
+        energy,
         scenario,
         metadata,
         end,
@@ -275,56 +301,6 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
 
 fn has_collisions(channels: &BTreeMap<u16, ChannelSummary>) -> bool {
     channels.values().any(|c| c.topic == super::COLLISION_TOPIC)
-}
-
-/// A logged state fits the scenario's box, follows the previous one, and has no overlap.
-fn check_state(
-    frame: &StateFrame,
-    sc: &Scenario,
-    k: usize,
-    last: Option<(f64, u64)>,
-) -> Result<(), LogError> {
-    let bad = |reason: String| LogError::Mismatch { reason };
-    let bx = run::setup(sc).bx;
-    if frame.particles.len() != sc.particles
-        || frame.box_side != bx.l.x
-        || frame.shear_rate != bx.shear
-    {
-        return Err(bad(format!(
-            "state {k} has {} particles in a box of side {} at shear rate {}, the scenario {} in {} at {}",
-            frame.particles.len(),
-            frame.box_side,
-            frame.shear_rate,
-            sc.particles,
-            bx.l.x,
-            bx.shear
-        )));
-    }
-    if frame.offset != bx.offset(frame.time) {
-        return Err(bad(format!(
-            "state {k} at t = {} has offset {}, the box gives {}",
-            frame.time,
-            frame.offset,
-            bx.offset(frame.time)
-        )));
-    }
-    if let Some((t, n)) = last
-        && (frame.time < t || frame.collisions < n)
-    {
-        return Err(bad(format!(
-            "state {k} (t = {}, {} collisions) comes before the previous one (t = {t}, {n} collisions)",
-            frame.time, frame.collisions
-        )));
-    }
-    let positions: Vec<_> = frame.particles.iter().map(|p| p.0).collect();
-    audit::check_all(
-        &positions,
-        &bx.l,
-        frame.offset,
-        RADIUS,
-        run::OVERLAP_TOLERANCE,
-    )
-    .map_err(|o| bad(format!("state {k} at t = {}: {o}", frame.time)))
 }
 
 /// The schedule the log was written with, from its metadata.
@@ -358,13 +334,13 @@ struct Expect<S, C> {
     wanted: usize,
     matched: (usize, u64),
     stop: Arc<AtomicBool>,
+    /// Encoding buffer.
+    buf: Vec<u8>,
 }
 
-impl<S: Iterator<Item = Vec<u8>>, C: Iterator<Item = Vec<u8>>> Sink for Expect<S, C> {
-    fn state(&mut self, t: f64, data: &[u8]) -> Result<(), LogError> {
-        if self.matched.0 == self.wanted {
-            return Ok(());
-        }
+impl<S: Iterator<Item = Vec<u8>>, C: Iterator<Item = Vec<u8>>> Expect<S, C> {
+    /// Compare the re-simulation's next state, encoded as `data`, with the log's.
+    fn compare(&mut self, t: f64, data: &[u8]) -> Result<(), LogError> {
         let k = self.matched.0;
         let Some(logged) = self.states.next() else {
             return Err(LogError::Corrupt {
@@ -381,6 +357,20 @@ impl<S: Iterator<Item = Vec<u8>>, C: Iterator<Item = Vec<u8>>> Sink for Expect<S
             self.stop.store(true, Ordering::Relaxed);
         }
         Ok(())
+    }
+}
+
+impl<S: Iterator<Item = Vec<u8>>, C: Iterator<Item = Vec<u8>>> Sink for Expect<S, C> {
+    fn state(&mut self, setup: &Setup, origin: f64, snapshot: Snapshot) -> Result<(), LogError> {
+        if self.matched.0 == self.wanted {
+            return Ok(());
+        }
+        let t = snapshot.now;
+        let mut made = std::mem::take(&mut self.buf);
+        encode::encode_snapshot(setup, origin, &snapshot, &mut made);
+        let compared = self.compare(t, &made);
+        self.buf = made;
+        compared
     }
 
     fn collision(&mut self, _t: f64, data: &[u8; encode::COLLISION_BYTES]) -> Result<(), LogError> {
@@ -430,7 +420,7 @@ fn difference(logged: &[u8], made: &[u8]) -> String {
             b.particles[p].0.as_slice(),
             b.particles[p].1.as_slice()
         ),
-        None => "the headers differ".into(),
+        None => "the headers or engine sections differ".into(),
     }
 }
 
@@ -460,19 +450,42 @@ fn resimulate(buf: &[u8], found: &Replay) -> Result<(usize, u64), LogError> {
         wanted,
         matched: (0, 0),
         stop: control.stop.clone(),
+        buf: Vec::new(),
     };
-    let mut tap = Tap::new(sink, schedule);
     let sc = &found.scenario;
-    let mut sim = run::build(sc).map_err(|e| LogError::Mismatch {
-        reason: format!("the logged scenario cannot be rebuilt: {e}"),
-    })?;
+    let first = payloads(buf, state_id)
+        .next()
+        .expect("scan read a first state");
+    let (origin, snapshot) = encode::decode_snapshot(&first)?;
+    if !found.metadata.contains_key("resumed_from") {
+        let initial = run::build(sc).map_err(|e| LogError::Mismatch {
+            reason: format!("the logged scenario cannot be rebuilt: {e}"),
+        })?;
+        let mut expected = Vec::new();
+        encode::encode_state(&initial, initial.now(), &mut expected);
+        if expected != first {
+            return Err(LogError::Mismatch {
+                reason: format!(
+                    "the first state is not the scenario's initial state: {}",
+                    difference(&expected, &first)
+                ),
+            });
+        }
+    }
+    let mut sim = super::resume::restore(sc, &snapshot)?;
+    let from = Resumed {
+        start: origin,
+        bin_start: snapshot.bin.t0,
+        bins: Vec::new(),
+    };
+    let mut tap = Tap::resumed(sink, schedule, origin);
     let unwrap = |e: run::RunError| match e {
         run::RunError::Log(e) => e,
         other => LogError::Mismatch {
             reason: format!("the re-simulation failed: {other}"),
         },
     };
-    run::measure_recorded(sc, &mut sim, &control, Some(&mut tap)).map_err(unwrap)?;
+    run::measure_resumed(sc, &mut sim, &control, Some(&mut tap), from).map_err(unwrap)?;
     let sink = tap.close(&sim)?;
     if sink.matched.0 < wanted {
         return Err(LogError::Mismatch {
@@ -537,6 +550,23 @@ impl std::fmt::Display for Replay {
                 f,
                 "collision log: matches the collision counts of the states"
             )?;
+        }
+        if has_collisions(&self.channels) {
+            writeln!(
+                f,
+                "contacts: {} of {} logged collisions checked touching (to {:e} radii) by a flight from the state before; the others' particles had collided since",
+                self.contacts.0, self.contacts.1, CONTACT_TOLERANCE
+            )?;
+        }
+        match self.energy {
+            Some(bins) => writeln!(
+                f,
+                "energy identity: recomputed from the {bins} logged bins, equal to the run's summary"
+            )?,
+            None => writeln!(
+                f,
+                "energy identity: not checked (no summary in the log's end record)"
+            )?,
         }
         let reading = (self.read_seconds - self.audit_seconds).max(1e-9);
         writeln!(

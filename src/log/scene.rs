@@ -7,54 +7,16 @@
 
 use std::fmt::Write;
 
-use crate::md::Simulation;
+use crate::Vec3;
+use crate::md::Setup;
 
 /// Schema name Foxglove recognises for 3D scenes.
 pub const SCENE_SCHEMA: &str = "foxglove.SceneUpdate";
 
-/// JSON Schema of the frames as written: the part of `foxglove.SceneUpdate` they use, with the
-/// same names, types and required fields (other primitive kinds are typed as arrays only).
-pub const SCENE_SCHEMA_TEXT: &str = r##"{
-  "title": "foxglove.SceneUpdate",
-  "description": "An update to the entities displayed in a 3D scene (fields written by shearbox)",
-  "type": "object",
-  "$defs": {
-    "time": {"type": "object", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}},
-    "vector3": {"title": "foxglove.Vector3", "type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}, "required": ["x", "y", "z"]},
-    "quaternion": {"title": "foxglove.Quaternion", "type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}, "required": ["x", "y", "z", "w"]},
-    "pose": {"title": "foxglove.Pose", "type": "object", "properties": {"position": {"$ref": "#/$defs/vector3"}, "orientation": {"$ref": "#/$defs/quaternion"}}, "required": ["position", "orientation"]},
-    "color": {"title": "foxglove.Color", "type": "object", "properties": {"r": {"type": "number"}, "g": {"type": "number"}, "b": {"type": "number"}, "a": {"type": "number"}}, "required": ["r", "g", "b", "a"]}
-  },
-  "properties": {
-    "deletions": {"type": "array", "items": {"title": "foxglove.SceneEntityDeletion", "type": "object"}},
-    "entities": {
-      "type": "array",
-      "items": {
-        "title": "foxglove.SceneEntity",
-        "type": "object",
-        "properties": {
-          "timestamp": {"$ref": "#/$defs/time"},
-          "frame_id": {"type": "string"},
-          "id": {"type": "string"},
-          "lifetime": {"$ref": "#/$defs/time"},
-          "frame_locked": {"type": "boolean"},
-          "metadata": {"type": "array", "items": {"title": "foxglove.KeyValuePair", "type": "object", "properties": {"key": {"type": "string"}, "value": {"type": "string"}}, "required": ["key", "value"]}},
-          "arrows": {"type": "array"},
-          "cubes": {"type": "array"},
-          "spheres": {"type": "array", "items": {"title": "foxglove.SpherePrimitive", "type": "object", "properties": {"pose": {"$ref": "#/$defs/pose"}, "size": {"$ref": "#/$defs/vector3"}, "color": {"$ref": "#/$defs/color"}}, "required": ["pose", "size", "color"]}},
-          "cylinders": {"type": "array"},
-          "lines": {"type": "array", "items": {"title": "foxglove.LinePrimitive", "type": "object", "properties": {"type": {"title": "foxglove.LineType", "enum": [0, 1, 2]}, "pose": {"$ref": "#/$defs/pose"}, "thickness": {"type": "number"}, "scale_invariant": {"type": "boolean"}, "points": {"type": "array", "items": {"$ref": "#/$defs/vector3"}}, "color": {"$ref": "#/$defs/color"}, "colors": {"type": "array", "items": {"$ref": "#/$defs/color"}}, "indices": {"type": "array", "items": {"type": "integer", "minimum": 0}}}, "required": ["type", "pose", "thickness", "scale_invariant", "points", "color", "colors", "indices"]}},
-          "triangles": {"type": "array"},
-          "texts": {"type": "array"},
-          "models": {"type": "array"}
-        },
-        "required": ["timestamp", "frame_id", "id", "lifetime", "frame_locked", "metadata", "arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models"]
-      }
-    }
-  },
-  "required": ["deletions", "entities"]
-}
-"##;
+/// Foxglove's JSON Schema of `foxglove.SceneUpdate`, as published in the @foxglove/schemas npm
+/// package (version 2.1.0, MIT licence, by Foxglove); `tests/interop.rs` checks the copy against
+/// the package and validates written frames with it.
+pub const SCENE_SCHEMA_TEXT: &str = include_str!("scene_update.schema.json");
 
 const IDENTITY: &str =
     r#"{"position":{"x":0,"y":0,"z":0},"orientation":{"x":0,"y":0,"z":0,"w":1}}"#;
@@ -86,15 +48,17 @@ impl Painter {
         Painter { tails, diameter }
     }
 
-    /// Write the frame of `sim` at time `t` (not before any stored state) into `out`, showing
-    /// the first `shown` particles.
+    /// Write the frame at time `t` of the particles with stored states `stored` (position,
+    /// peculiar velocity, time; none after `t`) in a system with `setup` into `out`.
     ///
     /// Positions are rounded to 0.01 radii and colours to 1 of 100 levels: a frame is for the
     /// eye (the exact state is on `/state`), and fixed-point text is several times cheaper to
     /// write than shortest round-trip floats.
-    pub fn frame(&self, sim: &Simulation, t: f64, shown: usize, out: &mut String) {
-        let n = sim.particles().len().min(shown);
-        let states = (0..n).map(|p| sim.state_at(p, t));
+    pub fn frame(&self, setup: &Setup, stored: &[(Vec3, Vec3, f64)], t: f64, out: &mut String) {
+        let n = stored.len();
+        let states = stored
+            .iter()
+            .map(|(r, c, at)| setup.flow.advance(r, c, t - at));
         let mean_sq = states.clone().map(|(_, c)| c.norm_squared()).sum::<f64>() / n.max(1) as f64;
         let scale = 2.0 * mean_sq.sqrt();
         let (sec, nsec) = split_time(t);
@@ -126,7 +90,7 @@ impl Painter {
             r#"],"cylinders":[],"lines":[{{"type":2,"pose":{IDENTITY},"thickness":{},"scale_invariant":false,"points":["#,
             0.25 * self.diameter
         );
-        let h = 0.5 * sim.setup().bx.l.x;
+        let h = 0.5 * setup.bx.l.x;
         let corner = |k: usize| [1, 2, 4].map(|bit| if k & bit == 0 { -h } else { h });
         let mut first = true;
         // The 12 edges join corners that differ in exactly one coordinate bit.
@@ -195,8 +159,12 @@ mod tests {
         )
         .unwrap();
         let sim = run::build(&sc).unwrap();
+        let stored: Vec<_> = sim.particles()[..25]
+            .iter()
+            .map(|q| (q.r, q.c, q.t))
+            .collect();
         let mut text = String::new();
-        Painter::new(2.0).frame(&sim, 1.5, 25, &mut text);
+        Painter::new(2.0).frame(sim.setup(), &stored, 1.5, &mut text);
         let v: serde_json::Value = serde_json::from_str(&text).expect("valid JSON");
         let schema: serde_json::Value = serde_json::from_str(SCENE_SCHEMA_TEXT).expect("schema");
         let entity = &v["entities"][0];
