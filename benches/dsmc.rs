@@ -1,8 +1,9 @@
 //! The DSMC hot path: collision candidates per second on one core (issue 5 asks >= 2e7), in the
 //! ignited and the quenched state and at N = 10^6, and the state's bytes per particle.
 //!
-//! Each case is warmed up to its steady state first; the throughput is the candidates drawn per
-//! stretch of simulated time, measured on an untimed pilot stretch.
+//! Each case is warmed up to its steady state first; every timed iteration then runs the same
+//! stretch of simulated time from that state, so its throughput is the candidates an untimed
+//! pilot of that stretch drew.
 
 use std::time::{Duration, Instant};
 
@@ -55,23 +56,29 @@ fn candidates(c: &mut Criterion) {
         .measurement_time(Duration::from_secs(5));
     for (name, mut sim, warmup, stretch) in cases {
         sim.run_until(warmup, |_| true);
-        let (c0, start) = (sim.counters().candidates, Instant::now());
-        sim.run_until(sim.now() + stretch, |_| true);
-        let drawn = sim.counters().candidates - c0;
+        let mut pilot = sim.clone();
+        let (c0, start) = (pilot.counters().candidates, Instant::now());
+        pilot.run_until(pilot.now() + stretch, |_| true);
+        let drawn = pilot.counters().candidates - c0;
         eprintln!(
             "{name}: {:.3e} candidates/s ({drawn} in one stretch of {stretch}); state {} bytes/particle",
             drawn as f64 / start.elapsed().as_secs_f64(),
-            sim.state_bytes() / sim.len()
+            pilot.state_bytes() / pilot.len()
         );
         group.throughput(Throughput::Elements(drawn));
+        // Every iteration runs the same stretch from the same warmed-up state, so it draws
+        // exactly the pilot's candidates (a system left running could ignite, or cool).
         group.bench_with_input(BenchmarkId::from_parameter(name), &(), |b, _| {
             b.iter_custom(|iters| {
-                let start = Instant::now();
+                let mut total = Duration::ZERO;
                 for _ in 0..iters {
-                    let t = sim.now() + stretch;
-                    sim.run_until(t, |_| true);
+                    let mut s = sim.clone();
+                    let t = s.now() + stretch;
+                    let start = Instant::now();
+                    s.run_until(t, |_| true);
+                    total += start.elapsed();
                 }
-                start.elapsed()
+                total
             })
         });
     }

@@ -111,7 +111,7 @@ pub struct Counters {
     pub long_steps: u64,
     /// Frame rebases (O(N) passes).
     pub rebases: u64,
-    /// Shortest and longest step used.
+    /// Shortest step used.
     pub min_step: f64,
     /// Longest step used.
     pub max_step: f64,
