@@ -124,7 +124,11 @@ impl System {
 }
 
 fn dsmc_system(sc: &Scenario, c: Vec<Vec3>, t: f64) -> Result<System, RunError> {
-    let (sim, warnings) = Dsmc::new(dsmc_params(sc), c, t, sc.seed)?;
+    // A continued run (a ramp's next point, t > 0) must not replay the random stream its
+    // predecessor began with: the start time's bits are mixed into the seed (a fresh run, t = 0,
+    // keeps the scenario's seed).
+    let seed = sc.seed ^ t.to_bits().wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    let (sim, warnings) = Dsmc::new(dsmc_params(sc), c, t, seed)?;
     Ok(System::Dsmc(Box::new(sim), warnings))
 }
 
