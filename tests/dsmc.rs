@@ -7,13 +7,7 @@ use shearbox::run::{self, Control};
 use shearbox::scenario::Scenario;
 
 mod common;
-use common::{scratch, shearbox, stderr};
-
-fn scenario(text: &str) -> Scenario {
-    let s = Scenario::from_ron_str(text, "test").expect("valid scenario");
-    s.validate().expect("valid scenario");
-    s
-}
+use common::{scenario, scratch, shearbox, stderr};
 
 fn summary(sc: &Scenario) -> Value {
     run::execute(sc, &Control::default()).unwrap().summary

@@ -4,30 +4,19 @@
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
 use shearbox::log::{self, FileSink, LogError, LogSpec, ReplayOptions, Schedule, Tap, writer};
 use shearbox::run::{self, Control};
-use shearbox::scenario::Scenario;
+
+mod common;
+use common::{scenario, scratch_dir, shearbox, stderr};
 
 const SHEARED: &str = "(method: MD, particles: 200, volume_fraction: 0.05, shear_rate: 1.0,
   drag_time: Some(5.0), initial_temperature: 50.0, seed: 3, warmup: 0.5, measure: 2.0)";
-
-fn scenario(text: &str) -> Scenario {
-    let s = Scenario::from_ron_str(text, "test").expect("valid scenario");
-    s.validate().expect("valid scenario");
-    s
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("shearbox-mcap-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 fn spec(path: &Path) -> LogSpec {
     LogSpec {
@@ -51,16 +40,9 @@ fn messages(path: &Path, topic: &str) -> Vec<Vec<u8>> {
         .collect()
 }
 
-fn shearbox(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_shearbox"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
-
 /// Exit code 2 and one line on standard error containing `needle`, without a panic.
 fn refused(o: &Output, needle: &str) {
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = stderr(o);
     assert_eq!(o.status.code(), Some(2), "stderr: {err}");
     assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
     assert!(err.contains(needle), "{needle:?} not in: {err}");
@@ -69,7 +51,7 @@ fn refused(o: &Output, needle: &str) {
 
 #[test]
 fn a_logged_sheared_run_replays_bit_for_bit() {
-    let dir = scratch("replay");
+    let dir = scratch_dir("mcap", "replay");
     let sc = scenario(SHEARED);
     let path = dir.join("run.mcap");
     let (outcome, written) = log::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();
@@ -128,7 +110,7 @@ fn a_logged_sheared_run_replays_bit_for_bit() {
 
 #[test]
 fn the_same_scenario_logs_the_same_state_bytes() {
-    let dir = scratch("determinism");
+    let dir = scratch_dir("mcap", "determinism");
     let sc = scenario(SHEARED);
     let (a, b) = (dir.join("a.mcap"), dir.join("b.mcap"));
     log::run_logged(&sc, &Control::default(), &spec(&a)).unwrap();
@@ -170,7 +152,7 @@ fn rewrite(from: &Path, to: &Path, mut edit: impl FnMut(&str, usize, &mut Vec<u8
 
 #[test]
 fn one_flipped_bit_in_a_state_fails_the_replay() {
-    let dir = scratch("flip");
+    let dir = scratch_dir("mcap", "flip");
     let sc = scenario(SHEARED);
     let good = dir.join("good.mcap");
     log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
@@ -196,7 +178,7 @@ fn one_flipped_bit_in_a_state_fails_the_replay() {
 
 #[test]
 fn a_log_claiming_another_scenario_fails_after_the_first_collision() {
-    let dir = scratch("claim");
+    let dir = scratch_dir("mcap", "claim");
     let ran = scenario(SHEARED);
     // The same initial state, but slightly inelastic: the runs part at the first collision.
     let mut claimed = ran.clone();
@@ -229,7 +211,7 @@ fn a_log_claiming_another_scenario_fails_after_the_first_collision() {
 
 #[test]
 fn a_stopped_run_still_finishes_its_log() {
-    let dir = scratch("stopped");
+    let dir = scratch_dir("mcap", "stopped");
     // Bins long enough for the run to poll its stop flag (every 4096 events) inside one.
     let mut sc = scenario(SHEARED);
     sc.measure = 8.0;
@@ -249,7 +231,7 @@ fn a_stopped_run_still_finishes_its_log() {
 
 #[test]
 fn a_foreign_mcap_is_refused() {
-    let dir = scratch("foreign");
+    let dir = scratch_dir("mcap", "foreign");
     let path = dir.join("camera.mcap");
     let mut w = mcap::Writer::new(std::io::BufWriter::new(
         std::fs::File::create(&path).unwrap(),
@@ -283,7 +265,7 @@ fn a_foreign_mcap_is_refused() {
 
 #[test]
 fn unreadable_and_non_mcap_files_are_refused() {
-    let dir = scratch("unreadable");
+    let dir = scratch_dir("mcap", "unreadable");
     refused(
         &shearbox(&["replay", dir.join("missing.mcap").to_str().unwrap()]),
         "cannot read",
@@ -298,7 +280,7 @@ fn unreadable_and_non_mcap_files_are_refused() {
 
 #[test]
 fn a_truncated_log_replays_up_to_its_last_complete_chunk() {
-    let dir = scratch("truncated");
+    let dir = scratch_dir("mcap", "truncated");
     let sc = scenario(SHEARED);
     let path = dir.join("full.mcap");
     // Frames at 200 per time unit fill several 1 MiB chunks.
@@ -328,7 +310,7 @@ fn a_truncated_log_replays_up_to_its_last_complete_chunk() {
 
 #[test]
 fn the_cli_writes_and_replays_a_log() {
-    let dir = scratch("cli");
+    let dir = scratch_dir("mcap", "cli");
     let sc = dir.join("s.ron");
     std::fs::write(&sc, SHEARED).unwrap();
     let path = dir.join("run.mcap");
@@ -348,19 +330,11 @@ fn the_cli_writes_and_replays_a_log() {
         "--mcap-compression",
         "lz4",
     ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    assert!(String::from_utf8_lossy(&run.stderr).contains("run.mcap"));
+    assert!(run.status.success(), "{}", stderr(&run));
+    assert!(stderr(&run).contains("run.mcap"));
     let o = shearbox(&["replay", path.to_str().unwrap()]);
     let out = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{out}{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    assert!(o.status.success(), "{out}{}", stderr(&o));
     assert!(out.contains("reproduced bit for bit"), "{out}");
     assert!(out.contains("/scene"), "{out}");
     refused(
@@ -378,7 +352,7 @@ fn the_cli_writes_and_replays_a_log() {
 
 #[test]
 fn a_bin_altered_on_observables_fails_the_energy_identity() {
-    let dir = scratch("energy");
+    let dir = scratch_dir("mcap", "energy");
     let sc = scenario(SHEARED);
     let good = dir.join("good.mcap");
     log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
@@ -399,7 +373,7 @@ fn a_bin_altered_on_observables_fails_the_energy_identity() {
 
 #[test]
 fn a_shearbox_log_without_states_is_refused() {
-    let dir = scratch("nostate");
+    let dir = scratch_dir("mcap", "nostate");
     let sc = scenario(SHEARED);
     let good = dir.join("good.mcap");
     log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
@@ -452,7 +426,7 @@ fn a_shearbox_log_without_states_is_refused() {
 
 #[test]
 fn a_collision_logged_at_another_time_is_not_in_contact() {
-    let dir = scratch("contact");
+    let dir = scratch_dir("mcap", "contact");
     let sc = scenario(SHEARED);
     let good = dir.join("good.mcap");
     log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
@@ -471,7 +445,7 @@ fn a_collision_logged_at_another_time_is_not_in_contact() {
 
 #[test]
 fn the_cli_exports_frames_and_recomputes_observables_over_a_window() {
-    let dir = scratch("export");
+    let dir = scratch_dir("mcap", "export");
     let sc = scenario(SHEARED);
     let path = dir.join("run.mcap");
     let (outcome, _) = log::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();

@@ -2,12 +2,14 @@
 //! writer, or stopped early) is bit for bit the run that was never interrupted: the same
 //! states, collisions and summary.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
 use shearbox::log::{self, LogError, LogSpec, ReplayOptions};
 use shearbox::run::{Control, RunError};
 use shearbox::scenario::Scenario;
+
+mod common;
+use common::{scratch_dir, shearbox, stderr};
 
 const SHEARED: &str = "(method: MD, particles: 200, volume_fraction: 0.05, shear_rate: 1.0,
   drag_time: Some(5.0), initial_temperature: 50.0, seed: 3, warmup: 0.5, measure: 2.0)";
@@ -23,16 +25,7 @@ const MACHINE: [&str; 6] = [
 ];
 
 fn scenario() -> Scenario {
-    let s = Scenario::from_ron_str(SHEARED, "test").expect("valid scenario");
-    s.validate().expect("valid scenario");
-    s
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("shearbox-resume-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    common::scenario(SHEARED)
 }
 
 fn spec(path: &Path) -> LogSpec {
@@ -62,16 +55,9 @@ fn physics(mut summary: serde_json::Value) -> serde_json::Value {
     summary
 }
 
-fn shearbox(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_shearbox"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
-
 #[test]
 fn a_run_resumed_from_a_cut_log_is_the_uninterrupted_run() {
-    let dir = scratch("cut");
+    let dir = scratch_dir("resume", "cut");
     let sc = scenario();
     let full = dir.join("full.mcap");
     let (whole, _) = log::run_logged(&sc, &Control::default(), &spec(&full)).unwrap();
@@ -117,7 +103,7 @@ fn a_run_resumed_from_a_cut_log_is_the_uninterrupted_run() {
 
 #[test]
 fn a_stopped_run_resumed_from_the_cli_is_the_uninterrupted_run() {
-    let dir = scratch("cli");
+    let dir = scratch_dir("resume", "cli");
     let file = dir.join("s.ron");
     std::fs::write(&file, SHEARED).unwrap();
     let file = file.to_str().unwrap();
@@ -149,7 +135,7 @@ fn a_stopped_run_resumed_from_the_cli_is_the_uninterrupted_run() {
     assert_eq!(summary(&path("first"))["partial"], true);
     let resumed = run(&["--resume", &log1, "--out", &path("second"), "--mcap", &log2]);
     assert!(resumed.status.success(), "{resumed:?}");
-    assert!(String::from_utf8_lossy(&resumed.stderr).contains("resumed at t = "));
+    assert!(stderr(&resumed).contains("resumed at t = "));
     let mut expected = summary(&path("whole"));
     assert_eq!(expected["partial"], false);
     assert_eq!(summary(&path("second")), expected);
@@ -161,7 +147,7 @@ fn a_stopped_run_resumed_from_the_cli_is_the_uninterrupted_run() {
 
 #[test]
 fn resuming_with_another_scenario_or_no_log_is_refused() {
-    let dir = scratch("refused");
+    let dir = scratch_dir("resume", "refused");
     let sc = scenario();
     let path = dir.join("a.mcap");
     log::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();

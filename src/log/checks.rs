@@ -12,7 +12,7 @@ use super::LogError;
 use super::encode::StateFrame;
 use super::writer::SUMMARY_CHECKS;
 use crate::audit;
-use crate::md::{Counters, Setup};
+use crate::md::Setup;
 use crate::run::{self, Measurement, Phased, RADIUS};
 use crate::scenario::Scenario;
 
@@ -86,18 +86,7 @@ pub(super) fn check_summary(
         return Ok(None);
     };
     let count = bins.len();
-    let m = Measurement {
-        seed: sc.seed,
-        start: bins.first().map_or(0.0, |b| b.bin.t0),
-        end: bins.last().map_or(0.0, |b| b.bin.t1),
-        bins,
-        counters: Counters::default(),
-        partial: false,
-        wall_seconds: 0.0,
-        state_bytes: 0,
-        dsmc: None,
-        warnings: Vec::new(),
-    };
+    let m = Measurement::of_bins(sc.seed, bins, 0.0);
     let summary = run::summarize(sc, &run::setup(sc), &[m]).summary;
     for key in SUMMARY_CHECKS {
         let again = summary.get(key).map(|v| v.to_string()).unwrap_or_default();

@@ -10,7 +10,6 @@ use super::replay::records;
 use super::resume::exact_bin;
 use super::writer::partial_name;
 use super::{LogError, encode};
-use crate::md::Counters;
 use crate::run::{self, Measurement, Outcome};
 use crate::scenario::Scenario;
 
@@ -141,17 +140,6 @@ pub fn observables(path: &Path, window: Window) -> Result<(Outcome, usize), LogE
         }
     }
     let count = bins.len();
-    let m = Measurement {
-        seed: sc.seed,
-        start: bins.first().map_or(window.from, |b| b.bin.t0),
-        end: bins.last().map_or(window.from, |b| b.bin.t1),
-        bins,
-        counters: Counters::default(),
-        partial: false,
-        wall_seconds: 0.0,
-        state_bytes: 0,
-        dsmc: None,
-        warnings: Vec::new(),
-    };
+    let m = Measurement::of_bins(sc.seed, bins, window.from);
     Ok((run::summarize(&sc, &run::setup(&sc), &[m]), count))
 }

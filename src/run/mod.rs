@@ -295,6 +295,25 @@ pub struct Measurement {
     pub warnings: Vec<String>,
 }
 
+impl Measurement {
+    /// The measurement a log's recorded `bins` amount to, for re-reducing them (no counts, no
+    /// timings); an empty window starts and ends at `empty_at`.
+    pub fn of_bins(seed: u64, bins: Vec<Phased>, empty_at: f64) -> Self {
+        Measurement {
+            seed,
+            start: bins.first().map_or(empty_at, |b| b.bin.t0),
+            end: bins.last().map_or(empty_at, |b| b.bin.t1),
+            bins,
+            counters: Counters::default(),
+            partial: false,
+            wall_seconds: 0.0,
+            state_bytes: 0,
+            dsmc: None,
+            warnings: Vec::new(),
+        }
+    }
+}
+
 /// Check that `dir` can take the result files before any work is done.
 pub fn prepare_output(dir: &Path) -> Result<(), RunError> {
     let fail = |reason| RunError::Output {

@@ -1,7 +1,12 @@
-//! Helpers shared by the command-line tests.
+//! Helpers shared by the test crates.
+
+// Each test crate uses its own subset of these.
+#![allow(dead_code)]
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
+
+use shearbox::scenario::Scenario;
 
 /// Run the built `shearbox` binary from the crate root.
 pub fn shearbox(args: &[&str]) -> Output {
@@ -23,4 +28,18 @@ pub fn scratch(suite: &str, name: &str) -> PathBuf {
 /// Standard error as text.
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A scenario from RON text, validated.
+pub fn scenario(text: &str) -> Scenario {
+    let s = Scenario::from_ron_str(text, "test").expect("valid scenario");
+    s.validate().expect("valid scenario");
+    s
+}
+
+/// Like [`scratch`], created.
+pub fn scratch_dir(suite: &str, name: &str) -> PathBuf {
+    let dir = scratch(suite, name);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
 }
