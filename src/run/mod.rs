@@ -8,8 +8,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::time::Instant;
+use std::sync::atomic::{AtomicBool, AtomicU64};
 
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -26,8 +25,10 @@ use crate::report;
 use crate::scenario::{Method, Scenario};
 use crate::trajectory::{Drag, Flow};
 
+mod meter;
 mod summary;
 mod system;
+use meter::Meter;
 pub use summary::{Outcome, summarize};
 pub use system::{System, dsmc_params, summarize_any};
 
@@ -396,54 +397,26 @@ pub fn measure_resumed(
     mut recorder: Option<&mut dyn Recorder>,
     from: Resumed,
 ) -> Result<Measurement, RunError> {
-    let started = Instant::now();
     let Resumed {
         start: t_start,
         bin_start,
         mut bins,
     } = from;
-    let interval = sc.effective_sample_interval();
-    let (warm_end, end) = (t_start + sc.warmup, t_start + sc.warmup + sc.measure);
-    let bar = matches!(control.progress, Progress::Bar).then(|| progress_bar(end - t_start));
+    let mut meter = Meter::new(sc, control, t_start, sim.counters().collisions);
     let mut partial = false;
     let mut t = bin_start;
     let mut audited = 0u64;
-    let mut reported = sim.counters().collisions;
     if control.check {
         audit_all(sim)?;
     }
     if let Some(r) = recorder.as_deref_mut() {
         r.start(sim)?;
     }
-    while t < end && !partial {
-        // Bin edges fall on the warm-up end exactly, so no bin straddles it.
-        let edge = if t < warm_end {
-            (t + interval).min(warm_end)
-        } else {
-            (t + interval).min(end)
-        };
+    while t < meter.end && !partial {
+        let edge = meter.edge(t);
         let keep_going = |s: &Simulation| {
-            let done = s.counters().collisions;
-            match &control.progress {
-                Progress::Bar => {
-                    if let Some(b) = &bar {
-                        b.set_position(((s.now() - t_start) * 1000.0) as u64);
-                        let rate = done as f64 / started.elapsed().as_secs_f64();
-                        b.set_message(format!(
-                            "t = {:.2} of {:.2}, {rate:.3e} collisions/s",
-                            s.now() - t_start,
-                            end - t_start
-                        ));
-                    }
-                }
-                Progress::Shared(counter) => {
-                    counter.fetch_add(done - reported, Ordering::Relaxed);
-                    reported = done;
-                }
-                Progress::Hidden => {}
-            }
-            let under_limit = sc.max_events.is_none_or(|m| s.counters().events < m);
-            under_limit && !control.stop.load(Ordering::Relaxed)
+            let c = s.counters();
+            meter.keep_going(s.now(), c.collisions, c.events)
         };
         let completed = match recorder.as_deref_mut() {
             Some(r) => run_stepwise(sim, edge, control.check, &mut audited, r, keep_going)?,
@@ -453,7 +426,7 @@ pub fn measure_resumed(
             None => sim.run_until(edge, keep_going),
         };
         partial = !completed;
-        let warmup = t < warm_end;
+        let warmup = t < meter.warm_end;
         // A stopped run leaves its system unclosed so that it can be resumed bit for bit.
         let bin = if completed {
             sim.close_bin()
@@ -472,12 +445,8 @@ pub fn measure_resumed(
     if control.check {
         audit_all(sim)?;
     }
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
-    if let Progress::Shared(counter) = &control.progress {
-        counter.fetch_add(sim.counters().collisions - reported, Ordering::Relaxed);
-    }
+    let started = meter.started;
+    meter.finish(sim.counters().collisions);
     Ok(Measurement {
         seed: sc.seed,
         start: t_start,
@@ -490,18 +459,6 @@ pub fn measure_resumed(
         dsmc: None,
         warnings: Vec::new(),
     })
-}
-
-/// Progress in simulated time (thousandths of a time unit, so short runs still move the bar).
-fn progress_bar(total: f64) -> indicatif::ProgressBar {
-    let bar = indicatif::ProgressBar::new((total * 1000.0) as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {wide_bar} {msg}, ETA {eta}",
-        )
-        .expect("valid template"),
-    );
-    bar
 }
 
 /// Like [`Simulation::run_until`], one event at a time: each shown to `recorder`, and with

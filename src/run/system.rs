@@ -5,15 +5,12 @@
 //! audits); a DSMC run is driven here with the same bin edges, progress and stop rules, so both
 //! methods produce the same [`Measurement`] and reduce through the same [`super::summarize`].
 
-use std::sync::atomic::Ordering;
-use std::time::Instant;
-
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::{
-    Control, FinalState, Measurement, Outcome, Phased, Progress, RADIUS, RunError, build,
-    build_from, flow, measure, progress_bar, summarize,
+    Control, FinalState, Measurement, Meter, Outcome, Phased, RADIUS, RunError, build, build_from,
+    flow, measure, summarize,
 };
 use crate::Vec3;
 use crate::dsmc::{self, Dsmc, Params};
@@ -142,46 +139,17 @@ pub fn summarize_any(sc: &Scenario, runs: &[Measurement]) -> Outcome {
 
 /// The DSMC counterpart of [`super::measure_recorded`]: the same bin edges, progress and stops.
 fn measure_dsmc(sc: &Scenario, sim: &mut Dsmc, control: &Control) -> Measurement {
-    let started = Instant::now();
-    let interval = sc.effective_sample_interval();
-    let t_start = sim.now();
-    let (warm_end, end) = (t_start + sc.warmup, t_start + sc.warmup + sc.measure);
-    let bar = matches!(control.progress, Progress::Bar).then(|| progress_bar(end - t_start));
+    let mut meter = Meter::new(sc, control, sim.now(), 0);
     let mut bins = Vec::new();
     let mut partial = false;
-    let mut t = t_start;
-    let mut reported = 0;
-    let mut keep_going = |s: &Dsmc| {
-        let c = s.counters();
-        match &control.progress {
-            Progress::Bar => {
-                if let Some(b) = &bar {
-                    b.set_position(((s.now() - t_start) * 1000.0) as u64);
-                    let rate = c.candidates as f64 / started.elapsed().as_secs_f64();
-                    b.set_message(format!(
-                        "t = {:.2} of {:.2}, {rate:.3e} candidates/s",
-                        s.now() - t_start,
-                        end - t_start
-                    ));
-                }
-            }
-            Progress::Shared(counter) => {
-                counter.fetch_add(c.collisions - reported, Ordering::Relaxed);
-                reported = c.collisions;
-            }
-            Progress::Hidden => {}
-        }
-        let under_limit = sc.max_events.is_none_or(|m| c.candidates < m);
-        under_limit && !control.stop.load(Ordering::Relaxed)
-    };
+    let mut t = meter.t_start;
+    let (warm_end, end) = (meter.warm_end, meter.end);
     while t < end && !partial {
-        // Bin edges fall on the warm-up end exactly, so no bin straddles it.
-        let edge = if t < warm_end {
-            (t + interval).min(warm_end)
-        } else {
-            (t + interval).min(end)
-        };
-        partial = !sim.run_until(edge, &mut keep_going);
+        let edge = meter.edge(t);
+        partial = !sim.run_until(edge, |s| {
+            let c = s.counters();
+            meter.keep_going(s.now(), c.collisions, c.candidates)
+        });
         let warmup = t < warm_end;
         let bin = sim.close_bin();
         if bin.duration() > 0.0 {
@@ -189,12 +157,11 @@ fn measure_dsmc(sc: &Scenario, sim: &mut Dsmc, control: &Control) -> Measurement
         }
         t = sim.now();
         // Bins shorter than the polling period are polled at their end.
-        partial |= t < end && !keep_going(sim);
+        let c = sim.counters();
+        partial |= t < end && !meter.keep_going(t, c.collisions, c.candidates);
     }
-    keep_going(sim);
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
+    let (t_start, started) = (meter.t_start, meter.started);
+    meter.finish(sim.counters().collisions);
     let c = sim.counters();
     let mut warnings = Vec::new();
     if c.long_steps > 0 {
