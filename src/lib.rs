@@ -2,7 +2,8 @@
 //! (Tsao & Koch, J. Fluid Mech. 1995). Physics reference: `PHYSICS.md` of the project's shared docs.
 //!
 //! Architecture, after DynamO's split of an event-driven engine:
-//! - free flight and its exact integrals: [`trajectory`], [`observe`];
+//! - free flight and its exact integrals: [`trajectory`], [`observe`]; velocity distributions:
+//!   [`marginal`];
 //! - interactions: [`screen`] (which pairs may touch), [`predict`] (when two spheres touch, via
 //!   [`root`]) and [`collision`] (what happens then);
 //! - globals: [`boundary`] (sliding-brick images) and [`cells`] (neighbourhoods and transits);
@@ -13,7 +14,8 @@
 //!   results), [`stats`] (error bars), [`audit`] (independent overlap checks with parry),
 //!   [`log`] (MCAP trajectory logs and their verified replay);
 //! - beside it: [`theory`] (the paper's moment theory, printed and re-derived, to plot against),
-//!   [`sweep`] (many runs from one base scenario), [`plot`] and [`figures`] (the paper's figures).
+//!   [`sweep`] (many runs from one base scenario), [`ignition`] (first passages between the
+//!   states and the critical points), [`plot`] and [`figures`] (the paper's figures).
 
 pub mod audit;
 pub mod boundary;
@@ -21,8 +23,10 @@ pub mod cells;
 pub mod collision;
 pub mod dsmc;
 pub mod figures;
+pub mod ignition;
 pub mod init;
 pub mod log;
+pub mod marginal;
 pub mod md;
 pub mod observe;
 pub mod plot;

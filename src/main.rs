@@ -151,8 +151,26 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Locate the critical points of figure 9 by first-passage ensembles (ignition from rest,
+    /// quenching from a large variance) over seeds and particle numbers, and draw the figure.
+    Critical {
+        /// Protocol file (RON), e.g. scenarios/fig9.ron.
+        protocol: PathBuf,
+        /// Output folder (runs.csv, ensembles.csv, critical.csv, critical.json).
+        #[arg(long, default_value = "out/critical")]
+        out: PathBuf,
+        /// Folder for the figure (default: the output folder).
+        #[arg(long)]
+        figures: Option<PathBuf>,
+        /// Worker threads (default: every core).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Draw a sweep's figure (PNG and SVG; figures 1-2 unless the sweep names another) from its
-    /// output folder.
+    /// output folder, or figure 9 from a `critical` output folder.
     Plot {
         /// A sweep's output folder (holding sweep.csv).
         dir: PathBuf,
@@ -529,9 +547,62 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             }
             Ok(())
         }
+        Command::Critical {
+            protocol,
+            out,
+            figures,
+            threads,
+            quiet,
+        } => {
+            let spec = shearbox::ignition::spec::Spec::load(&protocol).map_err(user_error)?;
+            if threads == Some(0) {
+                return Err(user_error("--threads must be at least 1"));
+            }
+            let control = shearbox::ignition::protocol::Control {
+                threads,
+                progress: !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()),
+                ..Default::default()
+            };
+            let flag = control.stop.clone();
+            let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+            let (found, mut files) = shearbox::ignition::protocol::run(&spec, &out, &control)
+                .map_err(|e| match &e {
+                    shearbox::ignition::protocol::ProtocolError::Run(r) if !r.is_user_error() => {
+                        Failure {
+                            message: e.to_string(),
+                            code: 1,
+                        }
+                    }
+                    _ => user_error(e),
+                })?;
+            let dir = figures.unwrap_or_else(|| out.clone());
+            run::prepare_output(&dir)?;
+            files.extend(figures::critical::draw(&out, &dir).map_err(user_error)?);
+            eprintln!(
+                "{} ensembles in {:.1} s; wrote {}",
+                found.ensembles.len(),
+                found.wall_seconds,
+                shown(&files)
+            );
+            if found.partial {
+                return Err(Failure {
+                    message: format!(
+                        "interrupted: the tables in {} hold the finished ensembles",
+                        out.display()
+                    ),
+                    code: 130,
+                });
+            }
+            Ok(())
+        }
         Command::Plot { dir, out } => {
             let target = out.unwrap_or_else(|| dir.clone());
             run::prepare_output(&target)?;
+            if dir.join("critical.json").exists() {
+                let files = figures::critical::draw(&dir, &target).map_err(user_error)?;
+                eprintln!("wrote {}", shown(&files));
+                return Ok(());
+            }
             // The sweep records its figure in sweep.json; older sweeps drew figures 1-2.
             let figure = std::fs::read_to_string(dir.join("sweep.json"))
                 .ok()

@@ -5,7 +5,8 @@
 //! ignited moment theory, with ignited and quenched points split (a quenched point is drawn apart,
 //! never mixed into the ignited curve), and the theory lines: the re-derived closed forms, and the
 //! printed (3.22b) where it differs (`N2`). The DSMC figures of sections 4–5 are in [`quenched`]
-//! (figures 3–4) and [`states`] (figures 7–8).
+//! (figures 3–4), [`distributions`] (figures 5–6), [`states`] (figures 7–8) and [`critical`]
+//! (figure 9).
 
 use std::path::{Path, PathBuf};
 
@@ -16,6 +17,8 @@ use crate::plot::{self, Curve, Marks, Panel, PlotError};
 use crate::report::write_atomic;
 use crate::theory::{Coefficients, ignited};
 
+pub mod critical;
+pub mod distributions;
 pub mod quenched;
 pub mod states;
 
@@ -28,6 +31,8 @@ pub enum Figure {
     QuenchedPhi,
     /// Figure 4: quenched stresses against St ([`quenched::against_stokes`]).
     QuenchedStokes,
+    /// Figures 5–6: the quenched state's marginal distributions ([`distributions::draw`]).
+    Distributions,
     /// Figure 7: T against phi from rest and from a large variance ([`states::against_phi`]).
     TemperaturePhi,
     /// Figure 8: T against St along a ramp up and down ([`states::against_stokes`]).
@@ -41,6 +46,7 @@ impl Figure {
             Figure::Rheology => rheology(sweep_dir, out),
             Figure::QuenchedPhi => quenched::against_phi(sweep_dir, out),
             Figure::QuenchedStokes => quenched::against_stokes(sweep_dir, out),
+            Figure::Distributions => distributions::draw(sweep_dir, out),
             Figure::TemperaturePhi => states::against_phi(sweep_dir, out),
             Figure::TemperatureStokes => states::against_stokes(sweep_dir, out),
         }

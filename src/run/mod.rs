@@ -19,6 +19,7 @@ use crate::audit;
 use crate::boundary::SlidingBrick;
 use crate::cells::Grid;
 use crate::init::{self, InitError};
+use crate::marginal::Marginals;
 use crate::md::{Counters, Record, Setup, Simulation};
 use crate::observe::Bin;
 use crate::report;
@@ -30,7 +31,7 @@ mod summary;
 mod system;
 use meter::Meter;
 pub use summary::{Outcome, summarize};
-pub use system::{System, dsmc_params, summarize_any};
+pub use system::{System, dsmc_params, fresh_dsmc, summarize_any};
 
 /// Particle radius: the unit of length.
 pub const RADIUS: f64 = 1.0;
@@ -149,6 +150,10 @@ pub struct Control {
     pub progress: Progress,
     /// Set from outside (Ctrl-C) to stop after the current event.
     pub stop: Arc<AtomicBool>,
+    /// DSMC only: end the run (complete, not partial) at the first bin end whose temperature is
+    /// above [`crate::ignition::scenario_threshold`], recording the time in
+    /// [`Measurement::ignited_at`]; for quenched-state measurements, which an ignition ends.
+    pub stop_on_ignition: bool,
 }
 
 /// The imposed flow and drag law of a scenario.
@@ -294,6 +299,12 @@ pub struct Measurement {
     /// What the user should be told about this run.
     #[serde(default)]
     pub warnings: Vec<String>,
+    /// Marginal velocity distributions over the measurement (DSMC; None for MD).
+    #[serde(default)]
+    pub marginals: Option<Marginals>,
+    /// When a run under [`Control::stop_on_ignition`] ignited and was ended.
+    #[serde(default)]
+    pub ignited_at: Option<f64>,
 }
 
 impl Measurement {
@@ -311,6 +322,8 @@ impl Measurement {
             state_bytes: 0,
             dsmc: None,
             warnings: Vec::new(),
+            marginals: None,
+            ignited_at: None,
         }
     }
 }
@@ -327,7 +340,8 @@ pub fn prepare_output(dir: &Path) -> Result<(), RunError> {
     std::fs::remove_file(&probe).map_err(fail)
 }
 
-/// Write an outcome's files into `dir` (each atomically).
+/// Write an outcome's files into `dir` (each atomically): `summary.json`, `timeseries.csv` and,
+/// where velocities were sampled, `distribution.csv`.
 pub fn write_outcome(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, RunError> {
     let fail = |reason| RunError::Output {
         path: dir.display().to_string(),
@@ -338,7 +352,13 @@ pub fn write_outcome(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, RunError
     let text = serde_json::to_string_pretty(&out.summary).expect("summary is plain JSON");
     report::write_atomic(&summary, text.as_bytes()).map_err(fail)?;
     report::write_atomic(&series, out.timeseries.as_bytes()).map_err(fail)?;
-    Ok(vec![summary, series])
+    let mut files = vec![summary, series];
+    if let Some(csv) = &out.distribution {
+        let path = dir.join("distribution.csv");
+        report::write_atomic(&path, csv.as_bytes()).map_err(fail)?;
+        files.push(path);
+    }
+    Ok(files)
 }
 
 /// Run a scenario of either method from its initial state to completion (or until
@@ -458,6 +478,8 @@ pub fn measure_resumed(
         state_bytes: sim.state_bytes(),
         dsmc: None,
         warnings: Vec::new(),
+        marginals: None,
+        ignited_at: None,
     })
 }
 

@@ -9,6 +9,7 @@ use serde_json::json;
 
 use super::Measurement;
 use crate::dsmc;
+use crate::marginal::Marginals;
 use crate::md::{Counters, Setup};
 use crate::observe::Bin;
 use crate::report::{self, Moments, TIMESERIES_HEADER, estimate, matrix};
@@ -23,6 +24,8 @@ pub struct Outcome {
     pub summary: serde_json::Value,
     /// `timeseries.csv` content.
     pub timeseries: String,
+    /// `distribution.csv` content, where velocities were sampled.
+    pub distribution: Option<String>,
 }
 
 fn finite_or_null(x: f64) -> serde_json::Value {
@@ -175,8 +178,30 @@ fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurem
             &flow,
         ));
     }
+    // A run ended by its ignition measured the quenched state and then the jump; its velocity
+    // samples are left out, so the distribution is that of runs which stayed quenched.
+    let mut marginals: Option<Marginals> = None;
+    let stayed = runs.iter().filter(|r| r.ignited_at.is_none());
+    for m in stayed.filter_map(|r| r.marginals.as_ref()) {
+        match &mut marginals {
+            None => marginals = Some(m.clone()),
+            // Replicas of one scenario share its bins.
+            Some(all) => all.merge(m).expect("replicas of one scenario share bins"),
+        }
+    }
+    if let Some(m) = &marginals {
+        summary["distribution"] = m.tails();
+        summary["distribution"]["runs"] =
+            json!(runs.iter().filter(|r| r.ignited_at.is_none()).count());
+    }
+    let ignited: Vec<f64> = runs.iter().filter_map(|r| r.ignited_at).collect();
+    if !ignited.is_empty() {
+        summary["ignited_at"] = json!(ignited);
+        summary["state"] = json!("ignited");
+    }
     Outcome {
         summary,
         timeseries,
+        distribution: marginals.map(|m| m.csv()),
     }
 }

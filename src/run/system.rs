@@ -14,7 +14,9 @@ use super::{
 };
 use crate::Vec3;
 use crate::dsmc::{self, Dsmc, Params};
+use crate::ignition::scenario_threshold;
 use crate::init;
+use crate::marginal::Marginals;
 use crate::md::{Counters, Simulation};
 use crate::scenario::{Method, Scenario};
 
@@ -49,9 +51,8 @@ impl System {
         match sc.method {
             Method::MD => Ok(System::Md(Box::new(build(sc)?))),
             Method::DSMC => {
-                let mut rng = Xoshiro256PlusPlus::seed_from_u64(sc.seed);
-                let c = init::velocities(sc.particles, sc.initial_temperature, &mut rng);
-                dsmc_system(sc, c, 0.0)
+                let (sim, warnings) = fresh_dsmc(sc)?;
+                Ok(System::Dsmc(Box::new(sim), warnings))
             }
         }
     }
@@ -120,6 +121,14 @@ impl System {
     }
 }
 
+/// The initial DSMC system of a scenario (of either method: only its DSMC parameters are used),
+/// with the warnings its time step raised.
+pub fn fresh_dsmc(sc: &Scenario) -> Result<(Dsmc, Vec<String>), RunError> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(sc.seed);
+    let c = init::velocities(sc.particles, sc.initial_temperature, &mut rng);
+    Ok(Dsmc::new(dsmc_params(sc), c, 0.0, sc.seed)?)
+}
+
 fn dsmc_system(sc: &Scenario, c: Vec<Vec3>, t: f64) -> Result<System, RunError> {
     // A continued run (a ramp's next point, t > 0) must not replay the random stream its
     // predecessor began with: the start time's bits are mixed into the seed (a fresh run, t = 0,
@@ -141,10 +150,13 @@ pub fn summarize_any(sc: &Scenario, runs: &[Measurement]) -> Outcome {
 fn measure_dsmc(sc: &Scenario, sim: &mut Dsmc, control: &Control) -> Measurement {
     let mut meter = Meter::new(sc, control, sim.now(), 0);
     let mut bins = Vec::new();
+    let mut marginals = marginal_bins(sc);
+    let ignition = scenario_threshold(sc).filter(|_| control.stop_on_ignition);
+    let mut ignited_at = None;
     let mut partial = false;
     let mut t = meter.t_start;
     let (warm_end, end) = (meter.warm_end, meter.end);
-    while t < end && !partial {
+    while t < end && !partial && ignited_at.is_none() {
         let edge = meter.edge(t);
         partial = !sim.run_until(edge, |s| {
             let c = s.counters();
@@ -154,8 +166,14 @@ fn measure_dsmc(sc: &Scenario, sim: &mut Dsmc, control: &Control) -> Measurement
         let bin = sim.close_bin();
         if bin.duration() > 0.0 {
             bins.push(Phased { warmup, bin });
+            if !warmup {
+                marginals.add(&sim.velocities());
+            }
         }
         t = sim.now();
+        if ignition.is_some_and(|level| sim.temperature() > level) {
+            ignited_at = Some(t);
+        }
         // Bins shorter than the polling period are polled at their end.
         let c = sim.counters();
         partial |= t < end && !meter.keep_going(t, c.collisions, c.candidates);
@@ -191,5 +209,22 @@ fn measure_dsmc(sc: &Scenario, sim: &mut Dsmc, control: &Control) -> Measurement
         state_bytes: sim.state_bytes(),
         dsmc: Some(c),
         warnings,
+        marginals: Some(marginals),
+        ignited_at,
     }
+}
+
+/// Linear bins of a twentieth of the velocity scale, 400 on each side: the scale is
+/// `gamma a max(St, 1)` under shear and drag (a quenched state's `C_x` reaches `O(St gamma a)`,
+/// the paper's section 4), `gamma a` under shear alone, and otherwise the initial thermal speed
+/// (or `a` per unit time if that is zero too).
+fn marginal_bins(sc: &Scenario) -> Marginals {
+    let shear = sc.shear_rate.abs() * RADIUS;
+    let scale = match (shear > 0.0, sc.stokes()) {
+        (true, Some(st)) => shear * st.max(1.0),
+        (true, None) => shear,
+        (false, _) if sc.initial_temperature > 0.0 => sc.initial_temperature.sqrt(),
+        _ => RADIUS,
+    };
+    Marginals::new(scale / 20.0, 400)
 }

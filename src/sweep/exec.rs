@@ -159,6 +159,7 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
             check: control.check,
             progress: Progress::Shared(done.clone()),
             stop: control.stop.clone(),
+            stop_on_ignition: sweep.stop_on_ignition,
         };
         let result = (|| {
             let mut system = match &from {

@@ -17,6 +17,7 @@
 //!     replicas: 1,     // independent runs per point (seeds seed, seed+1, ...), reduced together
 //!     figure: Some(Rheology), // which figure to draw (see figures::Figure); default: figures
 //!                             // 1-2 when the Stokes number varies
+//!     stop_on_ignition: false, // DSMC: end a run when it ignites (quenched-state figures)
 //! )
 //! ```
 
@@ -27,7 +28,7 @@ use ron::value::RawValue;
 use serde::Deserialize;
 
 use crate::figures::Figure;
-use crate::scenario::{Scenario, ScenarioError};
+use crate::scenario::{Method, Scenario, ScenarioError};
 use crate::theory::{Coefficients, ignited};
 
 pub mod exec;
@@ -75,6 +76,8 @@ struct SweepFile<'a> {
     replicas: usize,
     #[serde(default)]
     figure: Option<Figure>,
+    #[serde(default)]
+    stop_on_ignition: bool,
 }
 
 fn one() -> usize {
@@ -105,6 +108,8 @@ pub struct Sweep {
     pub replicas: usize,
     /// The figure the sweep draws; `None`: figures 1–2 when the Stokes number varies.
     pub figure: Option<Figure>,
+    /// End each DSMC run when it ignites (see [`crate::run::Control::stop_on_ignition`]).
+    pub stop_on_ignition: bool,
     /// The sweep file's text, echoed into the results.
     pub text: String,
 }
@@ -171,6 +176,14 @@ pub enum SweepError {
         changes: String,
         /// What is wrong.
         source: Box<ScenarioError>,
+    },
+    /// `stop_on_ignition` for points it cannot apply to.
+    #[error(
+        "{path}: `stop_on_ignition: true` needs every point to be method: DSMC with shear and drag (ignition is judged against the theory's states); drop it or change the points"
+    )]
+    StopOnIgnition {
+        /// File.
+        path: String,
     },
     /// A ramp varies a field that a continuation cannot change.
     #[error(
@@ -244,6 +257,15 @@ impl Sweep {
                 scenario,
             });
         }
+        if file.stop_on_ignition
+            && points
+                .iter()
+                .any(|p| p.scenario.method != Method::DSMC || p.scenario.stokes().is_none())
+        {
+            return Err(SweepError::StopOnIgnition {
+                path: origin.to_owned(),
+            });
+        }
         if file.mode == Mode::Ramp {
             for field in ["particles", "volume_fraction", "shear_rate", "method"] {
                 if varied.iter().any(|v| v == field) {
@@ -260,6 +282,7 @@ impl Sweep {
             mode: file.mode,
             replicas: file.replicas,
             figure: file.figure,
+            stop_on_ignition: file.stop_on_ignition,
             text: text.to_owned(),
         })
     }
@@ -273,7 +296,7 @@ pub fn theory_state(sc: &Scenario) -> Option<ignited::IgnitedState> {
 
 /// The file text with everything but the base scenario blanked (newlines kept), so the scenario
 /// reader's line and column numbers point into the sweep file.
-fn masked_base(text: &str, base: &str) -> String {
+pub(crate) fn masked_base(text: &str, base: &str) -> String {
     let start = (base.as_ptr() as usize).wrapping_sub(text.as_ptr() as usize);
     if start > text.len() || start + base.len() > text.len() {
         return base.to_owned();

@@ -1,0 +1,286 @@
+//! Figure 9: the `St_c`–`phi_c` diagram. Critical points located by [`crate::ignition`]'s
+//! first-passage protocol, one series per particle number and observation time, beside the
+//! composite theory's two critical curves (5.13)–(5.21) with both coefficient sets, and the
+//! paper's quoted simulation result `St_c^3 phi_c = 1.5`.
+//!
+//! Reads `critical.csv` and `ensembles.csv` of a `shearbox critical` output folder; writes
+//! `fig9.png`, `fig9.svg` and `fig9.md` (the critical points with their brackets, and every
+//! ensemble's passage-time quartiles).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use plotters::chart::SeriesLabelPosition;
+use plotters::style::RGBColor;
+
+use super::{FigureError, PRINTED, write_table};
+use crate::plot::{self, Curve, Marks, Panel};
+use crate::theory::{Coefficients, composite};
+
+/// The paper's simulated upper critical point, `St_c^3 phi_c ≈ 1.5` (its section 5).
+pub const PAPER_ST3_PHI: f64 = 1.5;
+
+const THEORY: RGBColor = RGBColor(0, 0, 0);
+const SERIES: [RGBColor; 6] = [
+    RGBColor(0, 90, 181),
+    RGBColor(220, 50, 32),
+    RGBColor(26, 133, 42),
+    RGBColor(148, 80, 160),
+    RGBColor(230, 140, 0),
+    RGBColor(0, 160, 160),
+];
+
+/// A CSV file read as rows of named text fields.
+struct Csv {
+    path: String,
+    header: Vec<String>,
+    rows: Vec<Vec<String>>,
+}
+
+impl Csv {
+    fn read(path: &Path) -> Result<Self, FigureError> {
+        let shown = path.display().to_string();
+        let unreadable = |reason: String| FigureError::Unreadable {
+            path: shown.clone(),
+            reason,
+        };
+        let mut r = csv::Reader::from_path(path).map_err(|e| unreadable(e.to_string()))?;
+        let header = r
+            .headers()
+            .map_err(|e| unreadable(e.to_string()))?
+            .iter()
+            .map(str::to_owned)
+            .collect();
+        let rows = r
+            .records()
+            .map(|rec| rec.map(|r| r.iter().map(str::to_owned).collect()))
+            .collect::<Result<_, _>>()
+            .map_err(|e| unreadable(e.to_string()))?;
+        Ok(Csv {
+            path: shown,
+            header,
+            rows,
+        })
+    }
+
+    fn get<'a>(&self, row: &'a [String], name: &str) -> Result<&'a str, FigureError> {
+        let k =
+            self.header
+                .iter()
+                .position(|h| h == name)
+                .ok_or_else(|| FigureError::Malformed {
+                    path: self.path.clone(),
+                    problem: format!("no column `{name}`; is this a `shearbox critical` folder?"),
+                })?;
+        Ok(row.get(k).map_or("", String::as_str))
+    }
+
+    /// A number, or `None` where empty.
+    fn num(&self, row: &[String], name: &str) -> Result<Option<f64>, FigureError> {
+        let text = self.get(row, name)?;
+        if text.is_empty() {
+            return Ok(None);
+        }
+        text.parse().map(Some).map_err(|_| FigureError::Malformed {
+            path: self.path.clone(),
+            problem: format!("`{name}` = {text:?} is not a number"),
+        })
+    }
+}
+
+/// One located critical point.
+struct Point {
+    case: String,
+    particles: String,
+    observation_time: String,
+    st: f64,
+    phi: f64,
+    bracket: (f64, f64),
+}
+
+/// Draw figure 9 from the `shearbox critical` output in `dir` into `out`.
+pub fn draw(dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
+    let critical = Csv::read(&dir.join("critical.csv"))?;
+    let ensembles = Csv::read(&dir.join("ensembles.csv"))?;
+    let mut points = Vec::new();
+    let mut unbracketed = Vec::new();
+    for row in &critical.rows {
+        let case = critical.get(row, "case")?.to_owned();
+        let particles = critical.get(row, "particles")?.to_owned();
+        let observation_time = critical.get(row, "observation_time")?.to_owned();
+        match (
+            critical.num(row, "stokes")?,
+            critical.num(row, "volume_fraction")?,
+            critical.num(row, "below")?,
+            critical.num(row, "above")?,
+        ) {
+            (Some(st), Some(phi), Some(lo), Some(hi)) => points.push(Point {
+                case,
+                particles,
+                observation_time,
+                st,
+                phi,
+                bracket: (lo, hi),
+            }),
+            _ => unbracketed.push(format!(
+                "{case} at {} (N = {particles}, t_obs = {observation_time}): {}",
+                critical.get(row, "fixed")?,
+                critical.get(row, "note")?
+            )),
+        }
+    }
+    let (x0, x1) = points
+        .iter()
+        .map(|p| p.phi)
+        .fold((1e-4f64, 2e-2f64), |(a, b), v| {
+            (a.min(v / 1.5), b.max(v * 1.5))
+        });
+    let mut curves = Vec::new();
+    for (coeffs, dashed, what) in [
+        (Coefficients::Rederived, false, "re-derived"),
+        (Coefficients::Published, true, "as printed"),
+    ] {
+        let phis: Vec<f64> = (0..=120)
+            .map(|k| x0 * (x1 / x0).powf(k as f64 / 120.0))
+            .collect();
+        let found: Vec<(f64, composite::CriticalPoints)> = phis
+            .iter()
+            .filter_map(|&phi| Some((phi, composite::critical_points(phi, coeffs).ok()??)))
+            .collect();
+        let color = if dashed { PRINTED } else { THEORY };
+        curves.push(Curve {
+            label: format!("composite theory St_c2 and St_c1, {what}"),
+            points: found.iter().map(|(phi, c)| (*phi, c.upper.st)).collect(),
+            color,
+            dashed,
+        });
+        curves.push(Curve {
+            label: String::new(),
+            points: found.iter().map(|(phi, c)| (*phi, c.lower.st)).collect(),
+            color,
+            dashed,
+        });
+    }
+    curves.push(Curve {
+        label: format!("St^3 phi = {PAPER_ST3_PHI} (the paper's simulations)"),
+        points: [x0, x1]
+            .iter()
+            .map(|&phi| (phi, (PAPER_ST3_PHI / phi).cbrt()))
+            .collect(),
+        color: RGBColor(190, 120, 60),
+        dashed: true,
+    });
+    let mut series: Vec<(String, String, String)> = points
+        .iter()
+        .map(|p| {
+            (
+                p.case.clone(),
+                p.particles.clone(),
+                p.observation_time.clone(),
+            )
+        })
+        .collect();
+    series.dedup();
+    series.sort();
+    series.dedup();
+    let marks: Vec<Marks> = series
+        .iter()
+        .enumerate()
+        .map(|(k, (case, n, t))| Marks {
+            label: format!("DSMC {case}, N = {n}, t_obs = {t}"),
+            points: points
+                .iter()
+                .filter(|p| (&p.case, &p.particles, &p.observation_time) == (case, n, t))
+                .map(|p| (p.phi, p.st, 0.0))
+                .collect(),
+            color: SERIES[k % SERIES.len()],
+            filled: case == "ignition",
+        })
+        .collect();
+    let panel = Panel {
+        title: "Critical points: ignition from rest, quenching from a large variance".into(),
+        x_label: "volume fraction phi".into(),
+        y_label: "critical Stokes number St_c".into(),
+        x: (x0, x1),
+        y: (3.0, 40.0),
+        log_x: true,
+        log_y: true,
+        curves,
+        marks,
+        legend: SeriesLabelPosition::UpperRight,
+    };
+    let stem = out.join("fig9");
+    let mut files = plot::render(&[panel], &stem)?;
+    files.push(write_table(
+        &stem.with_extension("md"),
+        &table(&points, &unbracketed, &ensembles)?,
+    )?);
+    Ok(files)
+}
+
+fn table(points: &[Point], unbracketed: &[String], e: &Csv) -> Result<String, FigureError> {
+    let mut s = String::from(
+        "| case | N | t_obs | St_c | phi_c | bracket | St_c^3 phi_c | theory St_c (re-derived) |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for p in points {
+        let theory = composite::critical_points(p.phi, Coefficients::Rederived)
+            .ok()
+            .flatten()
+            .map_or("–".to_owned(), |c| {
+                let v = if p.case == "ignition" {
+                    c.upper.st
+                } else {
+                    c.lower.st
+                };
+                format!("{v:.3}")
+            });
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.4} | {:.4e} | {:.4}–{:.4} | {:.3} | {theory} |",
+            p.case,
+            p.particles,
+            p.observation_time,
+            p.st,
+            p.phi,
+            p.bracket.0,
+            p.bracket.1,
+            p.st.powi(3) * p.phi
+        );
+    }
+    for u in unbracketed {
+        let _ = writeln!(s, "\nNot bracketed: {u}.");
+    }
+    let by: Vec<&String> = e
+        .header
+        .iter()
+        .filter(|h| h.starts_with("crossed_by_"))
+        .collect();
+    s.push_str("\nPassage times of every ensemble (quartiles over seeds; empty: not reached by the longest observation time):\n\n| case | St | phi | N | seeds | crossed | first quartile | median | third quartile |");
+    for h in &by {
+        let _ = write!(s, " fraction by {} |", h.trim_start_matches("crossed_by_"));
+    }
+    s.push_str("\n|---|---|---|---|---|---|---|---|---|");
+    s.push_str(&"---|".repeat(by.len()));
+    s.push('\n');
+    for row in &e.rows {
+        for name in [
+            "case",
+            "stokes",
+            "volume_fraction",
+            "particles",
+            "seeds",
+            "crossed",
+            "first_quartile",
+            "median",
+            "third_quartile",
+        ] {
+            let v = e.get(row, name)?;
+            let _ = write!(s, "| {} ", if v.is_empty() { "–" } else { v });
+        }
+        for h in &by {
+            let _ = write!(s, "| {} ", e.get(row, h)?);
+        }
+        s.push_str("|\n");
+    }
+    Ok(s)
+}
