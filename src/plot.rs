@@ -30,7 +30,7 @@ pub struct Curve {
 /// Measured points with one-standard-error bars.
 #[derive(Debug, Clone)]
 pub struct Marks {
-    /// Legend text.
+    /// Legend text; empty for no legend entry.
     pub label: String,
     /// `(x, y, stderr of y)`.
     pub points: Vec<(f64, f64, f64)>,
@@ -252,10 +252,10 @@ where
         chart.draw_series(m.points.iter().map(|&(px, py, e)| {
             ErrorBar::new_vertical(px, py - e, py, py + e, color.stroke_width(2), 10)
         }))?;
-        chart
-            .draw_series(m.points.iter().map(|&(px, py, _)| shape((px, py))))?
-            .label(m.label.as_str())
-            .legend(move |(px, py)| {
+        let series = chart.draw_series(m.points.iter().map(|&(px, py, _)| shape((px, py))))?;
+        // Unlabelled marks, like unlabelled curves, get no legend entry.
+        if !m.label.is_empty() {
+            series.label(m.label.as_str()).legend(move |(px, py)| {
                 let style = if filled {
                     color.filled()
                 } else {
@@ -263,6 +263,7 @@ where
                 };
                 Circle::new((px + 12, py), 5, style)
             });
+        }
     }
     chart
         .configure_series_labels()

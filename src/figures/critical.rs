@@ -170,35 +170,51 @@ pub fn draw(dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
         color: RGBColor(190, 120, 60),
         dashed: true,
     });
-    let mut series: Vec<(String, String, String)> = points
+    // Panel (a) shows the shortest and the longest observation time (hollow and filled) for each
+    // particle number; panel (b) how St_c^3 phi_c moves with the observation time.
+    let num = |v: &str| v.parse::<f64>().unwrap_or(f64::NAN);
+    let mut sizes: Vec<f64> = points.iter().map(|p| num(&p.particles)).collect();
+    sizes.sort_by(f64::total_cmp);
+    sizes.dedup();
+    let times: Vec<f64> = points.iter().map(|p| num(&p.observation_time)).collect();
+    let (t_short, t_long) = times
         .iter()
-        .map(|p| {
-            (
-                p.case.clone(),
-                p.particles.clone(),
-                p.observation_time.clone(),
-            )
-        })
-        .collect();
-    series.dedup();
-    series.sort();
-    series.dedup();
-    let marks: Vec<Marks> = series
-        .iter()
-        .enumerate()
-        .map(|(k, (case, n, t))| Marks {
-            label: format!("DSMC {case}, N = {n}, t_obs = {t}"),
-            points: points
-                .iter()
-                .filter(|p| (&p.case, &p.particles, &p.observation_time) == (case, n, t))
-                .map(|p| (p.phi, p.st, 0.0))
-                .collect(),
-            color: SERIES[k % SERIES.len()],
-            filled: case == "ignition",
-        })
-        .collect();
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &t| (a.min(t), b.max(t)));
+    let color_of = |case: &str, n: f64| {
+        if case == "ignition" {
+            let k = sizes.iter().position(|&s| s == n).unwrap_or(0);
+            SERIES[k % SERIES.len()]
+        } else {
+            THEORY
+        }
+    };
+    let mut marks = Vec::new();
+    for case in ["ignition", "quenching"] {
+        for &n in &sizes {
+            for (t, filled) in [(t_long, true), (t_short, false)] {
+                let pts: Vec<(f64, f64, f64)> = points
+                    .iter()
+                    .filter(|p| p.case == case && num(&p.particles) == n)
+                    .filter(|p| num(&p.observation_time) == t)
+                    .map(|p| (p.phi, p.st, 0.0))
+                    .collect();
+                if !pts.is_empty() {
+                    marks.push(Marks {
+                        label: if filled {
+                            format!("DSMC {case}, N = {n}")
+                        } else {
+                            String::new()
+                        },
+                        points: pts,
+                        color: color_of(case, n),
+                        filled,
+                    });
+                }
+            }
+        }
+    }
     let panel = Panel {
-        title: "Critical points: ignition from rest, quenching from a large variance".into(),
+        title: format!("(a) Critical points; DSMC filled: t_obs = {t_long}, hollow: {t_short}"),
         x_label: "volume fraction phi".into(),
         y_label: "critical Stokes number St_c".into(),
         x: (x0, x1),
@@ -209,8 +225,73 @@ pub fn draw(dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
         marks,
         legend: SeriesLabelPosition::UpperRight,
     };
+    let mut by_time: Vec<Curve> = Vec::new();
+    let mut stokes: Vec<f64> = points
+        .iter()
+        .filter(|p| p.case == "ignition")
+        .map(|p| p.st)
+        .collect();
+    stokes.sort_by(f64::total_cmp);
+    stokes.dedup();
+    let fixed = stokes
+        .iter()
+        .copied()
+        .find(|&s| s == 10.0)
+        .or(stokes.first().copied());
+    for &n in &sizes {
+        let mut pts: Vec<(f64, f64)> = points
+            .iter()
+            .filter(|p| p.case == "ignition" && Some(p.st) == fixed && num(&p.particles) == n)
+            .map(|p| (num(&p.observation_time), p.st.powi(3) * p.phi))
+            .collect();
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        if !pts.is_empty() {
+            by_time.push(Curve {
+                label: format!("DSMC, N = {n}"),
+                points: pts,
+                color: color_of("ignition", n),
+                dashed: false,
+            });
+        }
+    }
+    for (coeffs, dashed, what) in [
+        (Coefficients::Rederived, false, "re-derived"),
+        (Coefficients::Published, true, "as printed"),
+    ] {
+        let v = composite::st_c2_cubed_phi_asymptote(coeffs);
+        by_time.push(Curve {
+            label: format!("composite theory (5.21), {what}: {v:.3}"),
+            points: vec![(t_short / 2.0, v), (t_long * 2.0, v)],
+            color: if dashed { PRINTED } else { THEORY },
+            dashed,
+        });
+    }
+    by_time.push(Curve {
+        label: format!("the paper's simulations: {PAPER_ST3_PHI}"),
+        points: vec![
+            (t_short / 2.0, PAPER_ST3_PHI),
+            (t_long * 2.0, PAPER_ST3_PHI),
+        ],
+        color: RGBColor(190, 120, 60),
+        dashed: true,
+    });
+    let trend = Panel {
+        title: format!(
+            "(b) St_c^3 phi_c at St = {} against the observation time",
+            fixed.unwrap_or(f64::NAN)
+        ),
+        x_label: "observation time t_obs gamma".into(),
+        y_label: "St_c^3 phi_c".into(),
+        x: (t_short / 2.0, t_long * 2.0),
+        y: (0.2, 10.0),
+        log_x: true,
+        log_y: true,
+        curves: by_time,
+        marks: Vec::new(),
+        legend: SeriesLabelPosition::UpperRight,
+    };
     let stem = out.join("fig9");
-    let mut files = plot::render(&[panel], &stem)?;
+    let mut files = plot::render(&[panel, trend], &stem)?;
     files.push(write_table(
         &stem.with_extension("md"),
         &table(&points, &unbracketed, &ensembles)?,

@@ -15,7 +15,7 @@ use plotters::style::RGBColor;
 
 use super::{FigureError, Table, write_table};
 use crate::marginal::Marginals;
-use crate::plot::{self, Curve, Panel};
+use crate::plot::{self, Curve, Marks, Panel};
 
 /// Fit ranges `(axis, lo, hi, what)` in units of `gamma a`: just below the shear velocity, where
 /// the paper's exponents were read, and deep below it, where a particle's velocity decays
@@ -37,11 +37,21 @@ const COLORS: [RGBColor; 4] = [
     RGBColor(148, 80, 160),
 ];
 
-/// One point's histograms, read back from its `distribution.csv`.
+/// One point's histograms, read back from its `distribution.csv`, and its replicas' own.
 struct Read {
     phi: f64,
-    state: String,
     m: Marginals,
+    /// Each replica that stayed quenched.
+    replicas: Vec<Marginals>,
+    /// Replicas run.
+    runs: usize,
+}
+
+/// A fit with its jackknife standard error over replicas.
+struct Fitted {
+    exponent: f64,
+    stderr: Option<f64>,
+    bins: usize,
 }
 
 impl Read {
@@ -74,9 +84,43 @@ impl Read {
     }
 }
 
-fn read_point(path: &Path, phi: f64, state: String) -> Result<Read, FigureError> {
+impl Read {
+    /// The power law over `[lo, hi]` of `axis` on all replicas, with the jackknife error over
+    /// the replicas (each left out in turn: samples within a run are correlated, runs are not).
+    fn fit(&self, axis: usize, lo: f64, hi: f64) -> Option<Fitted> {
+        let all = self.m.power_law(axis, lo, hi)?;
+        let n = self.replicas.len();
+        let stderr = (n >= 2)
+            .then(|| {
+                let partial: Option<Vec<f64>> = (0..n)
+                    .map(|k| {
+                        let mut rest = Marginals::new(self.m.width, self.m.half);
+                        for (j, r) in self.replicas.iter().enumerate() {
+                            if j != k {
+                                rest.merge(r).ok()?;
+                            }
+                        }
+                        rest.power_law(axis, lo, hi).map(|f| f.exponent)
+                    })
+                    .collect();
+                let partial = partial?;
+                let mean = partial.iter().sum::<f64>() / n as f64;
+                let var = partial.iter().map(|p| (p - mean).powi(2)).sum::<f64>();
+                Some((var * (n - 1) as f64 / n as f64).sqrt())
+            })
+            .flatten();
+        Some(Fitted {
+            exponent: all.exponent,
+            stderr,
+            bins: all.bins,
+        })
+    }
+}
+
+fn read_point(point_dir: &Path, phi: f64) -> Result<Read, FigureError> {
+    let path = point_dir.join("distribution.csv");
     let shown = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| FigureError::Unreadable {
+    let text = std::fs::read_to_string(&path).map_err(|e| FigureError::Unreadable {
         path: shown.clone(),
         reason: format!("{e} (figures 5-6 need DSMC points, which write it)"),
     })?;
@@ -84,7 +128,19 @@ fn read_point(path: &Path, phi: f64, state: String) -> Result<Read, FigureError>
         path: shown,
         problem,
     })?;
-    Ok(Read { phi, state, m })
+    let measured = crate::sweep::exec::replica_measurements(point_dir);
+    let runs = measured.len();
+    let replicas = measured
+        .into_iter()
+        .filter(|r| r.ignited_at.is_none())
+        .filter_map(|r| r.marginals)
+        .collect();
+    Ok(Read {
+        phi,
+        m,
+        replicas,
+        runs,
+    })
 }
 
 /// Draw figures 5 and 6 from the sweep in `sweep_dir` into `out`.
@@ -92,16 +148,11 @@ pub fn draw(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
     let t = Table::read(sweep_dir)?;
     let labels = t.text("label")?;
     let phis = t.numbers("volume_fraction")?;
-    let states = t.text("state")?;
     let st = super::first_finite(&t.numbers("stokes")?);
     let points = labels
         .iter()
         .zip(&phis)
-        .zip(&states)
-        .map(|((l, &phi), s)| {
-            let path = sweep_dir.join("points").join(l).join("distribution.csv");
-            read_point(&path, phi, s.clone())
-        })
+        .map(|(l, &phi)| read_point(&sweep_dir.join("points").join(l), phi))
         .collect::<Result<Vec<_>, _>>()?;
     let span = |curves: &[Curve]| {
         curves
@@ -110,32 +161,36 @@ pub fn draw(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
             .filter(|v| *v > 0.0)
             .fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)))
     };
-    // Figure 5: f_x on linear bins out to where the last point has samples.
-    let fig5: Vec<Curve> = points
+    // Figure 5: f_x on linear bins, as points (the far tails have isolated single counts,
+    // which a line would join across empty bins).
+    let fig5: Vec<Marks> = points
         .iter()
         .zip(COLORS)
-        .map(|(p, color)| Curve {
+        .map(|(p, color)| Marks {
             label: format!("phi = {}", p.phi),
-            points: p.linear(0),
+            points: p.linear(0).into_iter().map(|(c, f)| (c, f, 0.0)).collect(),
             color,
-            dashed: false,
+            filled: true,
         })
         .collect();
     let reach = fig5
         .iter()
-        .flat_map(|c| c.points.iter().map(|p| p.0.abs()))
+        .flat_map(|m| m.points.iter().map(|p| p.0.abs()))
         .fold(1.0f64, f64::max);
-    let (y0, y1) = span(&fig5);
+    let (y0, y1) = fig5
+        .iter()
+        .flat_map(|m| m.points.iter().map(|p| p.1))
+        .fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
     let panel5 = Panel {
         title: format!("Marginal distribution f_x, quenched, St = {st}"),
         x_label: "C_x / (gamma a)".into(),
         y_label: "f_x".into(),
-        x: (-reach, reach),
+        x: (-reach * 1.05, reach * 1.05),
         y: (y0.min(1.0) / 2.0, y1.max(1e-6) * 2.0),
         log_x: false,
         log_y: true,
-        curves: fig5,
-        marks: Vec::new(),
+        curves: Vec::new(),
+        marks: fig5,
         legend: SeriesLabelPosition::UpperRight,
     };
     // Figure 6: f_x (dashed) and f_y (solid) on log bins.
@@ -175,7 +230,7 @@ pub fn draw(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
 
 fn table(points: &[Read]) -> String {
     let mut s = String::from(
-        "| phi | state | fit | range of abs(C) / (gamma a) | exponent | counting error | bins | paper |\n|---|---|---|---|---|---|---|---|\n",
+        "| phi | runs that stayed quenched | fit | range of abs(C) / (gamma a) | exponent | jackknife error | bins | paper |\n|---|---|---|---|---|---|---|---|\n",
     );
     for p in points {
         for &(axis, lo, hi, what) in &FITS {
@@ -184,15 +239,19 @@ fn table(points: &[Read]) -> String {
             } else {
                 format!("{}", PAPER[axis])
             };
-            let fit = p.m.power_law(axis, lo, hi);
+            let fit = p.fit(axis, lo, hi);
             let _ = writeln!(
                 s,
-                "| {} | {} | f_{what} | {lo:e}–{hi:e} | {} | {} | {} | {paper} |",
+                "| {} | {} of {} | f_{what} | {lo:e}–{hi:e} | {} | {} | {} | {paper} |",
                 p.phi,
-                p.state,
-                fit.map_or("–".into(), |f| format!("{:.3}", f.exponent)),
-                fit.map_or("–".into(), |f| format!("{:.3}", f.counting_stderr)),
-                fit.map_or(0, |f| f.bins),
+                p.replicas.len(),
+                p.runs,
+                fit.as_ref()
+                    .map_or("–".into(), |f| format!("{:.3}", f.exponent)),
+                fit.as_ref()
+                    .and_then(|f| f.stderr)
+                    .map_or("–".into(), |e| format!("{e:.3}")),
+                fit.as_ref().map_or(0, |f| f.bins),
             );
         }
     }

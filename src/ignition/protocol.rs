@@ -171,6 +171,7 @@ impl Runner<'_> {
         st: f64,
         phi: f64,
         n: usize,
+        seeds: u64,
     ) -> Result<Option<&Ensemble>, ProtocolError> {
         let known = |e: &Ensemble| {
             e.dir == dir && e.stokes == st && e.volume_fraction == phi && e.particles == n
@@ -180,7 +181,7 @@ impl Runner<'_> {
         }
         let spec = self.spec;
         let sample = spec.sample_interval * spec.scenario.shear_rate.recip();
-        let scenarios = (0..spec.seeds)
+        let scenarios = (0..seeds)
             .map(|k| spec.run(dir, st, phi, n, k))
             .collect::<Result<Vec<_>, _>>()?;
         let level = scenario_threshold(&scenarios[0]).expect("validated: sheared, with drag");
@@ -217,7 +218,7 @@ impl Runner<'_> {
     fn locate(
         &mut self,
         dir: Direction,
-        n: usize,
+        (n, seeds): (usize, u64),
         t_obs: f64,
         grid: &[f64],
         at: impl Fn(f64) -> (f64, f64),
@@ -228,7 +229,7 @@ impl Runner<'_> {
         let mut first_past = None;
         for (k, &x) in grid.iter().enumerate() {
             let (st, phi) = at(x);
-            let Some(e) = self.ensemble(dir, st, phi, n)? else {
+            let Some(e) = self.ensemble(dir, st, phi, n, seeds)? else {
                 return Ok(None);
             };
             if past(e) {
@@ -253,7 +254,7 @@ impl Runner<'_> {
         for _ in 0..self.spec.bisection_steps {
             let m = mid(lo, hi);
             let (st, phi) = at(m);
-            let Some(e) = self.ensemble(dir, st, phi, n)? else {
+            let Some(e) = self.ensemble(dir, st, phi, n, seeds)? else {
                 return Ok(None);
             };
             if past(e) {
@@ -327,7 +328,7 @@ pub fn run(
                 for &t_obs in &spec.observation_times {
                     let c = runner.locate(
                         Direction::Up,
-                        n,
+                        (n, u.seeds.unwrap_or(spec.seeds)),
                         t_obs,
                         &u.volume_fractions,
                         |phi| (u.stokes, phi),
@@ -351,7 +352,7 @@ pub fn run(
                     // Quenched at low St: "past" the critical point going up is staying ignited.
                     let c = runner.locate(
                         Direction::Down,
-                        n,
+                        (n, l.seeds.unwrap_or(spec.seeds)),
                         t_obs,
                         &l.stokes,
                         |st| (st, l.volume_fraction),

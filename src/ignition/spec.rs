@@ -13,8 +13,10 @@
 //!     bisection_steps: 4,        // halvings of the bracket found on the grid
 //!     // Ignition from rest at a fixed St: volume fractions ascending.
 //!     upper: [(stokes: 10.0, particles: [1000, 10000], volume_fractions: [5e-4, 1e-3, 2e-3])],
-//!     // Quenching from a large variance at a fixed phi: Stokes numbers ascending.
-//!     lower: [(volume_fraction: 1e-3, particles: [1000], stokes: [4.0, 4.5, 5.0, 5.5])],
+//!     // Quenching from a large variance at a fixed phi: Stokes numbers ascending; a case may
+//!     // give its own `seeds`.
+//!     lower: [(volume_fraction: 1e-3, particles: [1000], stokes: [4.0, 4.5, 5.0, 5.5],
+//!              seeds: Some(4))],
 //! )
 //! ```
 //!
@@ -42,6 +44,9 @@ pub struct Upper {
     pub particles: Vec<usize>,
     /// The grid of volume fractions, ascending.
     pub volume_fractions: Vec<f64>,
+    /// Runs per ensemble for this case, instead of the protocol's `seeds`.
+    #[serde(default)]
+    pub seeds: Option<u64>,
 }
 
 /// Quenching from a large variance at one volume fraction.
@@ -54,6 +59,9 @@ pub struct Lower {
     pub particles: Vec<usize>,
     /// The grid of Stokes numbers, ascending.
     pub stokes: Vec<f64>,
+    /// Runs per ensemble for this case, instead of the protocol's `seeds`.
+    #[serde(default)]
+    pub seeds: Option<u64>,
 }
 
 #[derive(Deserialize)]
@@ -180,8 +188,17 @@ impl Spec {
                 "needs shear_rate > 0 and a drag_time: the Stokes number is what the protocol varies",
             ));
         }
-        if !(1..=1024).contains(&file.seeds) {
-            return Err(field("seeds", "must be in 1..=1024"));
+        let case_seeds = file.upper.iter().map(|u| u.seeds);
+        let case_seeds = case_seeds.chain(file.lower.iter().map(|l| l.seeds));
+        if std::iter::once(Some(file.seeds))
+            .chain(case_seeds)
+            .flatten()
+            .any(|n| !(1..=1024).contains(&n))
+        {
+            return Err(field(
+                "seeds",
+                "must be in 1..=1024 (for the protocol and every case)",
+            ));
         }
         let times = &file.observation_times;
         if times.is_empty()

@@ -82,6 +82,18 @@ impl Task {
     }
 }
 
+/// The measurements of a finished point's replicas, from its folder `points/<label>`, in replica
+/// order (a missing or unreadable replica file ends the list).
+pub fn replica_measurements(point_dir: &Path) -> Vec<Measurement> {
+    (0..)
+        .map_while(|k| {
+            let text = std::fs::read_to_string(point_dir.join(format!("replica-{k}.json"))).ok()?;
+            serde_json::from_str::<ReplicaFile>(&text).ok()
+        })
+        .map(|f| f.measurement)
+        .collect()
+}
+
 /// Expected collisions of a run, for the progress bar: the Enskog collision rate
 /// `4 n sigma^2 g(sigma) sqrt(pi T)` at the initial temperature, floored by the shear-induced
 /// rate `(8/pi) phi gamma` (PHYSICS.md §6, §10).
