@@ -6,6 +6,8 @@ use std::sync::atomic::Ordering;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use shearbox::figures;
+use shearbox::ignition::protocol::{self, ProtocolError};
+use shearbox::ignition::spec::Spec;
 use shearbox::log::{self, Compress, LogSpec, ReplayOptions};
 use shearbox::run::{self, Control, Progress, RunError};
 use shearbox::scenario::{Method, Scenario};
@@ -232,23 +234,21 @@ struct Failure {
     code: u8,
 }
 
-impl From<RunError> for Failure {
-    fn from(e: RunError) -> Self {
-        Failure {
-            code: if e.is_user_error() { 2 } else { 1 },
-            message: e.to_string(),
+/// Library errors that know whether the user can fix them (exit code 2) or not (1).
+macro_rules! failure_from {
+    ($($t:ty),*) => {$(
+        impl From<$t> for Failure {
+            fn from(e: $t) -> Self {
+                Failure {
+                    code: if e.is_user_error() { 2 } else { 1 },
+                    message: e.to_string(),
+                }
+            }
         }
-    }
+    )*};
 }
 
-impl From<TheoryError> for Failure {
-    fn from(e: TheoryError) -> Self {
-        Failure {
-            code: if e.is_user_error() { 2 } else { 1 },
-            message: e.to_string(),
-        }
-    }
-}
+failure_from!(RunError, TheoryError, ProtocolError);
 
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
@@ -554,44 +554,29 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             threads,
             quiet,
         } => {
-            let spec = shearbox::ignition::spec::Spec::load(&protocol).map_err(user_error)?;
+            let spec = Spec::load(&protocol).map_err(user_error)?;
             if threads == Some(0) {
                 return Err(user_error("--threads must be at least 1"));
             }
-            let control = shearbox::ignition::protocol::Control {
+            let control = protocol::Control {
                 threads,
                 progress: !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()),
                 ..Default::default()
             };
             let flag = control.stop.clone();
             let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
-            let (found, mut files) = shearbox::ignition::protocol::run(&spec, &out, &control)
-                .map_err(|e| match &e {
-                    shearbox::ignition::protocol::ProtocolError::Run(r) if !r.is_user_error() => {
-                        Failure {
-                            message: e.to_string(),
-                            code: 1,
-                        }
-                    }
-                    _ => user_error(e),
-                })?;
+            let (found, mut files) = protocol::run(&spec, &out, &control)?;
             let dir = figures.unwrap_or_else(|| out.clone());
             run::prepare_output(&dir)?;
             files.extend(figures::critical::draw(&out, &dir).map_err(user_error)?);
-            eprintln!(
-                "{} ensembles in {:.1} s; wrote {}",
-                found.ensembles.len(),
-                found.wall_seconds,
-                shown(&files)
-            );
+            let (n, wall) = (found.ensembles.len(), found.wall_seconds);
+            eprintln!("{n} ensembles in {wall:.1} s; wrote {}", shown(&files));
             if found.partial {
-                return Err(Failure {
-                    message: format!(
-                        "interrupted: the tables in {} hold the finished ensembles",
-                        out.display()
-                    ),
-                    code: 130,
-                });
+                let message = format!(
+                    "interrupted: {} holds the finished ensembles",
+                    out.display()
+                );
+                return Err(Failure { message, code: 130 });
             }
             Ok(())
         }

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use plotters::chart::SeriesLabelPosition;
 use plotters::style::RGBColor;
 
-use super::{FigureError, PRINTED, write_table};
+use super::{FigureError, PRINTED, Table, write_table};
 use crate::plot::{self, Curve, Marks, Panel};
 use crate::theory::{Coefficients, composite};
 
@@ -30,64 +30,6 @@ const SERIES: [RGBColor; 6] = [
     RGBColor(0, 160, 160),
 ];
 
-/// A CSV file read as rows of named text fields.
-struct Csv {
-    path: String,
-    header: Vec<String>,
-    rows: Vec<Vec<String>>,
-}
-
-impl Csv {
-    fn read(path: &Path) -> Result<Self, FigureError> {
-        let shown = path.display().to_string();
-        let unreadable = |reason: String| FigureError::Unreadable {
-            path: shown.clone(),
-            reason,
-        };
-        let mut r = csv::Reader::from_path(path).map_err(|e| unreadable(e.to_string()))?;
-        let header = r
-            .headers()
-            .map_err(|e| unreadable(e.to_string()))?
-            .iter()
-            .map(str::to_owned)
-            .collect();
-        let rows = r
-            .records()
-            .map(|rec| rec.map(|r| r.iter().map(str::to_owned).collect()))
-            .collect::<Result<_, _>>()
-            .map_err(|e| unreadable(e.to_string()))?;
-        Ok(Csv {
-            path: shown,
-            header,
-            rows,
-        })
-    }
-
-    fn get<'a>(&self, row: &'a [String], name: &str) -> Result<&'a str, FigureError> {
-        let k =
-            self.header
-                .iter()
-                .position(|h| h == name)
-                .ok_or_else(|| FigureError::Malformed {
-                    path: self.path.clone(),
-                    problem: format!("no column `{name}`; is this a `shearbox critical` folder?"),
-                })?;
-        Ok(row.get(k).map_or("", String::as_str))
-    }
-
-    /// A number, or `None` where empty.
-    fn num(&self, row: &[String], name: &str) -> Result<Option<f64>, FigureError> {
-        let text = self.get(row, name)?;
-        if text.is_empty() {
-            return Ok(None);
-        }
-        text.parse().map(Some).map_err(|_| FigureError::Malformed {
-            path: self.path.clone(),
-            problem: format!("`{name}` = {text:?} is not a number"),
-        })
-    }
-}
-
 /// One located critical point.
 struct Point {
     case: String,
@@ -100,33 +42,39 @@ struct Point {
 
 /// Draw figure 9 from the `shearbox critical` output in `dir` into `out`.
 pub fn draw(dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
-    let critical = Csv::read(&dir.join("critical.csv"))?;
-    let ensembles = Csv::read(&dir.join("ensembles.csv"))?;
+    let critical = Table::from_path(&dir.join("critical.csv"))?;
+    let ensembles = Table::from_path(&dir.join("ensembles.csv"))?;
+    let (case, particles, t_obs) = (
+        critical.text("case")?,
+        critical.text("particles")?,
+        critical.text("observation_time")?,
+    );
+    let (fixed, note) = (critical.text("fixed")?, critical.text("note")?);
+    let (st, phi) = (
+        critical.numbers("stokes")?,
+        critical.numbers("volume_fraction")?,
+    );
+    let (below, above) = (critical.numbers("below")?, critical.numbers("above")?);
     let mut points = Vec::new();
     let mut unbracketed = Vec::new();
-    for row in &critical.rows {
-        let case = critical.get(row, "case")?.to_owned();
-        let particles = critical.get(row, "particles")?.to_owned();
-        let observation_time = critical.get(row, "observation_time")?.to_owned();
-        match (
-            critical.num(row, "stokes")?,
-            critical.num(row, "volume_fraction")?,
-            critical.num(row, "below")?,
-            critical.num(row, "above")?,
-        ) {
-            (Some(st), Some(phi), Some(lo), Some(hi)) => points.push(Point {
-                case,
-                particles,
-                observation_time,
-                st,
-                phi,
-                bracket: (lo, hi),
-            }),
-            _ => unbracketed.push(format!(
-                "{case} at {} (N = {particles}, t_obs = {observation_time}): {}",
-                critical.get(row, "fixed")?,
-                critical.get(row, "note")?
-            )),
+    for i in 0..critical.len() {
+        if [st[i], phi[i], below[i], above[i]]
+            .iter()
+            .all(|v| v.is_finite())
+        {
+            points.push(Point {
+                case: case[i].clone(),
+                particles: particles[i].clone(),
+                observation_time: t_obs[i].clone(),
+                st: st[i],
+                phi: phi[i],
+                bracket: (below[i], above[i]),
+            });
+        } else {
+            unbracketed.push(format!(
+                "{} at {} (N = {}, t_obs = {}): {}",
+                case[i], fixed[i], particles[i], t_obs[i], note[i]
+            ));
         }
     }
     let (x0, x1) = points
@@ -299,7 +247,7 @@ pub fn draw(dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
     Ok(files)
 }
 
-fn table(points: &[Point], unbracketed: &[String], e: &Csv) -> Result<String, FigureError> {
+fn table(points: &[Point], unbracketed: &[String], e: &Table) -> Result<String, FigureError> {
     let mut s = String::from(
         "| case | N | t_obs | St_c | phi_c | bracket | St_c^3 phi_c | theory St_c (re-derived) |\n|---|---|---|---|---|---|---|---|\n",
     );
@@ -331,35 +279,39 @@ fn table(points: &[Point], unbracketed: &[String], e: &Csv) -> Result<String, Fi
     for u in unbracketed {
         let _ = writeln!(s, "\nNot bracketed: {u}.");
     }
-    let by: Vec<&String> = e
-        .header
-        .iter()
+    let by: Vec<String> = e
+        .columns()
         .filter(|h| h.starts_with("crossed_by_"))
+        .map(str::to_owned)
         .collect();
-    s.push_str("\nPassage times of every ensemble (quartiles over seeds; empty: not reached by the longest observation time):\n\n| case | St | phi | N | seeds | crossed | first quartile | median | third quartile |");
+    s.push_str("\nPassage times of every ensemble (quartiles over seeds; –: not reached by the longest observation time):\n\n| case | St | phi | N | seeds | crossed | first quartile | median | third quartile |");
     for h in &by {
         let _ = write!(s, " fraction by {} |", h.trim_start_matches("crossed_by_"));
     }
     s.push_str("\n|---|---|---|---|---|---|---|---|---|");
     s.push_str(&"---|".repeat(by.len()));
     s.push('\n');
-    for row in &e.rows {
-        for name in [
-            "case",
-            "stokes",
-            "volume_fraction",
-            "particles",
-            "seeds",
-            "crossed",
-            "first_quartile",
-            "median",
-            "third_quartile",
-        ] {
-            let v = e.get(row, name)?;
+    let names = [
+        "case",
+        "stokes",
+        "volume_fraction",
+        "particles",
+        "seeds",
+        "crossed",
+        "first_quartile",
+        "median",
+        "third_quartile",
+    ];
+    let columns = names
+        .iter()
+        .copied()
+        .chain(by.iter().map(String::as_str))
+        .map(|c| e.text(c))
+        .collect::<Result<Vec<_>, _>>()?;
+    for i in 0..e.len() {
+        for c in &columns {
+            let v = c[i].as_str();
             let _ = write!(s, "| {} ", if v.is_empty() { "–" } else { v });
-        }
-        for h in &by {
-            let _ = write!(s, "| {} ", e.get(row, h)?);
         }
         s.push_str("|\n");
     }

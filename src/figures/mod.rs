@@ -53,7 +53,7 @@ impl Figure {
     }
 }
 
-/// A `sweep.csv` read by column name.
+/// A CSV file with a header (a `sweep.csv`, or a `shearbox critical` table) read by column name.
 pub struct Table {
     path: String,
     header: csv::StringRecord,
@@ -63,14 +63,17 @@ pub struct Table {
 impl Table {
     /// Read the sweep's CSV in `sweep_dir`.
     pub fn read(sweep_dir: &Path) -> Result<Self, FigureError> {
-        let csv_path = sweep_dir.join("sweep.csv");
+        Self::from_path(&sweep_dir.join("sweep.csv"))
+    }
+
+    /// Read the CSV file at `csv_path`.
+    pub fn from_path(csv_path: &Path) -> Result<Self, FigureError> {
         let path = csv_path.display().to_string();
         let unreadable = |reason: String| FigureError::Unreadable {
             path: path.clone(),
             reason,
         };
-        let mut reader =
-            csv::Reader::from_path(&csv_path).map_err(|e| unreadable(e.to_string()))?;
+        let mut reader = csv::Reader::from_path(csv_path).map_err(|e| unreadable(e.to_string()))?;
         let header = reader
             .headers()
             .map_err(|e| unreadable(e.to_string()))?
@@ -84,6 +87,11 @@ impl Table {
             header,
             records,
         })
+    }
+
+    /// The column names, in order.
+    pub fn columns(&self) -> impl Iterator<Item = &str> {
+        self.header.iter()
     }
 
     /// Number of rows.

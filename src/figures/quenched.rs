@@ -227,7 +227,17 @@ fn table(
     let total_yy = t.numbers("p_yy")?;
     let mut order: Vec<usize> = (0..t.len()).collect();
     order.sort_by(|&a, &b| x[a].total_cmp(&x[b]));
+    let ignited_at = t.text("ignited_at")?;
     for i in order {
+        if !ignited_at[i].is_empty() {
+            let times = ignited_at[i].replace(';', ", ");
+            let _ = writeln!(
+                s,
+                "| {} | ignited at t = {times} (runs ended there) |",
+                x[i]
+            );
+            continue;
+        }
         let _ = write!(s, "| {} | {} |", x[i], state[i]);
         let (re, printed) = (
             theory(x[i], Coefficients::Rederived),

@@ -62,6 +62,16 @@ pub enum ProtocolError {
     },
 }
 
+impl ProtocolError {
+    /// Whether the user can fix this (exit code 2) rather than an internal failure (1).
+    pub fn is_user_error(&self) -> bool {
+        match self {
+            ProtocolError::Run(e) => e.is_user_error(),
+            _ => true,
+        }
+    }
+}
+
 /// The first passages of one set of seeds at one parameter point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ensemble {
@@ -155,6 +165,45 @@ pub struct Outcome {
     pub threads: usize,
 }
 
+/// One case of the protocol: a fixed parameter, a grid of the other, and how the criterion
+/// reads an ensemble.
+struct Case<'a> {
+    dir: Direction,
+    /// St for ignition, phi for quenching.
+    fixed: f64,
+    /// phi for ignition, St for quenching, ascending.
+    grid: &'a [f64],
+    particles: &'a [usize],
+    seeds: u64,
+}
+
+impl Case<'_> {
+    /// `(St, phi)` at grid value `x`.
+    fn at(&self, x: f64) -> (f64, f64) {
+        match self.dir {
+            Direction::Up => (self.fixed, x),
+            Direction::Down => (x, self.fixed),
+        }
+    }
+
+    /// Whether an ensemble lies past the critical point (upwards along the grid): at least half
+    /// ignited by `t_obs`, or, going up in St from the quenching side, fewer than half quenched.
+    fn past(&self, e: &Ensemble, t_obs: f64) -> bool {
+        match self.dir {
+            Direction::Up => e.fraction_by(t_obs) >= 0.5,
+            Direction::Down => e.fraction_by(t_obs) < 0.5,
+        }
+    }
+
+    /// The bisection's midpoint: geometric in phi, arithmetic in St.
+    fn mid(&self, a: f64, b: f64) -> f64 {
+        match self.dir {
+            Direction::Up => (a * b).sqrt(),
+            Direction::Down => 0.5 * (a + b),
+        }
+    }
+}
+
 struct Runner<'a> {
     spec: &'a Spec,
     ensembles: Vec<Ensemble>,
@@ -211,35 +260,29 @@ impl Runner<'_> {
         Ok(self.ensembles.last())
     }
 
-    /// The critical point on `grid` (ascending) for one case and observation time. `at(x)` is
-    /// `(St, phi)` at grid value `x`; `crossed` says whether an ensemble meets the criterion's
-    /// "past the critical point" side; `mid` is the bisection's midpoint.
-    #[allow(clippy::too_many_arguments)]
+    /// The critical point of `case` with `n` particles for observation time `t_obs`; `None` if
+    /// stopped.
     fn locate(
         &mut self,
-        dir: Direction,
-        (n, seeds): (usize, u64),
+        case: &Case<'_>,
+        n: usize,
         t_obs: f64,
-        grid: &[f64],
-        at: impl Fn(f64) -> (f64, f64),
-        past: impl Fn(&Ensemble) -> bool,
-        mid: impl Fn(f64, f64) -> f64,
-        fixed: f64,
     ) -> Result<Option<Critical>, ProtocolError> {
+        let (dir, seeds, grid) = (case.dir, case.seeds, case.grid);
         let mut first_past = None;
         for (k, &x) in grid.iter().enumerate() {
-            let (st, phi) = at(x);
+            let (st, phi) = case.at(x);
             let Some(e) = self.ensemble(dir, st, phi, n, seeds)? else {
                 return Ok(None);
             };
-            if past(e) {
+            if case.past(e, t_obs) {
                 first_past = Some(k);
                 break;
             }
         }
         let make = |bracket, note| Critical {
             dir,
-            fixed,
+            fixed: case.fixed,
             particles: n,
             observation_time: t_obs,
             bracket,
@@ -252,12 +295,12 @@ impl Runner<'_> {
         };
         let (mut lo, mut hi) = (grid[k - 1], grid[k]);
         for _ in 0..self.spec.bisection_steps {
-            let m = mid(lo, hi);
-            let (st, phi) = at(m);
+            let m = case.mid(lo, hi);
+            let (st, phi) = case.at(m);
             let Some(e) = self.ensemble(dir, st, phi, n, seeds)? else {
                 return Ok(None);
             };
-            if past(e) {
+            if case.past(e, t_obs) {
                 hi = m;
             } else {
                 lo = m;
@@ -285,24 +328,32 @@ pub fn run(
         path: out.display().to_string(),
         reason,
     })?;
-    let grid_runs: usize = spec
+    let cases: Vec<Case<'_>> = spec
         .upper
         .iter()
-        .map(|u| u.particles.len() * u.volume_fractions.len())
-        .chain(
-            spec.lower
-                .iter()
-                .map(|l| l.particles.len() * l.stokes.len()),
-        )
-        .sum();
-    let cases: usize = spec
-        .upper
+        .map(|u| Case {
+            dir: Direction::Up,
+            fixed: u.stokes,
+            grid: &u.volume_fractions,
+            particles: &u.particles,
+            seeds: u.seeds.unwrap_or(spec.seeds),
+        })
+        .chain(spec.lower.iter().map(|l| Case {
+            dir: Direction::Down,
+            fixed: l.volume_fraction,
+            grid: &l.stokes,
+            particles: &l.particles,
+            seeds: l.seeds.unwrap_or(spec.seeds),
+        }))
+        .collect();
+    // At most the whole grid and every bisection, per case and particle number.
+    let estimate: usize = cases
         .iter()
-        .map(|u| u.particles.len())
-        .chain(spec.lower.iter().map(|l| l.particles.len()))
+        .map(|c| {
+            let ensembles = c.grid.len() + spec.observation_times.len() * spec.bisection_steps;
+            c.particles.len() * ensembles * c.seeds as usize
+        })
         .sum();
-    let estimate = (grid_runs + cases * spec.observation_times.len() * spec.bisection_steps)
-        * spec.seeds as usize;
     let bar = control.progress.then(|| {
         let b = indicatif::ProgressBar::new(estimate as u64);
         b.set_style(
@@ -323,44 +374,10 @@ pub fn run(
     let mut critical = Vec::new();
     let mut partial = false;
     pool.install(|| -> Result<(), ProtocolError> {
-        for u in &spec.upper {
-            for &n in &u.particles {
+        for case in &cases {
+            for &n in case.particles {
                 for &t_obs in &spec.observation_times {
-                    let c = runner.locate(
-                        Direction::Up,
-                        (n, u.seeds.unwrap_or(spec.seeds)),
-                        t_obs,
-                        &u.volume_fractions,
-                        |phi| (u.stokes, phi),
-                        |e| e.fraction_by(t_obs) >= 0.5,
-                        |a, b| (a * b).sqrt(),
-                        u.stokes,
-                    )?;
-                    match c {
-                        Some(c) => critical.push(c),
-                        None => {
-                            partial = true;
-                            return Ok(());
-                        }
-                    }
-                }
-            }
-        }
-        for l in &spec.lower {
-            for &n in &l.particles {
-                for &t_obs in &spec.observation_times {
-                    // Quenched at low St: "past" the critical point going up is staying ignited.
-                    let c = runner.locate(
-                        Direction::Down,
-                        (n, l.seeds.unwrap_or(spec.seeds)),
-                        t_obs,
-                        &l.stokes,
-                        |st| (st, l.volume_fraction),
-                        |e| e.fraction_by(t_obs) < 0.5,
-                        |a, b| 0.5 * (a + b),
-                        l.volume_fraction,
-                    )?;
-                    match c {
+                    match runner.locate(case, n, t_obs)? {
                         Some(c) => critical.push(c),
                         None => {
                             partial = true;

@@ -159,14 +159,12 @@ impl Spec {
 
     /// Parse and validate protocol text; `origin` names it in messages.
     pub fn from_ron_str(text: &str, origin: &str) -> Result<Self, SpecError> {
-        let file: File<'_> = ron::Options::default()
-            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
-            .from_str(text)
-            .map_err(|e| SpecError::Syntax {
+        let file: File<'_> =
+            crate::sweep::parse_ron(text).map_err(|(line, col, message)| SpecError::Syntax {
                 path: origin.to_owned(),
-                line: e.span.start.line,
-                col: e.span.start.col,
-                message: e.code.to_string().replace('\n', " "),
+                line,
+                col,
+                message,
             })?;
         let field = |field: &str, problem: &str| SpecError::Field {
             path: origin.to_owned(),

@@ -210,14 +210,12 @@ impl Sweep {
 
     /// Parse and validate sweep text; `origin` names it in messages.
     pub fn from_ron_str(text: &str, origin: &str) -> Result<Self, SweepError> {
-        let file: SweepFile<'_> = ron::Options::default()
-            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
-            .from_str(text)
-            .map_err(|e| SweepError::Syntax {
+        let file: SweepFile<'_> =
+            parse_ron(text).map_err(|(line, col, message)| SweepError::Syntax {
                 path: origin.to_owned(),
-                line: e.span.start.line,
-                col: e.span.start.col,
-                message: e.code.to_string().replace('\n', " "),
+                line,
+                col,
+                message,
             })?;
         if !(1..=64).contains(&file.replicas) {
             return Err(SweepError::Replicas {
@@ -292,6 +290,20 @@ impl Sweep {
 /// fraction, if that state exists. Its values are in units of `1/shear_rate`.
 pub fn theory_state(sc: &Scenario) -> Option<ignited::IgnitedState> {
     ignited::state(sc.stokes()?, sc.volume_fraction, Coefficients::Rederived).ok()
+}
+
+/// A RON file of the project's kinds (sweeps, protocols: `Some` implicit), or where it is wrong:
+/// 1-based line and column, and ron's message on one line.
+pub(crate) fn parse_ron<'a, T: Deserialize<'a>>(
+    text: &'a str,
+) -> Result<T, (usize, usize, String)> {
+    ron::Options::default()
+        .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+        .from_str(text)
+        .map_err(|e| {
+            let at = e.span.start;
+            (at.line, at.col, e.code.to_string().replace('\n', " "))
+        })
 }
 
 /// The file text with everything but the base scenario blanked (newlines kept), so the scenario

@@ -1,7 +1,8 @@
 //! The sweep's CSV: one row per finished point.
 //!
 //! Columns: `label`, the varied fields as written, `replicas`, `seed`, `stokes`,
-//! `volume_fraction`, `particles`, `state`, `steady`, then every scalar of `summary.json` with its
+//! `volume_fraction`, `particles`, `state`, `steady`, `ignited_at` (the times runs ended by their
+//! ignition were ended, `;`-separated), then every scalar of `summary.json` with its
 //! standard error (`COLUMNS`), the total and the kinetic stress components with theirs, the
 //! energy-identity residual, the cost (`collisions`, `wall_seconds`), and the ignited moment theory at the point
 //! (`theory_*`, re-derived coefficients, PHYSICS.md §8; empty where that state does not exist).
@@ -49,6 +50,7 @@ fn header(sweep: &Sweep) -> Vec<String> {
         "particles",
         "state",
         "steady",
+        "ignited_at",
     ] {
         h.push(c.to_owned());
     }
@@ -96,6 +98,11 @@ pub fn row(sweep: &Sweep, point: usize, summary: &Value) -> Vec<String> {
     r.push(p.scenario.particles.to_string());
     r.push(cell(&summary["state"]));
     r.push(cell(&summary["steady"]));
+    let ignited: Vec<String> = summary["ignited_at"]
+        .as_array()
+        .map(|a| a.iter().map(cell).collect())
+        .unwrap_or_default();
+    r.push(ignited.join(";"));
     for c in COLUMNS {
         r.push(cell(&summary[c]));
         r.push(cell(&summary[format!("{c}_stderr")]));
