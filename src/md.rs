@@ -112,6 +112,16 @@ impl Plan {
     }
 }
 
+/// The longest distance a particle's horizon covers at its peculiar speed: `HORIZON_SPACINGS`
+/// mean spacings of `n` particles under drag and shear, infinite otherwise.
+fn horizon_reach(setup: &Setup, n: usize) -> f64 {
+    if setup.bx.shear != 0.0 && setup.flow.drag != Drag::None {
+        HORIZON_SPACINGS * (setup.bx.volume() / n.max(1) as f64).cbrt()
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// What one call of [`Simulation::step`] did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Record {
@@ -123,6 +133,11 @@ pub enum Record {
         i: usize,
         /// Second particle.
         j: usize,
+        /// Label `n` of the image of `j` that `i` hit: its centre is `r_j + T(n)` with
+        /// `T(n) = (ny delta + nx Lx, ny Ly, nz Lz)` at time `t` (see [`SlidingBrick::image`]).
+        image: [i32; 3],
+        /// Momentum change of `i` (unit mass); `j` received `-dp`.
+        dp: Vec3,
     },
     /// A virtual event (transit, recheck, or a stale prediction).
     Virtual {
@@ -222,12 +237,7 @@ impl Simulation {
         } else {
             f64::INFINITY
         };
-        let spacing = (setup.bx.volume() / n.max(1) as f64).cbrt();
-        let horizon_reach = if setup.bx.shear != 0.0 && setup.flow.drag != Drag::None {
-            HORIZON_SPACINGS * spacing
-        } else {
-            f64::INFINITY
-        };
+        let horizon_reach = horizon_reach(&setup, n);
         let mut sim = Simulation {
             setup,
             particles,
@@ -324,10 +334,16 @@ impl Simulation {
                         self.counters.stale += 1;
                         self.predict_full(p);
                         Record::Virtual { t }
-                    } else if self.collide(p, q) {
+                    } else if let Some((image, dp)) = self.collide(p, q) {
                         self.predict_full(p);
                         self.predict_full(q);
-                        Record::Collision { t, i: p, j: q }
+                        Record::Collision {
+                            t,
+                            i: p,
+                            j: q,
+                            image,
+                            dp,
+                        }
                     } else {
                         self.counters.grazes += 1;
                         self.predict_full(p);
@@ -368,19 +384,21 @@ impl Simulation {
         Some(Record::Virtual { t })
     }
 
-    /// Execute the contact of `p` and `q` now; `false` (nothing done) if they are not approaching.
-    fn collide(&mut self, p: usize, q: usize) -> bool {
+    /// Execute the contact of `p` and `q` now and return the image of `q` hit and the momentum
+    /// change of `p`; `None` (nothing done) if they are not approaching.
+    fn collide(&mut self, p: usize, q: usize) -> Option<([i32; 3], Vec3)> {
         let t = self.now;
         self.advance(p, t);
         self.advance(q, t);
         let bx = self.setup.bx;
         let d = self.particles[p].r - self.particles[q].r;
-        let dr = d - bx.image(bx.nearest_image(&d, t), t);
+        let image = bx.nearest_image(&d, t);
+        let dr = d - bx.image(image, t);
         let k = -dr / dr.norm();
         let shear = self.setup.flow.shear;
         let (mut ci, mut cj) = (self.particles[p].c, self.particles[q].c);
         if approach_speed(&ci, &cj, &k, dr.y, shear) <= 0.0 {
-            return false;
+            return None;
         }
         let before = 0.5 * (ci.norm_squared() + cj.norm_squared());
         let imp = collide(&mut ci, &mut cj, &k, dr.y, shear, self.setup.restitution);
@@ -391,7 +409,7 @@ impl Simulation {
             self.collisions[i] = self.collisions[i].wrapping_add(1);
         }
         self.counters.collisions += 1;
-        true
+        Some((image, imp.dp))
     }
 
     /// Predict everything for `p` afresh: transit, horizon, and contacts over the whole

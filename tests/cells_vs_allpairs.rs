@@ -72,7 +72,7 @@ fn compare(mut sim: Simulation, collisions: usize, min: usize, window: f64) {
         let expect = brute_force_next(&sim, window);
         let got = loop {
             match sim.step() {
-                Some(Record::Collision { t, i, j }) => break Some((t, i.min(j), i.max(j))),
+                Some(Record::Collision { t, i, j, .. }) => break Some((t, i.min(j), i.max(j))),
                 Some(Record::Virtual { t }) => {
                     if let Some((te, _, _)) = expect {
                         assert!(

@@ -1,6 +1,7 @@
 //! Interoperability: the official Python `mcap` reader reads a shearbox log (schemas, channels,
-//! message counts, a decoded `/state`), and every `/scene` message validates against Foxglove's
-//! own SceneUpdate JSON Schema (from the @foxglove/schemas package).
+//! message counts, the last `/state` and every `/collisions` message decoded), and every `/scene`
+//! message validates against Foxglove's own SceneUpdate JSON Schema (from the @foxglove/schemas
+//! package).
 //!
 //! Needs tools from the package registries, so it is ignored by a plain `cargo test`; `.ci/run`
 //! sets them up with `tests/interop/setup.sh DIR` and runs it with `SHEARBOX_INTEROP=DIR`.
@@ -37,12 +38,14 @@ fn python_reads_the_log_and_foxglove_accepts_its_scenes() {
 
     let buf = std::fs::read(&path).unwrap();
     let mut counts = BTreeMap::<String, u64>::new();
-    let mut last_state = Vec::new();
+    let (mut last_state, mut collisions) = (Vec::new(), Vec::new());
     for m in mcap::MessageStream::new(&buf).unwrap() {
         let m = m.unwrap();
         *counts.entry(m.channel.topic.clone()).or_default() += 1;
-        if m.channel.topic == "/state" {
-            last_state = m.data.into_owned();
+        match m.channel.topic.as_str() {
+            "/state" => last_state = m.data.into_owned(),
+            "/collisions" => collisions.push(m.data.into_owned()),
+            _ => {}
         }
     }
 
@@ -111,4 +114,27 @@ fn python_reads_the_log_and_foxglove_accepts_its_scenes() {
             .collect();
         assert_eq!(got, [r.x, r.y, r.z, c.x, c.y, c.z], "particle {p}");
     }
+
+    let theirs = read["collisions"].as_array().unwrap();
+    assert_eq!(theirs.len(), collisions.len());
+    for (k, (data, theirs)) in collisions.iter().zip(theirs).enumerate() {
+        let ours = encode::decode_collision(data).unwrap();
+        let dp: Vec<f64> = theirs["dp"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(theirs["t"].as_f64().unwrap(), ours.t, "collision {k}");
+        assert_eq!(theirs["i"], ours.i, "collision {k}");
+        assert_eq!(theirs["j"], ours.j, "collision {k}");
+        assert_eq!(dp, ours.dp.as_slice(), "collision {k}");
+        assert_eq!(
+            theirs["image"],
+            serde_json::json!(ours.image),
+            "collision {k}"
+        );
+    }
+    let through_y = theirs.iter().filter(|c| c["image"][1] != 0).count();
+    assert!(through_y > 0, "no collision through a sliding face");
 }

@@ -9,27 +9,35 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::LogError;
-use super::encode::StateFrame;
+use super::encode::{CollisionFrame, StateFrame};
 use super::writer::SUMMARY_CHECKS;
+use crate::Vec3;
 use crate::audit;
+use crate::boundary::SlidingBrick;
 use crate::md::Setup;
 use crate::run::{self, Measurement, Phased, RADIUS};
 use crate::scenario::Scenario;
 
 /// How far from touching (in radii) a logged pair may be at its logged time, computed by one
 /// exact flight from the state before it: far above the rounding of contact times, far below
-/// the gaps of pairs that are not in contact.
+/// the gaps of pairs that are not in contact. A logged impulse may differ from the collision
+/// rule's by this much relative to the pair's speed.
 pub const CONTACT_TOLERANCE: f64 = 1e-6;
 
 /// Checks logged collisions against the state before them: a pair neither of whose particles
-/// has collided since that state must touch at the logged time.
+/// has collided since that state must touch at the logged time, through the logged image, with
+/// the impulse the collision rule gives.
 pub(super) struct Contacts {
     setup: Setup,
     frame: StateFrame,
     moved: Vec<bool>,
-    /// Collisions checked in contact, and collisions seen.
+    /// Collisions checked, and collisions seen.
     pub(super) checked: (u64, u64),
 }
+
+/// How close (absolute length) a flown position may come to a box face for its image label
+/// to be taken as the engine's: the engine holds positions in the box only up to rounding.
+const FACE_MARGIN: f64 = 1e-6;
 
 impl Contacts {
     pub(super) fn new(setup: Setup, frame: StateFrame, checked: (u64, u64)) -> Self {
@@ -42,7 +50,8 @@ impl Contacts {
         }
     }
 
-    pub(super) fn check(&mut self, t: f64, i: usize, j: usize) -> Result<(), LogError> {
+    pub(super) fn check(&mut self, c: &CollisionFrame) -> Result<(), LogError> {
+        let (t, i, j) = (c.t, c.i as usize, c.j as usize);
         let n = self.moved.len();
         if i >= n || j >= n || i == j || t.is_nan() || t < self.frame.time {
             return Err(LogError::Mismatch {
@@ -56,17 +65,48 @@ impl Contacts {
         if !self.moved[i] && !self.moved[j] {
             let flight = |p: usize| {
                 let (r, c) = self.frame.particles[p];
-                self.setup.flow.advance(&r, &c, t - self.frame.time).0
+                self.setup.flow.advance(&r, &c, t - self.frame.time)
             };
-            let d = flight(i) - flight(j);
+            let ((ri, ci), (rj, cj)) = (flight(i), flight(j));
             let bx = self.setup.bx;
-            let gap = (d - bx.image(bx.nearest_image(&d, t), t)).norm() - 2.0 * RADIUS;
-            if gap.abs() > CONTACT_TOLERANCE {
-                return Err(LogError::Mismatch {
-                    reason: format!(
-                        "particles {i} and {j}, logged colliding at t = {t}, are {gap} radii from contact then"
-                    ),
-                });
+            let d = ri - rj;
+            let nearest = bx.nearest_image(&d, t);
+            let mismatch = |what: String| {
+                Err(LogError::Mismatch {
+                    reason: format!("particles {i} and {j}, logged colliding at t = {t}, {what}"),
+                })
+            };
+            // The flight leaves the box where the engine wrapped the particles; the logged
+            // image refers to the wrapped positions.
+            if let (Some(li), Some(lj)) = (cell_label(&ri, &bx, t), cell_label(&rj, &bx, t)) {
+                let image: [i32; 3] = std::array::from_fn(|a| c.image[a] + li[a] - lj[a]);
+                if image != nearest {
+                    return mismatch(format!(
+                        "are logged through image {:?} of {j}, which is image {image:?} from the state before; they touch through {nearest:?}",
+                        c.image
+                    ));
+                }
+            }
+            let dr = d - bx.image(nearest, t);
+            let gap = dr.norm() - 2.0 * RADIUS;
+            // Written so that a NaN fails.
+            let touching = gap.abs() <= CONTACT_TOLERANCE;
+            if !touching {
+                return mismatch(format!("are {gap} radii from contact then"));
+            }
+            // PHYSICS.md §3, written out again: the normal part of the full relative velocity
+            // g (image included) is reversed and scaled by the restitution.
+            let k = -dr / dr.norm();
+            let g = ci - cj + Vec3::new(self.setup.flow.shear * dr.y, 0.0, 0.0);
+            let rule = k * (-0.5 * (1.0 + self.setup.restitution) * g.dot(&k));
+            let off = (c.dp - rule).norm();
+            let obeys = off <= CONTACT_TOLERANCE * g.norm();
+            if !obeys {
+                return mismatch(format!(
+                    "exchange dp = {:?}, the collision rule gives {:?} (off by {off:e})",
+                    c.dp.as_slice(),
+                    rule.as_slice()
+                ));
             }
             self.checked.0 += 1;
         }
@@ -74,6 +114,21 @@ impl Contacts {
         self.moved[j] = true;
         Ok(())
     }
+}
+
+/// The lattice label `k` of the box copy holding `r` at time `t`, so that `r - T(k)` is in the
+/// primary box; `None` if `r` is within [`FACE_MARGIN`] of a face, where the engine may hold it
+/// on either side.
+fn cell_label(r: &Vec3, bx: &SlidingBrick, t: f64) -> Option<[i32; 3]> {
+    let label = |x: f64, len: f64| {
+        let k = (x / len + 0.5).floor();
+        let inside = x - k * len;
+        (len / 2.0 - inside.abs() > FACE_MARGIN).then_some(k)
+    };
+    let ky = label(r.y, bx.l.y)?;
+    let kx = label(r.x - ky * bx.offset(t), bx.l.x)?;
+    let kz = label(r.z, bx.l.z)?;
+    Some([kx as i32, ky as i32, kz as i32])
 }
 
 /// Recompute from the logged `bins` the summary fields the end record repeats, and compare.

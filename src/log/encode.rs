@@ -31,7 +31,10 @@ pub const ENGINE_RECORD: usize = 104;
 /// Bytes of a particle's record in the engine section.
 const ENGINE_PARTICLE: usize = ENGINE_RECORD - 4;
 /// Bytes of one `/collisions` message.
-pub const COLLISION_BYTES: usize = 16;
+pub const COLLISION_BYTES: usize = 52;
+/// Layout version of `/collisions`, named in its schema text (the messages carry none: their
+/// length tells the layouts apart).
+pub const COLLISION_VERSION: u32 = 2;
 
 /// Schema text of `/state`.
 pub const STATE_LAYOUT: &str = "\
@@ -70,12 +73,20 @@ Total length 248 + 152 N bytes. Units: length = particle radius, time = 1/gamma.
 
 /// Schema text of `/collisions`.
 pub const COLLISION_LAYOUT: &str = "\
-shearbox.Collision, layout version 1: one executed collision, little-endian.
-offset  type  field
-0       f64   t: time of contact
-8       u32   i: first particle
-12      u32   j: second particle
-Total length 16 bytes.
+shearbox.Collision, layout version 2: one executed collision, little-endian.
+offset  type      field
+0       f64       t: time of contact
+8       u32       i: first particle
+12      u32       j: second particle
+16      f64 x 3   dp: momentum change of i (unit mass), x y z; j receives -dp
+40      i32 x 3   n: the image of j that i hit, nx ny nz
+Total length 52 bytes.
+Sliding brick: with the positions r_i, r_j of i and j at t in the primary box [-L/2, L/2)^3 (up to
+rounding at a face), the image of j that i hit is centred at r_j + T(n), where
+T(n) = (ny delta(t) + nx L, ny L, nz L) and delta(t) = gamma L t mod L is the x offset of the image
+layer above (field delta of shearbox.State): the y image carries the sliding offset. Contact:
+|r_i - r_j - T(n)| = 2. With k = (r_j + T(n) - r_i) / 2 and the full relative velocity
+g = C_i - C_j + gamma (y_i - y_j - ny L) e_x, dp = -(1 + e)/2 (g.k) k (e: restitution).
 ";
 
 /// One decoded `/state` message.
@@ -306,29 +317,54 @@ pub fn decode_snapshot(data: &[u8]) -> Result<(f64, Snapshot), LogError> {
     Ok((b.f64(e), snap))
 }
 
+/// One `/collisions` message.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CollisionFrame {
+    /// Time of contact.
+    pub t: f64,
+    /// First particle.
+    pub i: u32,
+    /// Second particle.
+    pub j: u32,
+    /// Momentum change of `i`.
+    pub dp: Vec3,
+    /// Label of the image of `j` that `i` hit (see [`COLLISION_LAYOUT`]).
+    pub image: [i32; 3],
+}
+
 /// Encode one collision.
-pub fn encode_collision(t: f64, i: usize, j: usize) -> [u8; COLLISION_BYTES] {
+pub fn encode_collision(c: &CollisionFrame) -> [u8; COLLISION_BYTES] {
     let mut out = [0u8; COLLISION_BYTES];
-    out[..8].copy_from_slice(&t.to_le_bytes());
-    out[8..12].copy_from_slice(&(i as u32).to_le_bytes());
-    out[12..].copy_from_slice(&(j as u32).to_le_bytes());
+    out[..8].copy_from_slice(&c.t.to_le_bytes());
+    out[8..12].copy_from_slice(&c.i.to_le_bytes());
+    out[12..16].copy_from_slice(&c.j.to_le_bytes());
+    for (k, v) in c.dp.iter().enumerate() {
+        out[16 + 8 * k..24 + 8 * k].copy_from_slice(&v.to_le_bytes());
+    }
+    for (k, n) in c.image.iter().enumerate() {
+        out[40 + 4 * k..44 + 4 * k].copy_from_slice(&n.to_le_bytes());
+    }
     out
 }
 
-/// Decode one collision: `(t, i, j)`.
-pub fn decode_collision(data: &[u8]) -> Result<(f64, u32, u32), LogError> {
+/// Decode one collision, checking its length.
+pub fn decode_collision(data: &[u8]) -> Result<CollisionFrame, LogError> {
     if data.len() != COLLISION_BYTES {
         return Err(LogError::Corrupt {
             reason: format!(
-                "a /collisions message has {} bytes instead of {COLLISION_BYTES}",
+                "a /collisions message has {} bytes instead of {COLLISION_BYTES} (layout version {COLLISION_VERSION}; version 1 had 16)",
                 data.len()
             ),
         });
     }
-    let t = f64::from_le_bytes(data[..8].try_into().expect("8 bytes"));
-    let i = u32::from_le_bytes(data[8..12].try_into().expect("4 bytes"));
-    let j = u32::from_le_bytes(data[12..].try_into().expect("4 bytes"));
-    Ok((t, i, j))
+    let b = Bytes(data);
+    Ok(CollisionFrame {
+        t: b.f64(0),
+        i: b.u32(8),
+        j: b.u32(12),
+        dp: b.vec3(16),
+        image: std::array::from_fn(|k| b.u32(40 + 4 * k) as i32),
+    })
 }
 
 /// MCAP log time of simulated time `t`: one time unit is shown as one second.
@@ -375,9 +411,21 @@ mod tests {
     }
 
     #[test]
-    fn a_collision_round_trips() {
-        let data = encode_collision(1.25, 3, 17);
-        assert_eq!(decode_collision(&data).unwrap(), (1.25, 3, 17));
-        assert!(decode_collision(&data[..15]).is_err());
+    fn a_collision_round_trips_at_its_documented_offsets() {
+        let c = CollisionFrame {
+            t: 1.25,
+            i: 3,
+            j: 17,
+            dp: Vec3::new(-0.5, 2.0, 1e-300),
+            image: [-1, 1, 0],
+        };
+        let data = encode_collision(&c);
+        assert_eq!(decode_collision(&data).unwrap(), c);
+        assert_eq!(data[8..12], 3u32.to_le_bytes());
+        assert_eq!(data[24..32], 2.0f64.to_le_bytes());
+        assert_eq!(data[40..44], (-1i32).to_le_bytes());
+        assert_eq!(data[44..48], 1i32.to_le_bytes());
+        assert!(decode_collision(&data[..COLLISION_BYTES - 1]).is_err());
+        assert!(decode_collision(&data[..16]).is_err());
     }
 }

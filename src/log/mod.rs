@@ -279,9 +279,16 @@ impl<S: Sink> Recorder for Tap<S> {
     }
 
     fn event(&mut self, sim: &Simulation, record: &Record) -> Result<(), RunError> {
-        if let Record::Collision { t, i, j } = *record {
+        if let Record::Collision { t, i, j, image, dp } = *record {
             if self.schedule.collisions {
-                self.sink.collision(t, &encode::encode_collision(t, i, j))?;
+                let frame = encode::CollisionFrame {
+                    t,
+                    i: i as u32,
+                    j: j as u32,
+                    dp,
+                    image,
+                };
+                self.sink.collision(t, &encode::encode_collision(&frame))?;
             }
             let every = self.schedule.state_every;
             if every > 0 && sim.counters().collisions % every == 0 {

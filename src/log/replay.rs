@@ -3,8 +3,8 @@
 //! Verification has three parts:
 //! - the checks of the log against itself (module `checks`): every `/state` in the scenario's
 //!   box, in order and free of overlap deeper than [`run::OVERLAP_TOLERANCE`] (independent
-//!   parry audit); every logged collision in contact at its time; the summary's energy
-//!   identity recomputed from the logged bins;
+//!   parry audit); every logged collision in contact at its time through its image, with the
+//!   collision rule's impulse; the summary's energy identity recomputed from the logged bins;
 //! - the collision counters of successive states grow, and by exactly the number of
 //!   `/collisions` messages between them when collisions were logged;
 //! - the run is re-simulated with the logged schedule from its first state (an exact engine
@@ -68,8 +68,9 @@ pub struct Replay {
     pub states: usize,
     /// Collisions counted by the last state.
     pub collisions: u64,
-    /// Logged collisions found in contact at their logged time, and all logged collisions
-    /// after the first state (see [`CONTACT_TOLERANCE`]).
+    /// Logged collisions found in contact at their logged time through their logged image and
+    /// with the collision rule's impulse, and all logged collisions after the first state (see
+    /// [`CONTACT_TOLERANCE`]).
     pub contacts: (u64, u64),
     /// Bins on `/observables` from which the summary's energy identity was recomputed and found
     /// equal to the one in the end record (none for a log without a complete end record).
@@ -198,10 +199,10 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
                     ch.topic == super::COLLISION_TOPIC,
                 );
                 if is_collision {
-                    let (t, i, j) = encode::decode_collision(&data)?;
+                    let collision = encode::decode_collision(&data)?;
                     collisions_since += 1;
                     if let Some(contacts) = &mut contacts {
-                        contacts.check(t, i as usize, j as usize)?;
+                        contacts.check(&collision)?;
                     }
                 }
                 if ch.topic == super::OBSERVABLES_TOPIC {
@@ -554,7 +555,7 @@ impl std::fmt::Display for Replay {
         if has_collisions(&self.channels) {
             writeln!(
                 f,
-                "contacts: {} of {} logged collisions checked touching (to {:e} radii) by a flight from the state before; the others' particles had collided since",
+                "contacts: {} of {} logged collisions checked touching (to {:e} radii) through their logged image, with the collision rule's impulse, by a flight from the state before; the others' particles had collided since",
                 self.contacts.0, self.contacts.1, CONTACT_TOLERANCE
             )?;
         }

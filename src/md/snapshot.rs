@@ -94,6 +94,8 @@ impl Simulation {
             grid.insert(p as usize, snapshot.cells[p as usize] as usize);
         }
         let mut sim = Simulation::new(setup, Vec::new(), snapshot.now);
+        // Built empty, so its horizon reach is that of one particle.
+        sim.horizon_reach = super::horizon_reach(&setup, n);
         sim.particles = snapshot
             .stored
             .iter()

@@ -478,7 +478,7 @@ fn run_stepwise(
         }
         recorder.before(sim, next)?;
         let Some(record) = sim.step() else { break };
-        if let (true, Record::Collision { t, i, j }) = (check, record) {
+        if let (true, Record::Collision { t, i, j, .. }) = (check, record) {
             let bx = sim.setup().bx;
             let (ri, rj) = (sim.state_at(i, t).0, sim.state_at(j, t).0);
             audit::check_pair(

@@ -2,8 +2,8 @@
 
 Usage: read_log.py LOG SCENE_UPDATE_SCHEMA_JSON
 Prints one JSON object: per topic its schema name and encodings and message count (from the
-summary section, and counted by reading), the last /state decoded from its schema's byte layout,
-and how many /scene and /observables messages validate against their JSON schemas.
+summary section, and counted by reading), the last /state and every /collisions message
+decoded from their schemas' byte layouts, and how many /scene and /observables messages validate against their JSON schemas.
 """
 
 import json
@@ -33,6 +33,13 @@ def decode_state(data):
     }
 
 
+def decode_collision(data):
+    """A shearbox.Collision message (layout version 2 in its schema text)."""
+    assert len(data) == 52, len(data)
+    t, i, j, dpx, dpy, dpz, nx, ny, nz = struct.unpack("<dII3d3i", data)
+    return {"t": t, "i": i, "j": j, "dp": [dpx, dpy, dpz], "image": [nx, ny, nz]}
+
+
 def main(path, scene_schema_path):
     with open(scene_schema_path) as f:
         scene_schema = json.load(f)
@@ -53,11 +60,15 @@ def main(path, scene_schema_path):
             out["summary_counts"][channel.topic] = count
         observables_validator = None
         last_state = None
+        collisions = []
         for schema, channel, message in reader.iter_messages(log_time_order=False):
             topic = out["topics"][channel.topic]
             topic["messages"] += 1
             if channel.topic == "/state":
                 last_state = message.data
+            elif channel.topic == "/collisions":
+                assert "layout version 2" in schema.data.decode(), schema.data
+                collisions.append(decode_collision(message.data))
             elif channel.topic == "/scene":
                 scene_validator.validate(json.loads(message.data))
                 out["scene_valid"] += 1
@@ -69,6 +80,7 @@ def main(path, scene_schema_path):
                 out["observables_valid"] += 1
         out["metadata"] = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
     out["last_state"] = decode_state(last_state)
+    out["collisions"] = collisions
     json.dump(out, sys.stdout)
 
 
