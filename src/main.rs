@@ -6,7 +6,7 @@ use std::sync::atomic::Ordering;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use shearbox::figures;
-use shearbox::log::{self, Compress, LogSpec, ReplayOptions};
+use shearbox::log::{self, Compress, LogFlags, ReplayOptions};
 use shearbox::run::{self, Control, Progress, RunError};
 use shearbox::scenario::{Method, Scenario};
 use shearbox::sweep::{Sweep, SweepControl};
@@ -42,24 +42,27 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
-        /// Also write an MCAP log of the run to this file (written as FILE.partial, then renamed).
+        /// Also write an MCAP log of the run to this file (written as FILE.partial, then renamed);
+        /// overrides the file of the scenario's `output` section. The flags below override its
+        /// other fields, and need one of the two.
         #[arg(long, value_name = "FILE")]
         mcap: Option<PathBuf>,
-        /// Collisions between exact states on /state (0: only the first and last state).
-        #[arg(long, value_name = "N", default_value_t = 1000, requires = "mcap")]
-        state_every: u64,
-        /// /scene frames per unit of simulated time (0: no /scene).
-        #[arg(long, value_name = "F", default_value_t = 10.0, requires = "mcap")]
-        scene_fps: f64,
+        /// Collisions between exact states on /state (0: only the first and last state)
+        /// [default: 1000].
+        #[arg(long, value_name = "N")]
+        state_every: Option<u64>,
+        /// /scene frames per unit of simulated time (0: no /scene) [default: 10].
+        #[arg(long, value_name = "F")]
+        scene_fps: Option<f64>,
         /// Show only the first K particles in /scene.
-        #[arg(long, value_name = "K", requires = "mcap")]
+        #[arg(long, value_name = "K")]
         scene_particles: Option<usize>,
         /// Log every collision on /collisions.
-        #[arg(long, requires = "mcap")]
+        #[arg(long)]
         collisions: bool,
-        /// Chunk compression of the log.
-        #[arg(long, value_enum, default_value_t = Compression::Zstd, requires = "mcap")]
-        mcap_compression: Compression,
+        /// Chunk compression of the log [default: zstd].
+        #[arg(long, value_enum)]
+        mcap_compression: Option<Compression>,
         /// Continue the run logged in this MCAP file from its last state, bit for bit as if it
         /// had not stopped, to the scenario's end (the scenario must be the logged one).
         #[arg(long, value_name = "LOG")]
@@ -289,18 +292,19 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                     "--mcap and --resume work on MD trajectories, and DSMC has no positions; drop them or use method: MD",
                 ));
             }
-            let spec = mcap.map(|path| LogSpec {
+            let flags = LogFlags {
+                mcap,
                 state_every,
                 scene_fps,
                 scene_particles,
                 collisions,
-                compression: match mcap_compression {
+                compression: mcap_compression.map(|c| match c {
                     Compression::Zstd => Compress::Zstd,
                     Compression::Lz4 => Compress::Lz4,
                     Compression::None => Compress::None,
-                },
-                ..LogSpec::new(path)
-            });
+                }),
+            };
+            let spec = flags.spec(&sc, &out).map_err(user_error)?;
             let (outcome, log_file) = match (&resume, spec) {
                 (Some(from), spec) => {
                     let (outcome, path, cp) = log::resume_run(&sc, &control, from, spec.as_ref())?;

@@ -4,51 +4,15 @@
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
-use std::path::Path;
-use std::process::Output;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
 use shearbox::log::{self, FileSink, LogError, LogSpec, ReplayOptions, Schedule, Tap, writer};
-use shearbox::md::Record;
 use shearbox::run::{self, Control};
 
 mod common;
+use common::logs::{SHEARED, messages, refused, rewrite, spec, verify};
 use common::{scenario, scratch_dir, shearbox, stderr};
-
-const SHEARED: &str = "(method: MD, particles: 200, volume_fraction: 0.05, shear_rate: 1.0,
-  drag_time: Some(5.0), initial_temperature: 50.0, seed: 3, warmup: 0.5, measure: 2.0)";
-
-fn spec(path: &Path) -> LogSpec {
-    LogSpec {
-        state_every: 100,
-        collisions: true,
-        ..LogSpec::new(path)
-    }
-}
-
-fn verify(path: &Path) -> Result<log::Replay, LogError> {
-    log::replay(path, ReplayOptions { resimulate: true })
-}
-
-fn messages(path: &Path, topic: &str) -> Vec<Vec<u8>> {
-    let buf = std::fs::read(path).unwrap();
-    mcap::MessageStream::new(&buf)
-        .unwrap()
-        .map(|m| m.unwrap())
-        .filter(|m| m.channel.topic == topic)
-        .map(|m| m.data.into_owned())
-        .collect()
-}
-
-/// Exit code 2 and one line on standard error containing `needle`, without a panic.
-fn refused(o: &Output, needle: &str) {
-    let err = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "stderr: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
-    assert!(err.contains(needle), "{needle:?} not in: {err}");
-    assert!(!err.contains("panicked"), "{err}");
-}
 
 #[test]
 fn a_logged_sheared_run_replays_bit_for_bit() {
@@ -126,29 +90,6 @@ fn the_same_scenario_logs_the_same_state_bytes() {
     assert!(sa.len() > 3);
     assert_eq!(sa, sb);
     assert_eq!(messages(&a, "/collisions"), messages(&b, "/collisions"));
-}
-
-/// Copy a log record by record, letting `edit` change any message.
-fn rewrite(from: &Path, to: &Path, mut edit: impl FnMut(&str, usize, &mut Vec<u8>)) {
-    let buf = std::fs::read(from).unwrap();
-    let summary = mcap::Summary::read(&buf).unwrap().expect("a summary");
-    let mut out =
-        mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(to).unwrap())).unwrap();
-    for index in &summary.metadata_indexes {
-        out.write_metadata(&mcap::read::metadata(&buf, index).unwrap())
-            .unwrap();
-    }
-    let mut seen = BTreeMap::new();
-    for m in mcap::MessageStream::new(&buf).unwrap() {
-        let mut m = m.unwrap();
-        let k = seen.entry(m.channel.topic.clone()).or_insert(0usize);
-        let mut data = m.data.into_owned();
-        edit(&m.channel.topic, *k, &mut data);
-        *k += 1;
-        m.data = Cow::Owned(data);
-        out.write(&m).unwrap();
-    }
-    out.finish().unwrap();
 }
 
 #[test]
@@ -426,25 +367,6 @@ fn a_shearbox_log_without_states_is_refused() {
 }
 
 #[test]
-fn a_collision_logged_at_another_time_is_not_in_contact() {
-    let dir = scratch_dir("mcap", "contact");
-    let sc = scenario(SHEARED);
-    let good = dir.join("good.mcap");
-    log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
-    let bad = dir.join("bad.mcap");
-    // The first collision: neither particle has collided since the first state.
-    rewrite(&good, &bad, |topic, k, data| {
-        if topic == "/collisions" && k == 0 {
-            let t = f64::from_le_bytes(data[..8].try_into().unwrap()) + 0.01;
-            data[..8].copy_from_slice(&t.to_le_bytes());
-        }
-    });
-    let err = log::replay(&bad, ReplayOptions { resimulate: false }).unwrap_err();
-    assert!(matches!(err, LogError::Mismatch { .. }), "{err}");
-    assert!(err.to_string().contains("radii from contact"), "{err}");
-}
-
-#[test]
 fn the_cli_exports_frames_and_recomputes_observables_over_a_window() {
     let dir = scratch_dir("mcap", "export");
     let sc = scenario(SHEARED);
@@ -498,117 +420,4 @@ fn the_cli_exports_frames_and_recomputes_observables_over_a_window() {
     let part: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(part["measured_time"].as_f64().unwrap().round(), 1.0);
     assert_ne!(part["temperature"], outcome.summary["temperature"]);
-}
-
-#[test]
-fn a_collision_carries_the_image_hit_and_the_impulse_of_the_engine() {
-    let sc = scenario(SHEARED);
-    let mut sim = run::build(&sc).unwrap();
-    let setup = *sim.setup();
-    let (bx, flow) = (setup.bx, setup.flow);
-    let (mut seen, mut through_y) = (0, 0);
-    while seen < 2000 {
-        let before = sim.particles().to_vec();
-        let Some(Record::Collision { t, i, j, image, dp }) = sim.step() else {
-            continue;
-        };
-        seen += 1;
-        let (ri, ci) = flow.advance(&before[i].r, &before[i].c, t - before[i].t);
-        let (rj, cj) = flow.advance(&before[j].r, &before[j].c, t - before[j].t);
-        // The image of j that i hit, as the layout documents it, touches i.
-        let dr = ri - rj - bx.image(image, t);
-        assert!(
-            (dr.norm() - 2.0).abs() < 1e-9,
-            "collision {seen}: |dr| = {}",
-            dr.norm()
-        );
-        through_y += usize::from(image[1] != 0);
-        // dp is what i received and j gave.
-        let (ci_after, cj_after) = (sim.state_at(i, t).1, sim.state_at(j, t).1);
-        let scale = (ci - cj).norm() + bx.shear * 2.0;
-        assert!(
-            (ci_after - ci - dp).norm() < 1e-12 * scale,
-            "collision {seen}"
-        );
-        assert!(
-            (cj_after - cj + dp).norm() < 1e-12 * scale,
-            "collision {seen}"
-        );
-    }
-    assert!(
-        through_y > 20,
-        "{through_y} of {seen} collisions through a sliding face"
-    );
-}
-
-/// Replace the three f64 of a `/collisions` message's impulse.
-fn set_impulse(data: &mut [u8], dp: [f64; 3]) {
-    for (k, v) in dp.iter().enumerate() {
-        data[16 + 8 * k..24 + 8 * k].copy_from_slice(&v.to_le_bytes());
-    }
-}
-
-#[test]
-fn a_collision_logged_with_another_impulse_or_image_fails_the_replay() {
-    let dir = scratch_dir("mcap", "impulse");
-    let sc = scenario(SHEARED);
-    let good = dir.join("good.mcap");
-    log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
-    let quick = |path: &Path| log::replay(path, ReplayOptions { resimulate: false });
-    let found = quick(&good).unwrap();
-    assert!(found.contacts.0 > 100, "{:?}", found.contacts);
-    let first = log::encode::decode_collision(&messages(&good, "/collisions")[0]).unwrap();
-    type Edit = Box<dyn Fn(&mut Vec<u8>)>;
-    let cases: [(&str, Edit, &str); 4] = [
-        (
-            "reversed",
-            Box::new(move |d| set_impulse(d, (-first.dp).into())),
-            "the collision rule gives",
-        ),
-        (
-            "inelastic as if e were 0.5",
-            Box::new(move |d| set_impulse(d, (first.dp * 0.75).into())),
-            "the collision rule gives",
-        ),
-        (
-            "not a number",
-            Box::new(|d| set_impulse(d, [f64::NAN, 0.0, 0.0])),
-            "the collision rule gives",
-        ),
-        (
-            "another y image",
-            Box::new(|d| {
-                let ny = i32::from_le_bytes(d[44..48].try_into().unwrap()) + 1;
-                d[44..48].copy_from_slice(&ny.to_le_bytes());
-            }),
-            "logged through image",
-        ),
-    ];
-    for (name, edit, needle) in cases {
-        let bad = dir.join(format!("{}.mcap", name.replace(' ', "-")));
-        rewrite(&good, &bad, |topic, k, data| {
-            if topic == "/collisions" && k == 0 {
-                edit(data);
-            }
-        });
-        let err = quick(&bad).unwrap_err();
-        assert!(matches!(err, LogError::Mismatch { .. }), "{name}: {err}");
-        assert!(err.to_string().contains(needle), "{name}: {err}");
-    }
-}
-
-#[test]
-fn a_hot_sheared_log_replays_bit_for_bit() {
-    // A hot system under drag: horizons are set by the mean spacing over the peculiar speed, so
-    // a system restored from a snapshot must know the spacing of all its particles.
-    let dir = scratch_dir("mcap", "hot");
-    let mut sc = scenario(SHEARED);
-    sc.initial_temperature = 3000.0;
-    sc.warmup = 0.0;
-    sc.measure = 0.5;
-    let path = dir.join("hot.mcap");
-    log::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();
-    let found = verify(&path).unwrap();
-    assert!(found.states > 5, "{}", found.states);
-    assert_eq!(found.reproduced, Some((found.states, found.collisions)));
 }

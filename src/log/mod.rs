@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 
 use crate::md::{Record, Setup, Simulation, Snapshot};
 use crate::run::{self, Control, Outcome, Phased, Recorder, Resumed, RunError};
-use crate::scenario::Scenario;
+use crate::scenario::{Output, Scenario};
 
 pub use checks::CONTACT_TOLERANCE;
 pub use replay::{Replay, ReplayOptions, replay};
@@ -130,10 +130,15 @@ pub struct LogSpec {
     pub compression: Compress,
 }
 
+/// Default of [`LogSpec::state_every`] (`--state-every`, and the scenario's `output` section).
+pub const DEFAULT_STATE_EVERY: u64 = 1000;
+/// Default of [`LogSpec::scene_fps`] (`--scene-fps`, and the scenario's `output` section).
+pub const DEFAULT_SCENE_FPS: f64 = 10.0;
+
 /// Chunk compression of a log, done on the writer thread. At N = 10^4 with a state every 1000
 /// collisions and 10 frames per time unit, zstd (level 1) writes 121 MB for 228 MB of messages
 /// and is 85% of the writer thread's work; lz4 is faster and compresses less.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum Compress {
     /// zstd, level 1.
     #[default]
@@ -150,11 +155,24 @@ impl LogSpec {
     pub fn new(path: impl Into<PathBuf>) -> Self {
         LogSpec {
             path: path.into(),
-            state_every: 1000,
-            scene_fps: 10.0,
+            state_every: DEFAULT_STATE_EVERY,
+            scene_fps: DEFAULT_SCENE_FPS,
             scene_particles: None,
             collisions: false,
             compression: Compress::Zstd,
+        }
+    }
+
+    /// The spec of a scenario's `output` section, with a relative file name taken relative to
+    /// the folder `dir` (the run's `--out`).
+    pub fn of_output(output: &Output, dir: &Path) -> Self {
+        LogSpec {
+            path: dir.join(&output.mcap),
+            state_every: output.state_every,
+            scene_fps: output.scene_fps,
+            scene_particles: output.scene_particles,
+            collisions: output.collisions,
+            compression: output.compression,
         }
     }
 
@@ -168,6 +186,63 @@ impl LogSpec {
             });
         }
         Ok(())
+    }
+}
+
+/// The logging flags of `shearbox run`, each replacing a field of the log spec when given.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LogFlags {
+    /// `--mcap`: the file (relative to the working folder).
+    pub mcap: Option<PathBuf>,
+    /// `--state-every`.
+    pub state_every: Option<u64>,
+    /// `--scene-fps`.
+    pub scene_fps: Option<f64>,
+    /// `--scene-particles`.
+    pub scene_particles: Option<usize>,
+    /// `--collisions` (it can only turn the collision log on).
+    pub collisions: bool,
+    /// `--mcap-compression`.
+    pub compression: Option<Compress>,
+}
+
+impl LogFlags {
+    /// The log a run of `sc` with output folder `out` writes: the scenario's `output` section
+    /// (see [`LogSpec::of_output`]) or `--mcap`, with the flags given replacing its fields;
+    /// `None` without either. A flag with no log to set up is refused.
+    pub fn spec(self, sc: &Scenario, out: &Path) -> Result<Option<LogSpec>, LogError> {
+        let base = match (self.mcap, &sc.output) {
+            (Some(path), Some(output)) => Some(LogSpec {
+                path,
+                ..LogSpec::of_output(output, out)
+            }),
+            (Some(path), None) => Some(LogSpec::new(path)),
+            (None, Some(output)) => Some(LogSpec::of_output(output, out)),
+            (None, None) => None,
+        };
+        let Some(mut spec) = base else {
+            let given = [
+                ("--state-every", self.state_every.is_some()),
+                ("--scene-fps", self.scene_fps.is_some()),
+                ("--scene-particles", self.scene_particles.is_some()),
+                ("--collisions", self.collisions),
+                ("--mcap-compression", self.compression.is_some()),
+            ];
+            return match given.iter().find(|(_, set)| *set) {
+                Some((flag, _)) => Err(LogError::Spec {
+                    reason: format!(
+                        "{flag} sets up a log, and there is none: add --mcap FILE or an output section to the scenario"
+                    ),
+                }),
+                None => Ok(None),
+            };
+        };
+        spec.state_every = self.state_every.unwrap_or(spec.state_every);
+        spec.scene_fps = self.scene_fps.unwrap_or(spec.scene_fps);
+        spec.scene_particles = self.scene_particles.or(spec.scene_particles);
+        spec.collisions |= self.collisions;
+        spec.compression = self.compression.unwrap_or(spec.compression);
+        Ok(Some(spec))
     }
 }
 

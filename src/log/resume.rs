@@ -105,7 +105,7 @@ pub(super) fn exact_bin(data: &[u8]) -> Result<Phased, LogError> {
 }
 
 /// Continue the run logged in `from` (scenario `sc`, which must be the logged one up to its
-/// `max_events`) to the end of the scenario, logging the continuation as `spec` asks if given.
+/// `max_events` and `output`) to the end of the scenario, logging the continuation as `spec` asks if given.
 /// Returns the whole run's outcome, the new log's path, and the checkpoint it resumed from.
 pub fn resume_run(
     sc: &Scenario,
@@ -113,10 +113,23 @@ pub fn resume_run(
     from: &Path,
     spec: Option<&LogSpec>,
 ) -> Result<(Outcome, Option<PathBuf>, Checkpoint), RunError> {
+    if let Some(spec) = spec {
+        let same = |path: &Path| std::fs::canonicalize(path).ok();
+        if spec.path.exists() && same(&spec.path) == same(from) {
+            return Err(LogError::Resume {
+                reason: format!(
+                    "the new log {} is the log being continued, which it would overwrite; give --mcap NEW.mcap (or another output.mcap)",
+                    spec.path.display()
+                ),
+            }
+            .into());
+        }
+    }
     let cp = Checkpoint::read(from)?;
     let comparable = |s: &Scenario| {
         Scenario {
             max_events: None,
+            output: None,
             ..s.clone()
         }
         .to_ron_string()
@@ -124,7 +137,7 @@ pub fn resume_run(
     if comparable(sc) != comparable(&cp.scenario) {
         return Err(LogError::Resume {
             reason: format!(
-                "{} was written by another scenario (only max_events may differ); its scenario is in the log's \"shearbox\" metadata",
+                "{} was written by another scenario (only max_events and output may differ); its scenario is in the log's \"shearbox\" metadata",
                 from.display()
             ),
         }

@@ -99,6 +99,41 @@ pub enum ScenarioError {
     /// Fewer than two particles: nothing would ever collide.
     #[error("particles = {particles}: need at least 2 particles")]
     TooFewParticles { particles: usize },
+    /// A field name that the `output` section does not have.
+    #[error(
+        "{at}: unknown field `{found}` in `output`{}; its fields are: {}",
+        did_you_mean(.suggestion),
+        output_field_list()
+    )]
+    UnknownOutputField {
+        at: Location,
+        found: String,
+        /// The closest field name of `output`, if any is close.
+        suggestion: Option<&'static str>,
+    },
+    /// A field of the `output` section with a value of the wrong type.
+    #[error(
+        "{at}: field `{field}` of `output` has the wrong type ({problem}); it must be {expects}, e.g. `{field}: {example}`"
+    )]
+    OutputWrongType {
+        /// Where the offending value starts.
+        at: Location,
+        field: &'static str,
+        /// ron's description of the mismatch.
+        problem: String,
+        expects: &'static str,
+        example: &'static str,
+    },
+    /// An `output` section without its log file.
+    #[error(
+        "{at}: `output` has no `mcap` file; write e.g. `output: Some((mcap: \"run.mcap\"))`, or `output: None` for no log"
+    )]
+    OutputWithoutFile { at: Location },
+    /// A scenario with an `output` section in a sweep, whose points do not log.
+    #[error(
+        "{path}: {field} does not apply to a sweep's points; remove it and log single runs with `shearbox run`"
+    )]
+    NotInSweep { path: String, field: &'static str },
     /// A field that the chosen method does not use, set to something else than its default.
     #[error("{field} does not apply to method: {method:?}; {fix}")]
     NotForMethod {
@@ -125,6 +160,14 @@ pub(super) fn field_list() -> String {
     names.join(", ")
 }
 
+pub(super) fn output_field_list() -> String {
+    let names: Vec<&str> = super::output::OUTPUT_FIELDS
+        .iter()
+        .map(|spec| spec.name)
+        .collect();
+    names.join(", ")
+}
+
 /// What the user may write for a field, for error messages. Must list the
 /// fields of `Scenario` in declaration order (a test checks this against
 /// serde).
@@ -135,7 +178,7 @@ pub(super) struct FieldSpec {
     pub(super) example: &'static str,
 }
 
-pub(super) const FIELDS: [FieldSpec; 16] = [
+pub(super) const FIELDS: [FieldSpec; 17] = [
     FieldSpec {
         name: "method",
         expects: "the method MD or DSMC",
@@ -216,6 +259,11 @@ pub(super) const FIELDS: [FieldSpec; 16] = [
         expects: "a density ratio > 0, Some(number) or None",
         example: "None",
     },
+    FieldSpec {
+        name: "output",
+        expects: "Some((mcap: \"FILE.mcap\", ...)) or None",
+        example: "Some((mcap: \"run.mcap\"))",
+    },
 ];
 
 pub(super) fn field_spec(name: &str) -> Option<&'static FieldSpec> {
@@ -226,9 +274,14 @@ pub(super) fn field_spec(name: &str) -> Option<&'static FieldSpec> {
 /// (ignoring case) if it is close, or one that contains the typed name (or
 /// vice versa), so that `temperature` still finds `initial_temperature`.
 pub(super) fn closest_field(found: &str) -> Option<&'static str> {
+    closest(found, &FIELDS)
+}
+
+/// [`closest_field`] among `fields`.
+pub(super) fn closest(found: &str, fields: &'static [FieldSpec]) -> Option<&'static str> {
     let found = found.to_lowercase();
     let limit = (found.chars().count() / 3).max(1);
-    FIELDS
+    fields
         .iter()
         .filter_map(|spec| {
             let distance = edit_distance(&found, spec.name);

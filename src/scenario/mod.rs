@@ -91,6 +91,10 @@ pub struct Scenario {
     /// drag. Needs `drag_time`.
     #[serde(default)]
     pub nonlinear_drag: Option<f64>,
+    /// MD only: log every run of the scenario to an MCAP file, as `shearbox run --mcap` does;
+    /// `None` writes no log (unless `--mcap` asks for one).
+    #[serde(default)]
+    pub output: Option<Output>,
 }
 
 fn default_restitution() -> f64 {
@@ -102,12 +106,14 @@ fn default_blocks() -> usize {
 }
 
 mod error;
+mod output;
 mod parse;
 #[cfg(test)]
 mod tests;
 
 use error::*;
 pub use error::{Location, ScenarioError};
+pub use output::Output;
 use parse::*;
 
 impl Scenario {
@@ -281,6 +287,9 @@ impl Scenario {
                 dt.is_finite() && dt > 0.0,
                 "finite and > 0, or None for automatic",
             )?;
+        }
+        if let Some(output) = &self.output {
+            output.validate(self.method)?;
         }
         Ok(())
     }

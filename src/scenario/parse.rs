@@ -1,6 +1,7 @@
 //! The two-pass reader: split the file into raw `field: value` pairs, merge overrides, then
 //! deserialize with serde (see the parent module).
 
+use super::output::check_output;
 use super::*;
 
 /// Implicit `Some` lets users write `drag_time: 10.0` for `Some(10.0)`.
@@ -12,30 +13,45 @@ pub(super) fn ron_options() -> ron::Options {
 /// in file order, both borrowed from the file text.
 pub(super) struct RawScenario<'a>(pub(super) Vec<(&'a str, &'a str)>);
 
+/// Collects a struct's `(field, raw RON value)` pairs without typing them.
+struct PairsVisitor;
+
+impl<'de> Visitor<'de> for PairsVisitor {
+    type Value = Vec<(&'de str, &'de str)>;
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("a struct `(field: value, ...)`")
+    }
+
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+        let mut pairs = Vec::new();
+        while let Some(key) = map.next_key::<&'de str>()? {
+            let value: &'de RawValue = map.next_value()?;
+            pairs.push((key, value.get_ron()));
+        }
+        Ok(pairs)
+    }
+}
+
 impl<'de> Deserialize<'de> for RawScenario<'de> {
     fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        struct PairsVisitor;
-
-        impl<'de> Visitor<'de> for PairsVisitor {
-            type Value = RawScenario<'de>;
-
-            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                f.write_str("a scenario `(field: value, ...)`")
-            }
-
-            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
-                let mut pairs = Vec::new();
-                while let Some(key) = map.next_key::<&'de str>()? {
-                    let value: &'de RawValue = map.next_value()?;
-                    pairs.push((key, value.get_ron()));
-                }
-                Ok(RawScenario(pairs))
-            }
-        }
-
         // The name lets files start with `Scenario(` as well as `(`.
-        deserializer.deserialize_struct("Scenario", &[], PairsVisitor)
+        deserializer
+            .deserialize_struct("Scenario", &[], PairsVisitor)
+            .map(RawScenario)
     }
+}
+
+/// The `(field, raw RON value)` pairs of a struct named `name` written as `text`.
+pub(super) fn raw_pairs<'a>(
+    text: &'a str,
+    name: &'static str,
+) -> Result<Vec<(&'a str, &'a str)>, ron::Error> {
+    let mut de =
+        ron::Deserializer::from_str_with_options(text, &ron_options()).map_err(|e| e.code)?;
+    let pairs = de.deserialize_struct(name, &[], PairsVisitor)?;
+    de.end()?;
+    Ok(pairs)
 }
 
 /// A checked `field=value` override.
@@ -137,6 +153,14 @@ pub(super) fn parse(
                 at,
             }),
         }
+    }
+
+    for entry in entries.iter().filter(|e| e.field.name == "output") {
+        // Positions in the file are found from the slices; an override is named as typed.
+        check_output(entry.value, |part| match &entry.at {
+            Location::File { .. } => file_location(&path, text, part),
+            at @ Location::Override(_) => at.clone(),
+        })?;
     }
 
     // One value per line range, commas on their own lines so that a value

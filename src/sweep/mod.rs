@@ -220,7 +220,18 @@ impl Sweep {
                 varied.push(field.clone());
             }
         }
-        Scenario::from_ron_with(&base, origin, &[]).map_err(|e| SweepError::Base(Box::new(e)))?;
+        let parsed = Scenario::from_ron_with(&base, origin, &[]);
+        let not_logged = |sc: &Scenario| match sc.output {
+            // Points run in parallel and are skipped once done: one log file cannot follow them.
+            Some(_) => Err(ScenarioError::NotInSweep {
+                path: origin.to_owned(),
+                field: "output",
+            }),
+            None => Ok(()),
+        };
+        parsed
+            .and_then(|sc| not_logged(&sc))
+            .map_err(|e| SweepError::Base(Box::new(e)))?;
         let mut points = Vec::with_capacity(combos.len());
         for (index, changes) in combos.into_iter().enumerate() {
             let overrides: Vec<String> = changes.iter().map(|(f, v)| format!("{f}={v}")).collect();
@@ -233,6 +244,12 @@ impl Sweep {
                         source: Box::new(source),
                     }
                 })?;
+            not_logged(&scenario).map_err(|source| SweepError::Point {
+                path: origin.to_owned(),
+                index,
+                changes: overrides.join(", "),
+                source: Box::new(source),
+            })?;
             if file.start == Start::Theory {
                 if let Some(theory) = theory_state(&scenario) {
                     scenario.initial_temperature = theory.t * scenario.shear_rate.powi(2);

@@ -72,3 +72,18 @@ fn base_errors_point_into_the_sweep_file() {
     let m = Sweep::from_ron_str(text, "f.ron").unwrap_err().to_string();
     assert!(m.starts_with("f.ron:4:3"), "{m}");
 }
+
+#[test]
+fn a_sweep_whose_scenarios_would_log_is_refused() {
+    let logged = BASE.replace(
+        "measure: 1.0)",
+        r#"measure: 1.0, output: (mcap: "a.mcap"))"#,
+    );
+    let text = format!(r#"Sweep({logged}, grid: {{ "seed": [1, 2] }})"#);
+    let err = Sweep::from_ron_str(&text, "test.ron")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("output does not apply to a sweep"), "{err}");
+    let point = sweep(r#"points: [{ "output": Some((mcap: "b.mcap")) }]"#).unwrap_err();
+    assert!(point.to_string().contains("point 0"), "{point}");
+}

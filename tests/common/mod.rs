@@ -8,6 +8,8 @@ use std::process::{Command, Output};
 
 use shearbox::scenario::Scenario;
 
+pub mod logs;
+
 /// Run the built `shearbox` binary from the crate root.
 pub fn shearbox(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_shearbox"))

@@ -4,6 +4,7 @@ use super::*;
 use proptest::prelude::*;
 use std::path::PathBuf;
 
+mod output;
 mod robustness;
 mod validation;
 
@@ -33,6 +34,7 @@ pub(super) fn quickstart() -> Scenario {
         time_step: None,
         enskog: false,
         nonlinear_drag: None,
+        output: None,
     }
 }
 
@@ -129,6 +131,10 @@ fn round_trip_through_ron() {
         sample_interval: Some(0.25),
         blocks: 40,
         max_events: Some(1_000_000),
+        output: Some(Output {
+            collisions: true,
+            ..Output::new("logs/run.mcap")
+        }),
         ..quickstart()
     };
     for scenario in [quickstart(), full] {
@@ -191,7 +197,7 @@ fn unknown_field_suggests_the_closest() {
         "{msg}"
     );
     assert!(
-        msg.ends_with("blocks, max_events, time_step, enskog, nonlinear_drag"),
+        msg.ends_with("blocks, max_events, time_step, enskog, nonlinear_drag, output"),
         "{msg}"
     );
 }

@@ -41,8 +41,9 @@ fn any_scenario() -> impl Strategy<Value = Scenario> {
             any::<bool>(),
             proptest::option::of(f()),
         ),
+        proptest::option::of((any::<bool>(), any::<u64>(), f(), any::<bool>())),
     )
-        .prop_map(|(a, b, c, d)| Scenario {
+        .prop_map(|(a, b, c, d, e)| Scenario {
             method: a.0,
             particles: a.1,
             volume_fraction: a.2,
@@ -59,6 +60,12 @@ fn any_scenario() -> impl Strategy<Value = Scenario> {
             time_step: d.1,
             enskog: d.2,
             nonlinear_drag: d.3,
+            output: e.map(|(named, state_every, scene_fps, collisions)| Output {
+                state_every,
+                scene_fps,
+                collisions,
+                ..Output::new(if named { "run.mcap" } else { "" })
+            }),
         })
 }
 

@@ -1,0 +1,72 @@
+//! Helpers of the MCAP test crates: a sheared scenario, its log spec, reading and rewriting
+//! logs, and the check of a refused command.
+
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Output;
+
+use shearbox::log::{self, LogError, LogSpec, ReplayOptions};
+
+use super::stderr;
+
+/// A small sheared system under drag, 2.5 time units long.
+pub const SHEARED: &str = "(method: MD, particles: 200, volume_fraction: 0.05, shear_rate: 1.0,
+  drag_time: Some(5.0), initial_temperature: 50.0, seed: 3, warmup: 0.5, measure: 2.0)";
+
+/// A log of every collision with a state every 100.
+pub fn spec(path: &Path) -> LogSpec {
+    LogSpec {
+        state_every: 100,
+        collisions: true,
+        ..LogSpec::new(path)
+    }
+}
+
+/// Replay with the re-simulation.
+pub fn verify(path: &Path) -> Result<log::Replay, LogError> {
+    log::replay(path, ReplayOptions { resimulate: true })
+}
+
+/// The payloads of `topic`, in order.
+pub fn messages(path: &Path, topic: &str) -> Vec<Vec<u8>> {
+    let buf = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&buf)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == topic)
+        .map(|m| m.data.into_owned())
+        .collect()
+}
+
+/// Exit code 2 and one line on standard error containing `needle`, without a panic.
+pub fn refused(o: &Output, needle: &str) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "stderr: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    assert!(err.contains(needle), "{needle:?} not in: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+/// Copy a log record by record, letting `edit` change any message.
+pub fn rewrite(from: &Path, to: &Path, mut edit: impl FnMut(&str, usize, &mut Vec<u8>)) {
+    let buf = std::fs::read(from).unwrap();
+    let summary = mcap::Summary::read(&buf).unwrap().expect("a summary");
+    let mut out =
+        mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(to).unwrap())).unwrap();
+    for index in &summary.metadata_indexes {
+        out.write_metadata(&mcap::read::metadata(&buf, index).unwrap())
+            .unwrap();
+    }
+    let mut seen = BTreeMap::new();
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let mut m = m.unwrap();
+        let k = seen.entry(m.channel.topic.clone()).or_insert(0usize);
+        let mut data = m.data.into_owned();
+        edit(&m.channel.topic, *k, &mut data);
+        *k += 1;
+        m.data = Cow::Owned(data);
+        out.write(&m).unwrap();
+    }
+    out.finish().unwrap();
+}
