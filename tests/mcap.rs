@@ -421,3 +421,43 @@ fn the_cli_exports_frames_and_recomputes_observables_over_a_window() {
     assert_eq!(part["measured_time"].as_f64().unwrap().round(), 1.0);
     assert_ne!(part["temperature"], outcome.summary["temperature"]);
 }
+
+#[test]
+fn a_damaged_chunk_ends_the_reading_there() {
+    let dir = scratch_dir("mcap", "damaged");
+    let sc = scenario(SHEARED);
+    let path = dir.join("plain.mcap");
+    // Frames at 200 per time unit fill several 1 MiB chunks.
+    let plain = LogSpec {
+        compression: log::Compress::None,
+        scene_fps: 200.0,
+        ..spec(&path)
+    };
+    log::run_logged(&sc, &Control::default(), &plain).unwrap();
+    let quick = |p: &std::path::Path| log::replay(p, ReplayOptions { resimulate: false });
+    let full = quick(&path).unwrap();
+    assert_eq!(full.truncated, None);
+    let mut bytes = std::fs::read(&path).unwrap();
+    // One bit of a particle's x in a late state, inside an uncompressed chunk (not the first,
+    // which holds the channels).
+    let states: Vec<usize> = bytes
+        .windows(4)
+        .enumerate()
+        .filter(|(_, w)| w == b"SBST")
+        .map(|(at, _)| at)
+        .collect();
+    let late = states[states.len() * 8 / 10];
+    assert!(late > 1 << 21, "{late}");
+    bytes[late + 64 + 48 * 5] ^= 1;
+    let bad = dir.join("bad.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    let found = quick(&bad).unwrap();
+    let why = found.truncated.clone().expect("the damage is noticed");
+    assert!(why.contains("CRC"), "{why}");
+    assert!(
+        found.states < full.states,
+        "{} of {}",
+        found.states,
+        full.states
+    );
+}

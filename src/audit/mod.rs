@@ -47,6 +47,8 @@
 //! uniform densities; a whole audit took about 1.5 to 3 us per particle at volume
 //! fractions 0.05 to 0.2 (5000 and 20000 spheres).
 
+use std::ops::Range;
+
 use crate::Vec3;
 use parry3d_f64::math::{Pose, Vector};
 use parry3d_f64::query;
@@ -172,11 +174,15 @@ pub fn check_all(
         }
     } else {
         let grid = Grid::new(positions, &auditor);
-        let mut cells = Vec::with_capacity(27);
+        let screen = grid.screen(&auditor);
+        let mut runs = Vec::with_capacity(27);
         for (i, ri) in positions.iter().enumerate() {
-            grid.neighbour_cells(i, &auditor, &mut cells);
-            for &cell in &cells {
-                for &j in grid.members(cell).iter().filter(|&&j| j > i) {
+            grid.neighbour_runs(i, &auditor, &mut runs);
+            for run in &runs {
+                for &j in grid.members[run.clone()].iter().filter(|&&j| j > i) {
+                    if screen.is_some_and(|far| grid.nearest_squared(i, j, &auditor) > far) {
+                        continue;
+                    }
                     keep_deeper(&mut deepest, auditor.pair(i, j, ri, &positions[j]));
                 }
             }
@@ -305,8 +311,12 @@ struct Grid {
     members: Vec<usize>,
     /// Cell coordinates of each particle's wrapped position.
     coords: Vec<[usize; 3]>,
-    /// Wrapped x of each particle, needed to locate the partner row across a sliding face.
-    wrapped_x: Vec<f64>,
+    /// Each particle's wrapped position: its x locates the partner row across a sliding face,
+    /// and all of it screens pairs.
+    wrapped: Vec<Vec3>,
+    /// Largest coordinate magnitude of the positions as given, which bounds the rounding of
+    /// the wrapped ones.
+    extent: f64,
 }
 
 impl Grid {
@@ -343,24 +353,75 @@ impl Grid {
             members[fill[cell]] = i;
             fill[cell] += 1;
         }
+        let extent = positions.iter().map(|r| r.amax()).fold(0.0, f64::max);
         Self {
             dims,
             start,
             members,
             coords,
-            wrapped_x: wrapped.iter().map(|p| p.x).collect(),
+            wrapped,
+            extent,
         }
     }
 
-    fn members(&self, cell: usize) -> &[usize] {
-        &self.members[self.start[cell]..self.start[cell + 1]]
+    /// The squared centre distance beyond which a pair cannot be within reach through any
+    /// image, as [`Grid::nearest_squared`] computes it: reach plus a margin far above the
+    /// rounding of wrapping. `None` when an axis is shorter than two such distances, so that
+    /// more than one image of a pair may be within reach and every candidate goes to parry.
+    fn screen(&self, auditor: &Auditor) -> Option<f64> {
+        let scale = auditor.reach + auditor.l.amax() + auditor.offset.abs() + self.extent;
+        let far = auditor.reach * (1.0 + SLACK) + SLACK * scale;
+        auditor
+            .l
+            .iter()
+            .all(|&len| len >= 2.0 * far)
+            .then_some(far * far)
     }
 
-    /// Fills `cells` with the distinct cells that can hold a partner of particle `i`.
-    fn neighbour_cells(&self, i: usize, auditor: &Auditor, cells: &mut Vec<usize>) {
+    /// Squared distance of `i` and the nearest image of `j`, from the wrapped positions: the
+    /// nearest y image first, since it shifts x by the offset, then the nearest in x and z.
+    /// When every box length is at least two reaches, a pair within reach is so only through
+    /// this image.
+    fn nearest_squared(&self, i: usize, j: usize, auditor: &Auditor) -> f64 {
+        let l = auditor.l;
+        let mut d = self.wrapped[j] - self.wrapped[i];
+        // Wrapped coordinates differ by less than a box length.
+        if d.y > 0.5 * l.y {
+            d.y -= l.y;
+            d.x -= auditor.offset;
+        } else if d.y < -0.5 * l.y {
+            d.y += l.y;
+            d.x += auditor.offset;
+        }
+        // The offset moves x by up to a box length more; any other offset takes the general way.
+        let half = 0.5 * l.x;
+        if d.x.abs() > half {
+            d.x -= if d.x.abs() <= 3.0 * half {
+                l.x.copysign(d.x)
+            } else {
+                l.x * (d.x / l.x).round()
+            };
+        }
+        if d.z > 0.5 * l.z {
+            d.z -= l.z;
+        } else if d.z < -0.5 * l.z {
+            d.z += l.z;
+        }
+        d.norm_squared()
+    }
+
+    /// Fills `runs` with ranges of `members` that hold, each once, every particle of the cells
+    /// that can hold a partner of particle `i`: the 3 x 3 columns along z around its cell
+    /// (across a sliding face, around `x -/+ offset`), three cells of each.
+    fn neighbour_runs(&self, i: usize, auditor: &Auditor, runs: &mut Vec<Range<usize>>) {
         let [nx, ny, nz] = self.dims.map(|d| d as isize);
         let [cx, cy, cz] = self.coords[i].map(|c| c as isize);
-        cells.clear();
+        // Three or more cells along every axis make the 27 cells distinct; with fewer, some are
+        // reached several ways.
+        let distinct = self.dims.iter().all(|&d| d >= 3);
+        let mut seen = [0; 27];
+        let mut count = 0;
+        runs.clear();
         for dy in -1..=1 {
             let row = cy + dy;
             // A partner across the top face is an upper image, displaced by +offset, so it
@@ -375,21 +436,25 @@ impl Grid {
             let centre_x = match x_shift {
                 None => cx,
                 Some(shift) => {
-                    let x = wrap(self.wrapped_x[i] + shift, auditor.l.x);
+                    let x = wrap(self.wrapped[i].x + shift, auditor.l.x);
                     bin(x, auditor.l.x, self.dims[0]) as isize
                 }
             };
             for dx in -1..=1 {
+                let x = (centre_x + dx).rem_euclid(nx) as usize;
+                let column = linear(self.dims, [x, row as usize, 0]);
+                if distinct && cz >= 1 && cz + 1 < nz {
+                    // A column's cells are consecutive, and so are their members.
+                    let first = column + cz as usize - 1;
+                    runs.push(self.start[first]..self.start[first + 3]);
+                    continue;
+                }
                 for dz in -1..=1 {
-                    let c = [
-                        (centre_x + dx).rem_euclid(nx) as usize,
-                        row as usize,
-                        (cz + dz).rem_euclid(nz) as usize,
-                    ];
-                    let cell = linear(self.dims, c);
-                    // Boxes only one or two cells across reach the same cell several ways.
-                    if !cells.contains(&cell) {
-                        cells.push(cell);
+                    let cell = column + (cz + dz).rem_euclid(nz) as usize;
+                    if distinct || !seen[..count].contains(&cell) {
+                        seen[count] = cell;
+                        count += 1;
+                        runs.push(self.start[cell]..self.start[cell + 1]);
                     }
                 }
             }
@@ -403,19 +468,32 @@ fn linear(dims: [usize; 3], [x, y, z]: [usize; 3]) -> usize {
 
 /// Cell index of a wrapped coordinate; clamped because wrapping can round onto `len / 2`.
 fn bin(x: f64, len: f64, dims: usize) -> usize {
-    let t = ((x / len + 0.5) * dims as f64).floor();
+    // Truncation is the floor of what the clamp keeps.
+    let t = (x / len + 0.5) * dims as f64;
     (t.max(0.0) as usize).min(dims - 1)
+}
+
+/// `x.floor()` without the library call it is on x86-64 without SSE4.1 (the broad phase takes
+/// several per particle): truncation, corrected below negative non-integers, is exact where
+/// `|x| < 2^52`; beyond, every float is an integer.
+fn floor(x: f64) -> f64 {
+    if x.abs() < 4.5e15 {
+        let t = x as i64 as f64;
+        if t > x { t - 1.0 } else { t }
+    } else {
+        x.floor()
+    }
 }
 
 /// Periodic wrap into `[-len/2, len/2)`; in-range values are returned unchanged.
 fn wrap(x: f64, len: f64) -> f64 {
-    x - len * (x / len + 0.5).floor()
+    x - len * floor(x / len + 0.5)
 }
 
 /// The primary-box equivalent of `r`: wrapping across the y faces must carry the
 /// Lees–Edwards x displacement along, otherwise the binned point is not an image of `r`.
 fn wrap_le(r: &Vec3, l: &Vec3, offset: f64) -> Vec3 {
-    let ky = (r.y / l.y + 0.5).floor();
+    let ky = floor(r.y / l.y + 0.5);
     Vec3::new(wrap(r.x - ky * offset, l.x), r.y - ky * l.y, wrap(r.z, l.z))
 }
 

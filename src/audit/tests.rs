@@ -369,6 +369,74 @@ fn planted_overlaps_across_every_face_are_found() {
     }
 }
 
+/// The screen before parry takes the nearest image from wrapped positions; a planted overlap
+/// must survive it whatever the offset (also outside `[0, Lx)`), the tolerance and the lattice
+/// copy each particle is given in.
+#[test]
+fn planted_overlaps_survive_the_screen_for_any_offset() {
+    let mut rng = rng(7);
+    let faces = [
+        Face::SlidingTop,
+        Face::SlidingBottom,
+        Face::Corner,
+        Face::X,
+        Face::Z,
+    ];
+    for case in 0..30 {
+        let n = rng.random_range(100..=400);
+        let phi = rng.random_range(0.02..0.15);
+        let l = random_box(&mut rng, n, phi);
+        // Up to about two box lengths, as far as the brute force looks.
+        let offset = match case % 3 {
+            0 => rng.random::<f64>() * l.x,
+            1 => (1.0 + 0.9 * rng.random::<f64>()) * l.x,
+            _ => -1.9 * rng.random::<f64>() * l.x,
+        };
+        let mut positions = random_packing(&mut rng, n, &l, offset);
+        let face = faces[case % faces.len()];
+        let (a, b) = (rng.random_range(0..n / 2), rng.random_range(n / 2..n));
+        let depth = rng.random_range(1e-6..0.2);
+        let image = plant(
+            &mut rng,
+            &mut positions,
+            (a, b),
+            &l,
+            offset,
+            face,
+            depth,
+            false,
+        );
+        let context = format!("case {case} {face:?}: l {l:?} offset {offset:.3} depth {depth:e}");
+        for tol in [0.0, 0.5 * depth, -0.01] {
+            let found = check_all(&positions, &l, offset, R, tol).expect_err(&context);
+            assert_eq!((found.i, found.j, found.image), (a, b, image), "{context}");
+            assert!((found.depth - depth).abs() < 1e-9, "{context}: {found:?}");
+        }
+        assert_eq!(
+            check_all(&positions, &l, offset, R, depth + 1e-6),
+            Ok(()),
+            "{context}"
+        );
+        // Lattice copies of the particles change nothing but the image label.
+        let shifts: Vec<[i32; 3]> = (0..n)
+            .map(|_| [0; 3].map(|_| rng.random_range(-2..=2)))
+            .collect();
+        let copies: Vec<Vec3> = positions
+            .iter()
+            .zip(&shifts)
+            .map(|(r, &k)| r + image_shift(&l, offset, k))
+            .collect();
+        let found = check_all(&copies, &l, offset, R, 0.0).expect_err(&context);
+        let relabelled: [i32; 3] = std::array::from_fn(|k| image[k] + shifts[a][k] - shifts[b][k]);
+        assert_eq!(
+            (found.i, found.j, found.image),
+            (a, b, relabelled),
+            "{context}"
+        );
+        assert!((found.depth - depth).abs() < 1e-9, "{context}: {found:?}");
+    }
+}
+
 #[test]
 fn offset_blind_image_is_not_an_overlap() {
     let mut rng = rng(3);

@@ -16,6 +16,7 @@
 mod checks;
 pub mod encode;
 pub mod export;
+mod read;
 pub mod replay;
 pub mod resume;
 pub mod scene;

@@ -25,8 +25,8 @@ use mcap::records::Record;
 use super::checks::{
     AUDIT_BATCH, CONTACT_TOLERANCE, Contacts, audit_all, check_state, check_summary,
 };
-use super::encode;
 use super::{LogError, Schedule, Sink, Tap};
+use super::{encode, read};
 use crate::md::{Setup, Snapshot};
 use crate::run::{self, Control, Resumed};
 use crate::scenario::Scenario;
@@ -146,8 +146,7 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
     };
     let mut schemas = BTreeMap::new();
     let mut channels: BTreeMap<u16, ChannelSummary> = BTreeMap::new();
-    let (mut metadata, mut end, mut truncated) = (None, None, None);
-    let mut ended = false;
+    let (mut metadata, mut end) = (None, None);
     let mut scenario: Option<Scenario> = None;
     let (mut states, mut span, mut last) = (0usize, (f64::NAN, f64::NAN), None::<(f64, u64)>);
     let mut collisions_since = 0u64;
@@ -155,14 +154,7 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
     let mut pending = Vec::with_capacity(AUDIT_BATCH);
     let mut bins = Vec::new();
     let mut contacts: Option<Contacts> = None;
-    for record in records(buf) {
-        let record = match record {
-            Ok(r) => r,
-            Err(e) => {
-                truncated = Some(e);
-                break;
-            }
-        };
+    let truncated = read::each_record(buf, |record| {
         match record {
             Record::Schema { header, .. } => {
                 schemas.insert(header.id, header.name);
@@ -243,15 +235,12 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
                     }
                 }
             }
-            Record::DataEnd(_) => ended = true,
             _ => {}
         }
-    }
+        Ok(())
+    })?;
     if let Some(sc) = &scenario {
         audit_seconds += audit_all(&mut pending, sc)?;
-    }
-    if truncated.is_none() && !ended {
-        truncated = Some("the file ends without its data-end record and footer".into());
     }
     let topics = || {
         let t: Vec<&str> = channels.values().map(|c| c.topic.as_str()).collect();

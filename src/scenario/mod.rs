@@ -92,8 +92,9 @@ pub struct Scenario {
     #[serde(default)]
     pub nonlinear_drag: Option<f64>,
     /// MD only: log every run of the scenario to an MCAP file, as `shearbox run --mcap` does;
-    /// `None` writes no log (unless `--mcap` asks for one).
-    #[serde(default)]
+    /// `None` writes no log (unless `--mcap` asks for one), and is not written out, so that
+    /// logs and results of runs without it read in builds that predate it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub output: Option<Output>,
 }
 

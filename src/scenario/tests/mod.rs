@@ -108,7 +108,13 @@ fn documented_defaults_are_the_defaults() {
 
 #[test]
 fn field_table_matches_serde() {
-    let text = quickstart().to_ron_string();
+    // With every field written out: an absent output section is left out.
+    let full = Scenario {
+        output: Some(Output::new("run.mcap")),
+        ..quickstart()
+    };
+    assert!(!quickstart().to_ron_string().contains("output"));
+    let text = full.to_ron_string();
     let RawScenario(pairs) = ron_options().from_str(&text).unwrap();
     let serde_names: Vec<&str> = pairs.iter().map(|&(key, _)| key).collect();
     let table_names: Vec<&str> = FIELDS.iter().map(|spec| spec.name).collect();
