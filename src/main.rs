@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use shearbox::figures;
 use shearbox::ignition::protocol::{self, ProtocolError};
 use shearbox::ignition::spec::Spec;
-use shearbox::log::{self, Compress, LogSpec, ReplayOptions};
+use shearbox::log::{self, Compress, LogError, LogFlags, ReplayOptions};
 use shearbox::run::{self, Control, Progress, RunError};
 use shearbox::scenario::{Method, Scenario};
 use shearbox::sweep::{Sweep, SweepControl};
@@ -44,24 +44,27 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
-        /// Also write an MCAP log of the run to this file (written as FILE.partial, then renamed).
+        /// Also write an MCAP log of the run to this file (written as FILE.partial, then renamed);
+        /// overrides the file of the scenario's `output` section. The flags below override its
+        /// other fields, and need one of the two.
         #[arg(long, value_name = "FILE")]
         mcap: Option<PathBuf>,
-        /// Collisions between exact states on /state (0: only the first and last state).
-        #[arg(long, value_name = "N", default_value_t = 1000, requires = "mcap")]
-        state_every: u64,
-        /// /scene frames per unit of simulated time (0: no /scene).
-        #[arg(long, value_name = "F", default_value_t = 10.0, requires = "mcap")]
-        scene_fps: f64,
+        /// Collisions between exact states on /state (0: only the first and last state)
+        /// [default: 1000].
+        #[arg(long, value_name = "N")]
+        state_every: Option<u64>,
+        /// /scene frames per unit of simulated time (0: no /scene) [default: 10].
+        #[arg(long, value_name = "F")]
+        scene_fps: Option<f64>,
         /// Show only the first K particles in /scene.
-        #[arg(long, value_name = "K", requires = "mcap")]
+        #[arg(long, value_name = "K")]
         scene_particles: Option<usize>,
         /// Log every collision on /collisions.
-        #[arg(long, requires = "mcap")]
+        #[arg(long)]
         collisions: bool,
-        /// Chunk compression of the log.
-        #[arg(long, value_enum, default_value_t = Compression::Zstd, requires = "mcap")]
-        mcap_compression: Compression,
+        /// Chunk compression of the log [default: zstd].
+        #[arg(long, value_enum)]
+        mcap_compression: Option<Compression>,
         /// Continue the run logged in this MCAP file from its last state, bit for bit as if it
         /// had not stopped, to the scenario's end (the scenario must be the logged one).
         #[arg(long, value_name = "LOG")]
@@ -248,7 +251,7 @@ macro_rules! failure_from {
     )*};
 }
 
-failure_from!(RunError, TheoryError, ProtocolError);
+failure_from!(RunError, TheoryError, ProtocolError, LogError);
 
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
@@ -284,10 +287,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             mcap_compression,
             resume,
         } => {
-            let sc = Scenario::load(&scenario, &set).map_err(|e| Failure {
-                message: e.to_string(),
-                code: 2,
-            })?;
+            let sc = Scenario::load(&scenario, &set).map_err(user_error)?;
             run::prepare_output(&out)?;
             let control = Control {
                 check,
@@ -299,26 +299,25 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 ..Control::default()
             };
             let stop = control.stop.clone();
-            let flag = stop.clone();
-            // If the handler cannot be installed, Ctrl-C simply ends the process as usual.
-            let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+            stop_on_ctrl_c(&stop);
             if sc.method == Method::DSMC && (mcap.is_some() || resume.is_some()) {
                 return Err(user_error(
                     "--mcap and --resume work on MD trajectories, and DSMC has no positions; drop them or use method: MD",
                 ));
             }
-            let spec = mcap.map(|path| LogSpec {
+            let flags = LogFlags {
+                mcap,
                 state_every,
                 scene_fps,
                 scene_particles,
                 collisions,
-                compression: match mcap_compression {
+                compression: mcap_compression.map(|c| match c {
                     Compression::Zstd => Compress::Zstd,
                     Compression::Lz4 => Compress::Lz4,
                     Compression::None => Compress::None,
-                },
-                ..LogSpec::new(path)
-            });
+                }),
+            };
+            let spec = flags.spec(&sc, &out).map_err(user_error)?;
             let (outcome, log_file) = match (&resume, spec) {
                 (Some(from), spec) => {
                     let (outcome, path, cp) = log::resume_run(&sc, &control, from, spec.as_ref())?;
@@ -342,30 +341,10 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             };
             let mut files = run::write_outcome(&out, &outcome)?;
             files.extend(log_file);
-            let s = &outcome.summary;
-            let partial = s["partial"].as_bool().unwrap_or(false);
-            for w in s["warnings"].as_array().into_iter().flatten() {
-                eprintln!("warning: {}", w.as_str().unwrap_or_default());
-            }
-            if s["steady"] == false {
-                eprintln!(
-                    "warning: the temperature differs between the two halves of the measurement (steady = false, warmup = {}); lengthen warmup or measure",
-                    s["warmup_used"]
-                );
-            }
-            eprintln!(
-                "{}T = {} ± {}, collisions = {}, {:.3e} collisions/s; wrote {}",
-                if partial {
-                    "stopped early (partial): "
-                } else {
-                    ""
-                },
-                s["temperature"],
-                s["temperature_stderr"],
-                s["collisions"],
-                s["collisions_per_second"].as_f64().unwrap_or(0.0),
-                shown(&files)
-            );
+            let mut lines = outcome.report_lines();
+            let result = lines.pop().unwrap_or_default();
+            lines.iter().for_each(|w| eprintln!("{w}"));
+            eprintln!("{result}; wrote {}", shown(&files));
             if stop.load(Ordering::Relaxed) {
                 return Err(Failure {
                     message: "interrupted: the files above hold what was measured so far".into(),
@@ -383,23 +362,18 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             from,
             to,
         } => {
-            let failed = |e: log::LogError| Failure {
-                code: if e.is_user_error() { 2 } else { 1 },
-                message: e.to_string(),
-            };
             let window = log::export::Window { from, to };
             if let Some(out) = export {
                 let format = match format {
                     FrameFormat::Csv => log::export::Format::Csv,
                     FrameFormat::Xyz => log::export::Format::Xyz,
                 };
-                let frames =
-                    log::export::export_frames(&file, window, format, &out).map_err(failed)?;
+                let frames = log::export::export_frames(&file, window, format, &out)?;
                 eprintln!("wrote {frames} frames to {}", out.display());
                 return Ok(());
             }
             if observables {
-                let (outcome, bins) = log::export::observables(&file, window).map_err(failed)?;
+                let (outcome, bins) = log::export::observables(&file, window)?;
                 println!(
                     "{}",
                     serde_json::to_string_pretty(&outcome.summary).expect("plain JSON")
@@ -407,7 +381,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 eprintln!("recomputed from the {bins} logged bins within t = {from} .. {to}");
                 return Ok(());
             }
-            let found = log::replay(&file, ReplayOptions { resimulate: !quick }).map_err(failed)?;
+            let found = log::replay(&file, ReplayOptions { resimulate: !quick })?;
             print!("{found}");
             match found.truncated {
                 Some(why) => Err(user_error(format!(
@@ -450,17 +424,14 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             quiet,
         } => {
             let spec = Sweep::load(&sweep).map_err(user_error)?;
-            if threads == Some(0) {
-                return Err(user_error("--threads must be at least 1"));
-            }
+            at_least_one(threads)?;
             let control = SweepControl {
                 threads,
                 progress: !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()),
                 check,
                 ..SweepControl::default()
             };
-            let flag = control.stop.clone();
-            let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+            stop_on_ctrl_c(&control.stop);
             let report = shearbox::sweep::run(&spec, &out, &control)?;
             eprintln!(
                 "{} of {} points finished ({} runs now, {} found done) in {:.1} s; wrote {}",
@@ -506,16 +477,13 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             threads,
             quiet,
         } => {
-            if threads == Some(0) {
-                return Err(user_error("--threads must be at least 1"));
-            }
+            at_least_one(threads)?;
             let control = SweepControl {
                 threads,
                 progress: !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()),
                 ..SweepControl::default()
             };
-            let flag = control.stop.clone();
-            let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+            stop_on_ctrl_c(&control.stop);
             let mut found = shearbox::validate::dsmc(&out, &control)?;
             if let Some(dir) = report {
                 run::prepare_output(&dir)?;
@@ -555,16 +523,13 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             quiet,
         } => {
             let spec = Spec::load(&protocol).map_err(user_error)?;
-            if threads == Some(0) {
-                return Err(user_error("--threads must be at least 1"));
-            }
+            at_least_one(threads)?;
             let control = protocol::Control {
                 threads,
                 progress: !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()),
                 ..Default::default()
             };
-            let flag = control.stop.clone();
-            let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+            stop_on_ctrl_c(&control.stop);
             let (found, mut files) = protocol::run(&spec, &out, &control)?;
             let dir = figures.unwrap_or_else(|| out.clone());
             run::prepare_output(&dir)?;
@@ -600,6 +565,20 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             Ok(())
         }
     }
+}
+
+/// `--threads 0` is a mistake.
+fn at_least_one(threads: Option<usize>) -> Result<(), Failure> {
+    match threads {
+        Some(0) => Err(user_error("--threads must be at least 1")),
+        _ => Ok(()),
+    }
+}
+
+/// Ctrl-C sets `stop`; if the handler cannot be installed, Ctrl-C simply ends the process.
+fn stop_on_ctrl_c(stop: &std::sync::Arc<std::sync::atomic::AtomicBool>) {
+    let flag = stop.clone();
+    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
 }
 
 /// A mistake the user can fix: exit code 2.

@@ -4,8 +4,6 @@
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
-use std::path::Path;
-use std::process::Output;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
@@ -13,41 +11,8 @@ use shearbox::log::{self, FileSink, LogError, LogSpec, ReplayOptions, Schedule, 
 use shearbox::run::{self, Control};
 
 mod common;
+use common::logs::{SHEARED, messages, refused, rewrite, spec, verify};
 use common::{scenario, scratch_dir, shearbox, stderr};
-
-const SHEARED: &str = "(method: MD, particles: 200, volume_fraction: 0.05, shear_rate: 1.0,
-  drag_time: Some(5.0), initial_temperature: 50.0, seed: 3, warmup: 0.5, measure: 2.0)";
-
-fn spec(path: &Path) -> LogSpec {
-    LogSpec {
-        state_every: 100,
-        collisions: true,
-        ..LogSpec::new(path)
-    }
-}
-
-fn verify(path: &Path) -> Result<log::Replay, LogError> {
-    log::replay(path, ReplayOptions { resimulate: true })
-}
-
-fn messages(path: &Path, topic: &str) -> Vec<Vec<u8>> {
-    let buf = std::fs::read(path).unwrap();
-    mcap::MessageStream::new(&buf)
-        .unwrap()
-        .map(|m| m.unwrap())
-        .filter(|m| m.channel.topic == topic)
-        .map(|m| m.data.into_owned())
-        .collect()
-}
-
-/// Exit code 2 and one line on standard error containing `needle`, without a panic.
-fn refused(o: &Output, needle: &str) {
-    let err = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "stderr: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
-    assert!(err.contains(needle), "{needle:?} not in: {err}");
-    assert!(!err.contains("panicked"), "{err}");
-}
 
 #[test]
 fn a_logged_sheared_run_replays_bit_for_bit() {
@@ -125,29 +90,6 @@ fn the_same_scenario_logs_the_same_state_bytes() {
     assert!(sa.len() > 3);
     assert_eq!(sa, sb);
     assert_eq!(messages(&a, "/collisions"), messages(&b, "/collisions"));
-}
-
-/// Copy a log record by record, letting `edit` change any message.
-fn rewrite(from: &Path, to: &Path, mut edit: impl FnMut(&str, usize, &mut Vec<u8>)) {
-    let buf = std::fs::read(from).unwrap();
-    let summary = mcap::Summary::read(&buf).unwrap().expect("a summary");
-    let mut out =
-        mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(to).unwrap())).unwrap();
-    for index in &summary.metadata_indexes {
-        out.write_metadata(&mcap::read::metadata(&buf, index).unwrap())
-            .unwrap();
-    }
-    let mut seen = BTreeMap::new();
-    for m in mcap::MessageStream::new(&buf).unwrap() {
-        let mut m = m.unwrap();
-        let k = seen.entry(m.channel.topic.clone()).or_insert(0usize);
-        let mut data = m.data.into_owned();
-        edit(&m.channel.topic, *k, &mut data);
-        *k += 1;
-        m.data = Cow::Owned(data);
-        out.write(&m).unwrap();
-    }
-    out.finish().unwrap();
 }
 
 #[test]
@@ -425,25 +367,6 @@ fn a_shearbox_log_without_states_is_refused() {
 }
 
 #[test]
-fn a_collision_logged_at_another_time_is_not_in_contact() {
-    let dir = scratch_dir("mcap", "contact");
-    let sc = scenario(SHEARED);
-    let good = dir.join("good.mcap");
-    log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
-    let bad = dir.join("bad.mcap");
-    // The first collision: neither particle has collided since the first state.
-    rewrite(&good, &bad, |topic, k, data| {
-        if topic == "/collisions" && k == 0 {
-            let t = f64::from_le_bytes(data[..8].try_into().unwrap()) + 0.01;
-            data[..8].copy_from_slice(&t.to_le_bytes());
-        }
-    });
-    let err = log::replay(&bad, ReplayOptions { resimulate: false }).unwrap_err();
-    assert!(matches!(err, LogError::Mismatch { .. }), "{err}");
-    assert!(err.to_string().contains("radii from contact"), "{err}");
-}
-
-#[test]
 fn the_cli_exports_frames_and_recomputes_observables_over_a_window() {
     let dir = scratch_dir("mcap", "export");
     let sc = scenario(SHEARED);
@@ -497,4 +420,44 @@ fn the_cli_exports_frames_and_recomputes_observables_over_a_window() {
     let part: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(part["measured_time"].as_f64().unwrap().round(), 1.0);
     assert_ne!(part["temperature"], outcome.summary["temperature"]);
+}
+
+#[test]
+fn a_damaged_chunk_ends_the_reading_there() {
+    let dir = scratch_dir("mcap", "damaged");
+    let sc = scenario(SHEARED);
+    let path = dir.join("plain.mcap");
+    // Frames at 200 per time unit fill several 1 MiB chunks.
+    let plain = LogSpec {
+        compression: log::Compress::None,
+        scene_fps: 200.0,
+        ..spec(&path)
+    };
+    log::run_logged(&sc, &Control::default(), &plain).unwrap();
+    let quick = |p: &std::path::Path| log::replay(p, ReplayOptions { resimulate: false });
+    let full = quick(&path).unwrap();
+    assert_eq!(full.truncated, None);
+    let mut bytes = std::fs::read(&path).unwrap();
+    // One bit of a particle's x in a late state, inside an uncompressed chunk (not the first,
+    // which holds the channels).
+    let states: Vec<usize> = bytes
+        .windows(4)
+        .enumerate()
+        .filter(|(_, w)| w == b"SBST")
+        .map(|(at, _)| at)
+        .collect();
+    let late = states[states.len() * 8 / 10];
+    assert!(late > 1 << 21, "{late}");
+    bytes[late + 64 + 48 * 5] ^= 1;
+    let bad = dir.join("bad.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    let found = quick(&bad).unwrap();
+    let why = found.truncated.clone().expect("the damage is noticed");
+    assert!(why.contains("CRC"), "{why}");
+    assert!(
+        found.states < full.states,
+        "{} of {}",
+        found.states,
+        full.states
+    );
 }

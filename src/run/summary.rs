@@ -28,6 +28,40 @@ pub struct Outcome {
     pub distribution: Option<String>,
 }
 
+impl Outcome {
+    /// What a run tells its user: each warning (a long DSMC step, a majorant violation, a drift
+    /// between the halves of the measurement) as `warning: ...`, then, always last, the result
+    /// line: the temperature, the collisions and the rate.
+    pub fn report_lines(&self) -> Vec<String> {
+        let s = &self.summary;
+        let mut lines: Vec<String> = s["warnings"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|w| format!("warning: {}", w.as_str().unwrap_or_default()))
+            .collect();
+        if s["steady"] == false {
+            lines.push(format!(
+                "warning: the temperature differs between the two halves of the measurement (steady = false, warmup = {}); lengthen warmup or measure",
+                s["warmup_used"]
+            ));
+        }
+        let early = if s["partial"] == true {
+            "stopped early (partial): "
+        } else {
+            ""
+        };
+        lines.push(format!(
+            "{early}T = {} ± {}, collisions = {}, {:.3e} collisions/s",
+            s["temperature"],
+            s["temperature_stderr"],
+            s["collisions"],
+            s["collisions_per_second"].as_f64().unwrap_or(0.0),
+        ));
+        lines
+    }
+}
+
 fn finite_or_null(x: f64) -> serde_json::Value {
     if x.is_finite() {
         json!(x)

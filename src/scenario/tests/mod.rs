@@ -4,6 +4,7 @@ use super::*;
 use proptest::prelude::*;
 use std::path::PathBuf;
 
+mod output;
 mod robustness;
 mod validation;
 
@@ -33,6 +34,7 @@ pub(super) fn quickstart() -> Scenario {
         time_step: None,
         enskog: false,
         nonlinear_drag: None,
+        output: None,
     }
 }
 
@@ -106,7 +108,13 @@ fn documented_defaults_are_the_defaults() {
 
 #[test]
 fn field_table_matches_serde() {
-    let text = quickstart().to_ron_string();
+    // With every field written out: an absent output section is left out.
+    let full = Scenario {
+        output: Some(Output::new("run.mcap")),
+        ..quickstart()
+    };
+    assert!(!quickstart().to_ron_string().contains("output"));
+    let text = full.to_ron_string();
     let RawScenario(pairs) = ron_options().from_str(&text).unwrap();
     let serde_names: Vec<&str> = pairs.iter().map(|&(key, _)| key).collect();
     let table_names: Vec<&str> = FIELDS.iter().map(|spec| spec.name).collect();
@@ -129,6 +137,10 @@ fn round_trip_through_ron() {
         sample_interval: Some(0.25),
         blocks: 40,
         max_events: Some(1_000_000),
+        output: Some(Output {
+            collisions: true,
+            ..Output::new("logs/run.mcap")
+        }),
         ..quickstart()
     };
     for scenario in [quickstart(), full] {
@@ -191,7 +203,7 @@ fn unknown_field_suggests_the_closest() {
         "{msg}"
     );
     assert!(
-        msg.ends_with("blocks, max_events, time_step, enskog, nonlinear_drag"),
+        msg.ends_with("blocks, max_events, time_step, enskog, nonlinear_drag, output"),
         "{msg}"
     );
 }
