@@ -4,10 +4,10 @@
 //! reports whether any sphere interpenetrates another sphere, or any periodic or
 //! Lees–Edwards image of one (its own images included), by more than a tolerance. It
 //! shares no code with the engine on purpose: the broad phase is a private uniform grid
-//! written here, and the narrow phase is parry's generic [`query::contact`] on two
-//! [`Ball`]s. A bug in the engine's cell list or collision arithmetic therefore cannot
-//! hide itself by being repeated in the checker. This module is meant to stay the crate's
-//! only user of parry.
+//! written here, with a plain distance screen, and the narrow phase is parry's generic
+//! [`query::contact`] on two [`Ball`]s. A bug in the engine's cell list or collision
+//! arithmetic therefore cannot hide itself by being repeated in the checker. This module is
+//! meant to stay the crate's only user of parry.
 //!
 //! # Geometry
 //!
@@ -44,8 +44,10 @@
 //! loop. The test `timing_parry_vs_plain` (best of 30 passes over 10^4 pairs, opt-level 3,
 //! shared 2-core machine) measured about 60 ns per pair for parry against about 2 ns for a
 //! plain `|d|^2 < sigma^2` test. [`check_all`] visits O(N) candidate pairs for roughly
-//! uniform densities; a whole audit took about 1.5 to 3 us per particle at volume
-//! fractions 0.05 to 0.2 (5000 and 20000 spheres).
+//! uniform densities, and screens them by distance so that parry sees only pairs within the
+//! interaction range; at N = 10^4 and volume fraction 0.01 a whole audit executes about 1900
+//! instructions per particle (callgrind), 3.1 times fewer than without the screen and the
+//! runs of cells.
 
 use std::ops::Range;
 
@@ -137,7 +139,9 @@ pub fn check_pair(
 ///
 /// The broad phase bins positions in a private uniform grid whose cells are at least one
 /// interaction range wide, so partners sit in neighbouring cells; rows adjacent through the
-/// sliding y faces are looked up at `x -/+ offset`. Expected cost is O(N) for roughly uniform
+/// sliding y faces are looked up at `x -/+ offset`. A candidate pair whose nearest image
+/// (computed from the wrapped positions) is farther than the range plus a rounding margin is
+/// dropped before parry, which decides every other one. Expected cost is O(N) for roughly uniform
 /// densities. Boxes shorter than the interaction range along some axis admit partners
 /// beyond the neighbouring cells, and are audited over all pairs instead (O(N^2)).
 ///

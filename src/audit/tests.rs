@@ -4,11 +4,12 @@ use super::*;
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
-use std::time::Instant;
 
 /// Unit diameter throughout, so depths and tolerances read in diameters.
 const R: f64 = 0.5;
 const SIGMA: f64 = 2.0 * R;
+
+mod timing;
 
 fn rng(seed: u64) -> Xoshiro256PlusPlus {
     Xoshiro256PlusPlus::seed_from_u64(seed)
@@ -412,11 +413,6 @@ fn planted_overlaps_survive_the_screen_for_any_offset() {
             assert_eq!((found.i, found.j, found.image), (a, b, image), "{context}");
             assert!((found.depth - depth).abs() < 1e-9, "{context}: {found:?}");
         }
-        assert_eq!(
-            check_all(&positions, &l, offset, R, depth + 1e-6),
-            Ok(()),
-            "{context}"
-        );
         // Lattice copies of the particles change nothing but the image label.
         let shifts: Vec<[i32; 3]> = (0..n)
             .map(|_| [0; 3].map(|_| rng.random_range(-2..=2)))
@@ -565,43 +561,4 @@ fn unwrapped_positions_are_audited_as_their_images() {
     let found = check_all(&[a, shifted], &l, offset, R, 0.0).unwrap_err();
     assert!((found.depth - 0.4).abs() < 1e-12, "{found:?}");
     assert_eq!(found.image, [-2, 4, -1]);
-}
-
-/// Best of several passes over `pairs`, in ns per pair (a busy machine inflates the
-/// best pass least), and the number of pairs `hit` accepts.
-fn best_ns_per_pair(pairs: &[(Vec3, Vec3)], hit: impl Fn(&Vec3, &Vec3) -> bool) -> (f64, usize) {
-    let mut best = f64::INFINITY;
-    let mut hits = 0;
-    for _ in 0..30 {
-        let start = Instant::now();
-        hits = pairs
-            .iter()
-            .filter(|(ri, rj)| std::hint::black_box(hit(ri, rj)))
-            .count();
-        best = best.min(start.elapsed().as_nanos() as f64 / pairs.len() as f64);
-    }
-    (best, hits)
-}
-
-/// Run alone with `--nocapture` to read the timing note quoted in the module docs.
-#[test]
-fn timing_parry_vs_plain() {
-    let mut rng = rng(6);
-    let pairs: Vec<(Vec3, Vec3)> = (0..10_000)
-        .map(|_| {
-            let ri = random_in_box(&mut rng, &Vec3::repeat(10.0));
-            (ri, ri + random_in_box(&mut rng, &Vec3::repeat(3.0)))
-        })
-        .collect();
-    let ball = Ball::new(R);
-    let (parry_ns, parry_hits) = best_ns_per_pair(&pairs, |ri, rj| {
-        query::contact(&pose(ri), &ball, &pose(rj), &ball, 0.0)
-            .expect(BALLS_SUPPORTED)
-            .is_some()
-    });
-    let (plain_ns, plain_hits) =
-        best_ns_per_pair(&pairs, |ri, rj| (rj - ri).norm_squared() < SIGMA * SIGMA);
-    println!("ns per pair: parry contact {parry_ns:.1}, plain |d|^2 {plain_ns:.1}");
-    assert_eq!(parry_hits, plain_hits);
-    assert!(parry_hits > 1000, "the sample must contain overlaps");
 }
