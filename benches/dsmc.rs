@@ -1,5 +1,6 @@
 //! The DSMC hot path: collision candidates per second on one core (issue 5 asks >= 2e7), in the
-//! ignited and the quenched state and at N = 10^6, and the state's bytes per particle.
+//! ignited and the quenched state and at N = 10^6, and the state's bytes per particle; and the
+//! velocity sampling of `marginal` (values per second, histogram bytes), done at every bin end.
 //!
 //! Each case is warmed up to its steady state first; every timed iteration then runs the same
 //! stretch of simulated time from that state, so its throughput is the candidates an untimed
@@ -9,6 +10,7 @@ use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use shearbox::dsmc::Dsmc;
+use shearbox::marginal::Marginals;
 use shearbox::run::System;
 use shearbox::scenario::Scenario;
 
@@ -85,5 +87,20 @@ fn candidates(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, candidates);
+/// One snapshot of a quenched state's velocities added to the marginal histograms.
+fn marginals(c: &mut Criterion) {
+    let mut sim = system(10_000, 5e-4, 0.0);
+    sim.run_until(300.0, |_| true);
+    let velocities = sim.velocities();
+    let mut m = Marginals::new(0.5, 400);
+    let bytes = std::mem::size_of::<Marginals>()
+        + m.axes.iter().map(|a| 8 * (a.linear.len() + a.log.len())).sum::<usize>();
+    println!("marginal histograms: {bytes} bytes, whatever N");
+    let mut group = c.benchmark_group("marginal");
+    group.throughput(Throughput::Elements(3 * velocities.len() as u64));
+    group.bench_function("add N=1e4 quenched", |b| b.iter(|| m.add(&velocities)));
+    group.finish();
+}
+
+criterion_group!(benches, candidates, marginals);
 criterion_main!(benches);
