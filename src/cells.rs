@@ -14,10 +14,10 @@
 //! drag and shear act together (`x'' = -C_x/tau`), so the first crossing is found by the safe-step
 //! root finder.
 
-use crate::Vec3;
 use crate::boundary::SlidingBrick;
 use crate::root::{Root, Sample, first_root};
 use crate::trajectory::{Drag, Flow};
+use crate::{Vec3, max_num};
 
 /// End of a cell's member list.
 const NIL: u32 = u32::MAX;
@@ -48,6 +48,10 @@ const MAX_RUNS: usize = 27;
 pub struct Neighbourhood {
     len: usize,
     runs: [Neighbour; MAX_RUNS],
+    /// Some run is seen through an image (recorded by `collect`, not recomputed per scan).
+    any_image: bool,
+    /// Some run is seen through an image in y.
+    any_y_image: bool,
 }
 
 impl Neighbourhood {
@@ -57,17 +61,32 @@ impl Neighbourhood {
         &self.runs[..self.len]
     }
 
+    /// Whether some run is seen through an image: if not, every displacement is zero and a scan
+    /// can skip the per-run image arithmetic (most cells are interior).
+    #[inline]
+    pub fn any_image(&self) -> bool {
+        self.any_image
+    }
+
     /// Whether some run is seen through an image in y, whose x displacement is the sliding
     /// offset.
     #[inline]
     pub fn any_y_image(&self) -> bool {
-        self.runs().iter().any(|nb| nb.image[1] != 0)
+        self.any_y_image
     }
 
     #[inline]
     fn push(&mut self, run: Neighbour) {
         self.runs[self.len] = run;
         self.len += 1;
+    }
+
+    /// [`Neighbourhood::push`] for a run that may be seen through an image.
+    #[inline]
+    fn push_imaged(&mut self, run: Neighbour) {
+        self.any_image |= run.image != [0; 3];
+        self.any_y_image |= run.image[1] != 0;
+        self.push(run);
     }
 }
 
@@ -217,9 +236,22 @@ impl Grid {
     /// Members of cell `c`, most recently inserted first.
     #[inline]
     pub fn members(&self, c: usize) -> Members<'_> {
+        self.chain(self.head[c])
+    }
+
+    /// The first member of each cell of `run`, in flat order ([`Grid::chain`] walks the rest):
+    /// one slice, so the scan walks the run's cells without a bounds check per cell.
+    #[inline]
+    pub fn heads(&self, run: &Neighbour) -> &[u32] {
+        &self.head[run.first as usize..run.end as usize]
+    }
+
+    /// The members of a cell from its entry in [`Grid::heads`].
+    #[inline]
+    pub fn chain(&self, head: u32) -> Members<'_> {
         Members {
             grid: self,
-            at: self.head[c],
+            at: head,
         }
     }
 
@@ -239,6 +271,8 @@ impl Grid {
 
     fn collect(&self, c: usize, only: Option<(u8, i64)>, out: &mut Neighbourhood) {
         out.len = 0;
+        out.any_image = false;
+        out.any_y_image = false;
         let k = self.coords(c);
         if (0..3).all(|a| k[a] >= 1 && k[a] + 1 < self.n[a]) {
             self.collect_interior(c as u32, only, out);
@@ -275,7 +309,7 @@ impl Grid {
                 let row = self.flat([0, jy, jz]) as u32;
                 if ny != 0 && self.sliding {
                     if !skip_sliding {
-                        out.push(Neighbour {
+                        out.push_imaged(Neighbour {
                             first: row,
                             end: row + self.n[0] as u32,
                             image: [0, ny, nz],
@@ -285,7 +319,7 @@ impl Grid {
                     continue;
                 }
                 for &(from, to, nx) in &runs[..nruns] {
-                    out.push(Neighbour {
+                    out.push_imaged(Neighbour {
                         first: row + from,
                         end: row + to,
                         image: [nx, ny, nz],
@@ -393,11 +427,11 @@ impl Grid {
             }
             let (face, dir) = if v > 0.0 { (hi[a], 1) } else { (lo[a], -1) };
             if let Some(dt) = monotone_crossing(flow.drag, face - r0[a], v) {
-                keep_earlier(&mut best, (t0 + dt).max(t_from), axis, dir);
+                keep_earlier(&mut best, max_num(t0 + dt, t_from), axis, dir);
             }
         }
         match x_exit(flow, (r0, c0, t0), lo.x, hi.x, t_from, best.time()) {
-            Exit::Transit(t) => keep_earlier(&mut best, t.time.max(t_from), 0, t.dir),
+            Exit::Transit(t) => keep_earlier(&mut best, max_num(t.time, t_from), 0, t.dir),
             Exit::NotBefore(t) => {
                 if t < best.time() {
                     best = Exit::NotBefore(t);

@@ -41,3 +41,16 @@ pub mod validate;
 
 /// The vector type of the engine.
 pub type Vec3 = nalgebra::Vector3<f64>;
+
+/// The smaller of two numbers that are never NaN (times, windows, bounds): one `minsd`, where
+/// `f64::min` adds the instructions that make a NaN lose, in loops run per candidate pair.
+#[inline(always)]
+pub(crate) fn min_num(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+/// The larger of two numbers that are never NaN (see [`min_num`]).
+#[inline(always)]
+pub(crate) fn max_num(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}

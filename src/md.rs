@@ -20,15 +20,14 @@
 //! Stored states change only at collisions, at box-face crossings and at bin closes, so the run is
 //! a pure function of the scenario and seed.
 
-use crate::Vec3;
 use crate::boundary::SlidingBrick;
 use crate::cells::{Exit, Grid, Neighbourhood};
 use crate::collision::{approach_speed, collide};
 use crate::observe::{Bin, Observer};
-use crate::predict::{Contact, contact, contact_any_x_image};
 use crate::scheduler::{Calendar, DefaultCalendar};
 use crate::screen::Screen;
 use crate::trajectory::{Drag, Flow};
+use crate::{Vec3, min_num};
 
 /// Under drag and shear, a particle is fully predicted again at the latest after covering this
 /// many mean interparticle spacings at its peculiar speed. Hot systems (high St) otherwise search
@@ -39,7 +38,9 @@ use crate::trajectory::{Drag, Flow};
 /// for nearly every particle.
 const HORIZON_SPACINGS: f64 = 10.0;
 
+mod pass;
 mod snapshot;
+use pass::Pass;
 pub use snapshot::{Snapshot, SnapshotError};
 
 /// One sphere, stored at its own last-update time.
@@ -102,13 +103,13 @@ impl Plan {
     /// When this particle will next be fully predicted.
     #[inline]
     pub fn full_at(&self) -> f64 {
-        self.contact_t.min(self.horizon_t)
+        min_num(self.contact_t, self.horizon_t)
     }
 
     /// When this particle's next event is.
     #[inline]
     pub fn next(&self) -> f64 {
-        self.full_at().min(self.transit_t)
+        min_num(self.full_at(), self.transit_t)
     }
 }
 
@@ -459,10 +460,19 @@ impl Simulation {
     fn scan(&mut self, p: usize, entered: Option<(u8, i8)>) {
         let t = self.now;
         let setup = &self.setup;
-        let (particles, collisions, grid) = (&self.particles, &self.collisions, &self.grid);
-        let me = &particles[p];
+        let me = &self.particles[p];
         let (rp, cp) = setup.flow.advance(&me.r, &me.c, t - me.t);
-        let screen = Screen::new(&setup.flow, setup.sigma, setup.bx.l.x, &rp, &cp);
+        let pass = Pass {
+            p,
+            t,
+            setup,
+            particles: &self.particles,
+            collisions: &self.collisions,
+            screen: Screen::new(&setup.flow, setup.sigma, setup.bx.l.x, &rp, &cp),
+            rp,
+            cp,
+        };
+        let grid = &self.grid;
         let mut plan = self.plans[p];
         let cell = grid.cell_of(p);
         let hood = &mut self.hood;
@@ -470,50 +480,30 @@ impl Simulation {
             Some((axis, dir)) => grid.new_neighbours(cell, axis, dir, hood),
             None => grid.neighbours(cell, hood),
         }
-        // The sliding offset (an exact but slow `fmod`) only matters for runs seen through a y
-        // image, which most neighbourhoods lack; `image_at_offset` ignores it for the others.
-        let delta = if hood.any_y_image() {
-            setup.bx.offset(t)
+        if hood.any_image() {
+            // The sliding offset (an exact but slow `fmod`) only matters for runs seen through a
+            // y image; `image_at_offset` ignores it for the others.
+            let delta = if hood.any_y_image() {
+                setup.bx.offset(t)
+            } else {
+                0.0
+            };
+            for nb in hood.runs() {
+                let shift = setup.bx.image_at_offset(nb.image, delta);
+                for &head in grid.heads(nb) {
+                    for q in grid.chain(head) {
+                        pass.pair(&mut plan, q, &shift, nb.any_x_image);
+                    }
+                }
+            }
         } else {
-            0.0
-        };
-        for nb in hood.runs() {
-            let shift = setup.bx.image_at_offset(nb.image, delta);
-            for c in nb.first..nb.end {
-                for q in grid.members(c as usize) {
-                    if q == p {
-                        continue;
-                    }
-                    let other = &particles[q];
-                    let end = plan.full_at().min(other.full_at);
-                    if end <= t {
-                        continue;
-                    }
-                    let (w, age) = (end - t, t - other.t);
-                    if !screen.near((&other.r, &other.c, age), w, &shift, nb.any_x_image) {
-                        continue;
-                    }
-                    let (rq, cq) = setup.flow.advance(&other.r, &other.c, age);
-                    let dr = rp - rq - shift;
-                    let dc = cp - cq;
-                    let found = if nb.any_x_image {
-                        contact_any_x_image(&setup.flow, &dr, &dc, setup.sigma, w, setup.bx.l.x)
-                    } else {
-                        contact(&setup.flow, &dr, &dc, setup.sigma, w)
-                    };
-                    match found {
-                        Contact::At(u) => {
-                            plan.contact_t = t + u;
-                            plan.contact = Interaction::Collision {
-                                partner: q as u32,
-                                stamp: collisions[q],
-                            };
-                        }
-                        Contact::Recheck(u) => {
-                            plan.contact_t = t + u;
-                            plan.contact = Interaction::Recheck;
-                        }
-                        Contact::None => {}
+            // Interior: no displacement and no x-image search, known here once for all runs, so
+            // nothing is set up per run.
+            let zero = Vec3::zeros();
+            for nb in hood.runs() {
+                for &head in grid.heads(nb) {
+                    for q in grid.chain(head) {
+                        pass.pair(&mut plan, q, &zero, false);
                     }
                 }
             }

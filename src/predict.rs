@@ -12,9 +12,9 @@
 //!
 //! All times are relative to the instant at which `dr0`, `dC0` are given.
 
-use crate::Vec3;
 use crate::root::{Root, Sample, first_root};
 use crate::trajectory::{Drag, Flow};
+use crate::{Vec3, max_num, min_num};
 
 /// Outcome of a contact prediction.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -154,7 +154,7 @@ fn nearly_ballistic_bound(
     // The later root leaves the reach for good; with no relative motion the line never does.
     let leave = |disc: f64| {
         if a > 0.0 {
-            ((disc.sqrt() - b) / a).min(window)
+            min_num((disc.sqrt() - b) / a, window)
         } else {
             window
         }
@@ -170,7 +170,7 @@ fn nearly_ballistic_bound(
         return None;
     }
     let t = c / (disc.sqrt() - b);
-    (t <= window).then(|| (t, leave(disc).max(t)))
+    (t <= window).then(|| (t, max_num(leave(disc), t)))
 }
 
 /// Whether the segment `r + s v`, `s` in `[0, window]`, comes within `reach` of the origin.
@@ -184,7 +184,7 @@ pub fn line_within(r: &Vec3, v: &Vec3, reach: f64, window: f64) -> bool {
     if b >= 0.0 {
         return false;
     }
-    let s = (-b / v.norm_squared()).min(window);
+    let s = min_num(-b / v.norm_squared(), window);
     (r + s * v).norm_squared() <= r2
 }
 
@@ -195,8 +195,8 @@ pub fn line_within(r: &Vec3, v: &Vec3, reach: f64, window: f64) -> bool {
 pub fn line_within_any_x_image(r: &Vec3, v: &Vec3, reach: f64, window: f64, lx: f64) -> bool {
     // Only images whose x-separation comes within `reach` somewhere on the segment.
     let end = r.x + window * v.x;
-    let lo = ((r.x.min(end) - reach) / lx).ceil() as i64;
-    let hi = ((r.x.max(end) + reach) / lx).floor() as i64;
+    let lo = ((min_num(r.x, end) - reach) / lx).ceil() as i64;
+    let hi = ((max_num(r.x, end) + reach) / lx).floor() as i64;
     (lo..=hi).any(|n| line_within(&Vec3::new(r.x - n as f64 * lx, r.y, r.z), v, reach, window))
 }
 

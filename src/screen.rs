@@ -8,9 +8,9 @@
 //! scan, and the per-pair arithmetic is written out by component: this test runs for about a
 //! hundred candidates per collision and dominates the engine's cost under drag and shear.
 
-use crate::Vec3;
 use crate::predict::{line_within, line_within_any_x_image};
 use crate::trajectory::{Drag, Flow};
+use crate::{Vec3, min_num};
 
 /// The scanning particle's side of the screen, at the scan time.
 #[derive(Debug, Clone, Copy)]
@@ -64,7 +64,7 @@ impl Screen {
         if self.shear == 0.0 {
             speed / tau
         } else {
-            (speed + self.shear_abs * window.min(self.cap) * cy) / tau
+            (speed + self.shear_abs * min_num(window, self.cap) * cy) / tau
         }
     }
 

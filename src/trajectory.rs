@@ -15,7 +15,7 @@
 //! The no-drag limit (`tau = inf`: straight lines, `v` constant) is implemented as its own branch
 //! rather than approached numerically; the no-shear limit is simply `gamma = 0`.
 
-use crate::Vec3;
+use crate::{Vec3, min_num};
 
 /// Drag law between collisions.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -164,7 +164,7 @@ impl Flow {
         }
         let growth = match self.drag {
             Drag::None => window,
-            Drag::Linear { tau } => window.min(tau * std::f64::consts::E.recip()),
+            Drag::Linear { tau } => min_num(window, tau * std::f64::consts::E.recip()),
         };
         c0.norm() + self.shear.abs() * growth * c0.y.abs()
     }
@@ -185,7 +185,7 @@ impl Flow {
     pub fn reach_bound(&self, c: f64, window: f64) -> f64 {
         match self.drag {
             Drag::None => window * c.abs(),
-            Drag::Linear { tau } => window.min(tau) * c.abs(),
+            Drag::Linear { tau } => min_num(window, tau) * c.abs(),
         }
     }
 }
