@@ -9,15 +9,13 @@
 //! predictor: the neighbourhood is then complete for every offset and needs no rebuild while the
 //! offset moves. A grid of one cell a side is therefore the all-pairs-with-images reference.
 //!
-//! Transits: in y and z the crossing of a face is closed form, `t = -tau ln(1 - d/(tau C))`, and
-//! absent when the stopping distance `tau |C|` falls short; in x the motion is not monotone when
-//! drag and shear act together (`x'' = -C_x/tau`), so the first crossing is found by the safe-step
-//! root finder.
+//! Cell transits, the times at which a particle leaves its cell, are in the `transit` submodule.
 
+use crate::Vec3;
 use crate::boundary::SlidingBrick;
-use crate::root::{Root, Sample, first_root};
-use crate::trajectory::{Drag, Flow};
-use crate::{Vec3, max_num};
+
+mod transit;
+pub use transit::{Exit, Transit};
 
 /// End of a cell's member list.
 const NIL: u32 = u32::MAX;
@@ -48,9 +46,7 @@ const MAX_RUNS: usize = 27;
 pub struct Neighbourhood {
     len: usize,
     runs: [Neighbour; MAX_RUNS],
-    /// Some run is seen through an image (recorded by `collect`, not recomputed per scan).
-    any_image: bool,
-    /// Some run is seen through an image in y.
+    /// Some run is seen through an image in y (recorded by `collect`, not recomputed per scan).
     any_y_image: bool,
 }
 
@@ -59,13 +55,6 @@ impl Neighbourhood {
     #[inline]
     pub fn runs(&self) -> &[Neighbour] {
         &self.runs[..self.len]
-    }
-
-    /// Whether some run is seen through an image: if not, every displacement is zero and a scan
-    /// can skip the per-run image arithmetic (most cells are interior).
-    #[inline]
-    pub fn any_image(&self) -> bool {
-        self.any_image
     }
 
     /// Whether some run is seen through an image in y, whose x displacement is the sliding
@@ -84,30 +73,38 @@ impl Neighbourhood {
     /// [`Neighbourhood::push`] for a run that may be seen through an image.
     #[inline]
     fn push_imaged(&mut self, run: Neighbour) {
-        self.any_image |= run.image != [0; 3];
         self.any_y_image |= run.image[1] != 0;
         self.push(run);
     }
 }
 
-/// Where a particle leaves its cell next.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Transit {
-    /// Absolute time of the crossing.
-    pub time: f64,
-    /// Axis crossed (0 = x, 1 = y, 2 = z).
-    pub axis: u8,
-    /// Direction: +1 through the upper face, -1 through the lower.
-    pub dir: i8,
+/// The neighbourhood of an interior cell (one with a neighbour on both sides along every axis:
+/// no image, no sliding face) as arithmetic on flat indices: `3 x inners` runs of `len`
+/// consecutive cells, run `(i, j)` starting at `base + i outer + j inner`, in the order
+/// [`Grid::neighbours`] lists them (`i` outer). A scan walks it with no list to fill.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Block {
+    base: u32,
+    len: u32,
+    outer: u32,
+    inner: u32,
+    inners: u32,
 }
 
-/// Outcome of a transit search within a window.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Exit {
-    /// The particle leaves its cell.
-    Transit(Transit),
-    /// No exit before this time (window end, or a search left undecided).
-    NotBefore(f64),
+impl Block {
+    /// Runs along the inner stride (3 for a whole neighbourhood or an x layer, else 1); there
+    /// are always 3 along the outer one.
+    #[inline]
+    pub fn inners(&self) -> u32 {
+        self.inners
+    }
+
+    /// Flat indices `(first, end)` of run `(i, j)`, `i < 3`, `j < inners`.
+    #[inline]
+    pub fn run(&self, i: u32, j: u32) -> (u32, u32) {
+        let first = self.base + i * self.outer + j * self.inner;
+        (first, first + self.len)
+    }
 }
 
 /// Uniform cell grid with intrusive doubly linked member lists.
@@ -239,11 +236,11 @@ impl Grid {
         self.chain(self.head[c])
     }
 
-    /// The first member of each cell of `run`, in flat order ([`Grid::chain`] walks the rest):
-    /// one slice, so the scan walks the run's cells without a bounds check per cell.
+    /// The first member of each cell `first..end`, in flat order ([`Grid::chain`] walks the
+    /// rest): one slice, so the scan walks a run's cells without a bounds check per cell.
     #[inline]
-    pub fn heads(&self, run: &Neighbour) -> &[u32] {
-        &self.head[run.first as usize..run.end as usize]
+    pub fn heads(&self, first: u32, end: u32) -> &[u32] {
+        &self.head[first as usize..end as usize]
     }
 
     /// The members of a cell from its entry in [`Grid::heads`].
@@ -266,21 +263,58 @@ impl Grid {
     /// are shared and skipped). Requires three or more cells a side. Output as for
     /// [`Grid::neighbours`].
     pub fn new_neighbours(&self, c: usize, axis: u8, dir: i8, out: &mut Neighbourhood) {
-        self.collect(c, Some((axis, dir as i64)), out);
+        self.collect(c, Some((axis, dir)), out);
     }
 
-    fn collect(&self, c: usize, only: Option<(u8, i64)>, out: &mut Neighbourhood) {
-        out.len = 0;
-        out.any_image = false;
-        out.any_y_image = false;
+    /// For an interior cell `c`, its neighbourhood (`only: None`, as [`Grid::neighbours`]) or
+    /// the layer `only = (axis, dir)` of [`Grid::new_neighbours`], as a [`Block`]; `None` for
+    /// any other cell.
+    #[inline]
+    pub fn interior(&self, c: usize, only: Option<(u8, i8)>) -> Option<Block> {
         let k = self.coords(c);
-        if (0..3).all(|a| k[a] >= 1 && k[a] + 1 < self.n[a]) {
-            self.collect_interior(c as u32, only, out);
+        if !(0..3).all(|a| k[a] >= 1 && k[a] + 1 < self.n[a]) {
+            return None;
+        }
+        let c = c as u32;
+        let sy = self.n[0] as u32;
+        let sz = sy * self.n[1] as u32;
+        let step = |d: i8, stride: u32| if d > 0 { c + stride } else { c - stride };
+        let block = |base, len, outer, inner, inners| Block {
+            base,
+            len,
+            outer,
+            inner,
+            inners,
+        };
+        Some(match only {
+            None => block(c - sz - sy - 1, 3, sz, sy, 3),
+            Some((0, d)) => block(step(d, 1) - sz - sy, 1, sz, sy, 3),
+            Some((1, d)) => block(step(d, sy) - sz - 1, 3, sz, 0, 1),
+            Some((_, d)) => block(step(d, sz) - sy - 1, 3, sy, 0, 1),
+        })
+    }
+
+    fn collect(&self, c: usize, only: Option<(u8, i8)>, out: &mut Neighbourhood) {
+        out.len = 0;
+        out.any_y_image = false;
+        if let Some(block) = self.interior(c, only) {
+            for i in 0..3 {
+                for j in 0..block.inners() {
+                    let (first, end) = block.run(i, j);
+                    out.push(Neighbour {
+                        first,
+                        end,
+                        image: [0; 3],
+                        any_x_image: false,
+                    });
+                }
+            }
             return;
         }
+        let k = self.coords(c);
         // First offset and number of offsets taken along each axis.
         let span = |axis: u8| match only {
-            Some((a, d)) if a == axis => (d, 1),
+            Some((a, d)) if a == axis => (d as i64, 1),
             _ => (-1, 3),
         };
         let wrap = |axis: usize, o: i64| wrap_index(k[axis] as i64 + o, self.n[axis] as i64);
@@ -330,53 +364,6 @@ impl Grid {
         }
     }
 
-    /// [`Grid::collect`] for a cell with a neighbour on both sides along every axis: no image,
-    /// no sliding face, so every run is a piece of an x-row found by flat-index arithmetic.
-    /// The runs and their order are the general case's: z outer, y inner, x within a run.
-    #[inline]
-    fn collect_interior(&self, c: u32, only: Option<(u8, i64)>, out: &mut Neighbourhood) {
-        let sy = self.n[0] as u32;
-        let sz = sy * self.n[1] as u32;
-        let mut push = |first: u32, end: u32| {
-            out.push(Neighbour {
-                first,
-                end,
-                image: [0; 3],
-                any_x_image: false,
-            })
-        };
-        let step = |d: i64, stride: u32| if d > 0 { c + stride } else { c - stride };
-        match only {
-            None => {
-                for row in [c - sz, c, c + sz] {
-                    for cell in [row - sy, row, row + sy] {
-                        push(cell - 1, cell + 2);
-                    }
-                }
-            }
-            Some((0, d)) => {
-                let layer = step(d, 1);
-                for row in [layer - sz, layer, layer + sz] {
-                    for cell in [row - sy, row, row + sy] {
-                        push(cell, cell + 1);
-                    }
-                }
-            }
-            Some((1, d)) => {
-                let layer = step(d, sy);
-                for cell in [layer - sz, layer, layer + sz] {
-                    push(cell - 1, cell + 2);
-                }
-            }
-            Some((_, d)) => {
-                let layer = step(d, sz);
-                for cell in [layer - sy, layer, layer + sy] {
-                    push(cell - 1, cell + 2);
-                }
-            }
-        }
-    }
-
     /// Coordinates of the cell beyond face `(axis, dir)` of cell `c`, or `None` at the box face.
     pub fn across(&self, c: usize, axis: u8, dir: i8) -> Option<usize> {
         let mut k = self.coords(c);
@@ -405,62 +392,6 @@ impl Grid {
             }
         }
         (lo, hi)
-    }
-
-    /// First exit from cell `c` of a particle at `(r0, c0)` at time `t0`, searched over
-    /// `[t_from, t_end]` (`t_from >= t0`).
-    pub fn exit(
-        &self,
-        flow: &Flow,
-        c: usize,
-        (r0, c0, t0): (&Vec3, &Vec3, f64),
-        t_from: f64,
-        t_end: f64,
-    ) -> Exit {
-        let (lo, hi) = self.faces(c);
-        let mut best = Exit::NotBefore(t_end);
-        for axis in [1u8, 2] {
-            let a = axis as usize;
-            let v = c0[a];
-            if v == 0.0 {
-                continue;
-            }
-            let (face, dir) = if v > 0.0 { (hi[a], 1) } else { (lo[a], -1) };
-            if let Some(dt) = monotone_crossing(flow.drag, face - r0[a], v) {
-                keep_earlier(&mut best, max_num(t0 + dt, t_from), axis, dir);
-            }
-        }
-        match x_exit(flow, (r0, c0, t0), lo.x, hi.x, t_from, best.time()) {
-            Exit::Transit(t) => keep_earlier(&mut best, max_num(t.time, t_from), 0, t.dir),
-            Exit::NotBefore(t) => {
-                if t < best.time() {
-                    best = Exit::NotBefore(t);
-                }
-            }
-        }
-        best
-    }
-}
-
-impl Exit {
-    /// The time this outcome asks to be woken at.
-    #[inline]
-    pub fn time(&self) -> f64 {
-        match *self {
-            Exit::Transit(t) => t.time,
-            Exit::NotBefore(t) => t,
-        }
-    }
-}
-
-#[inline]
-fn keep_earlier(best: &mut Exit, time: f64, axis: u8, dir: i8) {
-    let earlier = match *best {
-        Exit::Transit(t) => time < t.time,
-        Exit::NotBefore(t) => time <= t,
-    };
-    if earlier {
-        *best = Exit::Transit(Transit { time, axis, dir });
     }
 }
 
@@ -492,106 +423,5 @@ fn wrap_index(i: i64, n: i64) -> (usize, i32) {
         ((i - n) as usize, 1)
     } else {
         (i as usize, 0)
-    }
-}
-
-/// Time for a monotone coordinate with peculiar velocity `v` (no shear advection) to travel
-/// `d` (same sign as `v`, or slightly opposite by rounding), if it ever does.
-#[inline]
-fn monotone_crossing(drag: Drag, d: f64, v: f64) -> Option<f64> {
-    let ratio = d / v;
-    if ratio <= 0.0 {
-        return Some(0.0);
-    }
-    match drag {
-        Drag::None => Some(ratio),
-        Drag::Linear { tau } => {
-            let q = ratio / tau;
-            (q < 1.0).then(|| -tau * (-q).ln_1p())
-        }
-    }
-}
-
-/// First crossing of `x = lo` or `x = hi` over `[t_from, t_end]`.
-fn x_exit(
-    flow: &Flow,
-    (r0, c0, t0): (&Vec3, &Vec3, f64),
-    lo: f64,
-    hi: f64,
-    t_from: f64,
-    t_end: f64,
-) -> Exit {
-    let vx = c0.x + flow.shear * r0.y;
-    let tau = match flow.drag {
-        Drag::None => {
-            // Straight line: constant lab velocity.
-            return if vx > 0.0 {
-                transit_or(t0 + ((hi - r0.x) / vx).max(0.0), 1, t_end)
-            } else if vx < 0.0 {
-                transit_or(t0 + ((lo - r0.x) / vx).max(0.0), -1, t_end)
-            } else {
-                Exit::NotBefore(t_end)
-            };
-        }
-        Drag::Linear { tau } => tau,
-    };
-    if flow.shear == 0.0 {
-        let (face, dir) = if c0.x > 0.0 { (hi, 1) } else { (lo, -1) };
-        return match (c0.x != 0.0)
-            .then(|| monotone_crossing(flow.drag, face - r0.x, c0.x))
-            .flatten()
-        {
-            Some(dt) => transit_or(t0 + dt, dir, t_end),
-            None => Exit::NotBefore(t_end),
-        };
-    }
-    // x'' = -C_x / tau; |C_x| is bounded on the rest of the window by the §3 bound.
-    let accel = flow.speed_bound(c0, t_end - t0) / tau;
-    let span = t_end - t0;
-    let mut earliest = Exit::NotBefore(t_end);
-    for (dir, sign, face) in [(1i8, 1.0, hi), (-1i8, -1.0, lo)] {
-        // The gap to a face, `sign (face - x)`, is at least the concave `g0 - sign vx s -
-        // accel s^2 / 2` on the window, so it cannot close if that stays positive at both ends:
-        // the face behind a particle needs no search unless it can turn round in time.
-        let gap = sign * (face - r0.x);
-        if gap - sign * vx * span - 0.5 * accel * span * span > 0.0 {
-            continue;
-        }
-        let end = earliest.time();
-        let root = first_root(
-            |t| {
-                let k = flow.coefficients(t - t0);
-                let r = k.position(r0, c0);
-                let c = k.velocity(c0);
-                Sample {
-                    value: sign * (face - r.x),
-                    slope: -sign * (c.x + flow.shear * r.y),
-                    curvature: move |span: f64| flow.speed_bound(&c, span) / tau,
-                }
-            },
-            t_from,
-            end,
-        );
-        match root {
-            Root::At(t) => {
-                earliest = Exit::Transit(Transit {
-                    time: t,
-                    axis: 0,
-                    dir,
-                })
-            }
-            Root::Undecided(t) => earliest = Exit::NotBefore(t),
-            Root::None => {}
-        }
-    }
-    earliest
-}
-
-#[inline]
-fn transit_or(time: f64, dir: i8, t_end: f64) -> Exit {
-    if time <= t_end {
-        Exit::Transit(Transit { time, axis: 0, dir })
-    } else {
-        Exit::NotBefore(t_end)
     }
 }

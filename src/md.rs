@@ -475,36 +475,40 @@ impl Simulation {
         let grid = &self.grid;
         let mut plan = self.plans[p];
         let cell = grid.cell_of(p);
+        if let Some(block) = grid.interior(cell, entered) {
+            // Interior (most cells): no displacement and no x-image search, known here once for
+            // all runs, and no list of runs to fill.
+            let zero = Vec3::zeros();
+            for i in 0..3 {
+                for j in 0..block.inners() {
+                    let (first, end) = block.run(i, j);
+                    for &head in grid.heads(first, end) {
+                        for q in grid.chain(head) {
+                            pass.pair(&mut plan, q, &zero, false);
+                        }
+                    }
+                }
+            }
+            self.plans[p] = plan;
+            return;
+        }
         let hood = &mut self.hood;
         match entered {
             Some((axis, dir)) => grid.new_neighbours(cell, axis, dir, hood),
             None => grid.neighbours(cell, hood),
         }
-        if hood.any_image() {
-            // The sliding offset (an exact but slow `fmod`) only matters for runs seen through a
-            // y image; `image_at_offset` ignores it for the others.
-            let delta = if hood.any_y_image() {
-                setup.bx.offset(t)
-            } else {
-                0.0
-            };
-            for nb in hood.runs() {
-                let shift = setup.bx.image_at_offset(nb.image, delta);
-                for &head in grid.heads(nb) {
-                    for q in grid.chain(head) {
-                        pass.pair(&mut plan, q, &shift, nb.any_x_image);
-                    }
-                }
-            }
+        // The sliding offset (an exact but slow `fmod`) only matters for runs seen through a y
+        // image; `image_at_offset` ignores it for the others.
+        let delta = if hood.any_y_image() {
+            setup.bx.offset(t)
         } else {
-            // Interior: no displacement and no x-image search, known here once for all runs, so
-            // nothing is set up per run.
-            let zero = Vec3::zeros();
-            for nb in hood.runs() {
-                for &head in grid.heads(nb) {
-                    for q in grid.chain(head) {
-                        pass.pair(&mut plan, q, &zero, false);
-                    }
+            0.0
+        };
+        for nb in hood.runs() {
+            let shift = setup.bx.image_at_offset(nb.image, delta);
+            for &head in grid.heads(nb.first, nb.end) {
+                for q in grid.chain(head) {
+                    pass.pair(&mut plan, q, &shift, nb.any_x_image);
                 }
             }
         }
