@@ -97,6 +97,7 @@ pub fn contact(flow: &Flow, dr0: &Vec3, dc0: &Vec3, sigma: f64, window: f64) -> 
                 return Contact::None;
             };
             let rate = 2.0 / tau;
+            let shear = flow.shear.abs();
             let root = first_root(
                 |t| {
                     let k = flow.coefficients(t);
@@ -104,13 +105,22 @@ pub fn contact(flow: &Flow, dr0: &Vec3, dc0: &Vec3, sigma: f64, window: f64) -> 
                     let dc = k.velocity(dc0);
                     let dv = Vec3::new(dc.x + flow.shear * dr.y, dc.y, dc.z);
                     let dist = dr.norm();
+                    // h'' = 2 |dv|^2 + 2 dr.a with the relative acceleration a = -dC/tau.
+                    let bend = 2.0 * dv.norm_squared() - rate * dr.dot(&dc);
                     Sample {
                         value: dr.norm_squared() - sigma2,
                         slope: 2.0 * dr.dot(&dv),
-                        curvature: move |span: f64| {
+                        curvature_floor: move |span: f64| {
                             let b = bounds(flow, &dr, &dc, span);
-                            2.0 * b.velocity * b.velocity
-                                + rate * (dist + span * b.velocity) * b.speed
+                            let reach = dist + span * b.velocity;
+                            // Everywhere on the span h'' >= -(2/tau) |dr| |dC| (|dv|^2 >= 0), and
+                            // h'' moves from `bend` at most by span sup |h'''|, where
+                            // h''' = 6 dv.a + 2 dr.a' and a' = (dC/tau + gamma dCy e_x)/tau
+                            // (|dCy| only decays).
+                            let jerk = (6.0 * b.velocity * b.speed
+                                + 2.0 * reach * (b.speed / tau + shear * dc.y.abs()))
+                                / tau;
+                            max_num(bend - jerk * span, -rate * reach * b.speed)
                         },
                     }
                 },

@@ -3,10 +3,12 @@
 //! Owns the one numeric root finder of the engine, used for pair contacts and for x-cell transits
 //! when drag and shear act together (no closed form exists then). Contract: given `f(t0) >= 0`
 //! (or `f(t0) <= 0` while `f` is rising, i.e. a pair that has just separated) and, at every
-//! sampled `t`, a bound `H >= sup |f''|` over `[t, t_end]`, the function cannot vanish before
-//! `t + u` where `u` is the smallest positive root of the worst-case quadratic
-//! `f + f' u - H u^2 / 2 = 0`. Stepping by `u` therefore never skips a root, however grazing, and
-//! converges quadratically onto a transversal root from the safe side. The iteration is capped;
+//! sampled `t`, a floor `K <= inf f''` over `[t, t_end]` (of either sign), the function cannot
+//! vanish before `t + u` where `u` is the smallest positive root of the worst-case quadratic
+//! `f + f' u + K u^2 / 2 = 0`. Stepping by `u` therefore never skips a root, however grazing, and
+//! converges onto a transversal root from the safe side: quadratically for the floor
+//! `K = -sup |f''|`, and faster for a floor `f''(t)` less a bound on the third derivative times
+//! the span, whose steps err by the order of their cube. The iteration is capped;
 //! when the cap is hit the caller gets [`Root::Undecided`] with a time before which no root exists,
 //! to be rechecked as a virtual event rather than guessed.
 
@@ -17,8 +19,9 @@ pub struct Sample<B: Fn(f64) -> f64> {
     pub value: f64,
     /// `f'(t)`.
     pub slope: f64,
-    /// `curvature(span)` is an upper bound on `|f''|` over `[t, t + span]`.
-    pub curvature: B,
+    /// `curvature_floor(span)` is a lower bound on `f''` over `[t, t + span]` (positive where
+    /// `f` is known to be convex there).
+    pub curvature_floor: B,
 }
 
 /// Outcome of a first-root search.
@@ -36,7 +39,7 @@ pub enum Root {
 /// whose steps shrink geometrically around the minimum; those are rechecked, not guessed.
 const MAX_STEPS: usize = 400;
 
-/// Steps after which the curvature bound is tightened locally: transversal roots converge
+/// Steps after which the curvature floor is tightened locally: transversal roots converge
 /// before this, so the common case pays nothing for it.
 const TIGHTEN_AFTER: usize = 12;
 
@@ -46,9 +49,9 @@ const CONVERGED: f64 = 1e-14;
 
 /// Earliest `t` in `[t0, t_end]` where `f(t) = 0` with `f` falling, by safe curvature-bounded steps.
 ///
-/// Steps use the bound over the rest of the window. Past `TIGHTEN_AFTER` steps (a near-tangent
-/// pass, where steps shrink) the bound is also tightened over a span a few steps long while that
-/// lengthens the step: the bound over a long window can exceed the local `|f''|` by orders of
+/// Steps use the floor over the rest of the window. Past `TIGHTEN_AFTER` steps (a near-tangent
+/// pass, where steps shrink) the floor is also tightened over a span a few steps long while that
+/// lengthens the step: the floor over a long window can lie below the local `f''` by orders of
 /// magnitude, which would crawl past shallow minima.
 pub fn first_root<B: Fn(f64) -> f64>(
     mut sample: impl FnMut(f64) -> Sample<B>,
@@ -65,14 +68,14 @@ pub fn first_root<B: Fn(f64) -> f64>(
         // (rounding at contact): search from where it is clear again.
         let h = s.value.max(0.0);
         let rest = t_end - t;
-        let mut u = safe_step(h, s.slope, (s.curvature)(rest));
+        let mut u = safe_step(h, s.slope, (s.curvature_floor)(rest));
         for _ in 0..if step < TIGHTEN_AFTER { 0 } else { 4 } {
             let span = 4.0 * u;
             if span.partial_cmp(&rest) != Some(std::cmp::Ordering::Less) {
                 break;
             }
-            // Valid: the tighter bound holds on [t, t + span] and the step stays inside it.
-            let v = safe_step(h, s.slope, (s.curvature)(span)).min(span);
+            // Valid: the tighter floor holds on [t, t + span] and the step stays inside it.
+            let v = safe_step(h, s.slope, (s.curvature_floor)(span)).min(span);
             if v <= u {
                 break;
             }
@@ -97,10 +100,12 @@ pub fn first_root<B: Fn(f64) -> f64>(
     Root::Undecided(t)
 }
 
-/// Smallest positive root of `h + g u - H u^2 / 2` for `h >= 0`, in the form free of cancellation.
+/// Smallest positive root of `h + g u + K u^2 / 2` for `h >= 0` and floor `K`, in the form free
+/// of cancellation; infinite if there is none (a convex floor that stays positive).
 #[inline]
-fn safe_step(h: f64, g: f64, curvature: f64) -> f64 {
-    if curvature > 0.0 {
+fn safe_step(h: f64, g: f64, floor: f64) -> f64 {
+    if floor < 0.0 {
+        let curvature = -floor;
         let root = (g * g + 2.0 * curvature * h).sqrt();
         if g < 0.0 {
             2.0 * h / (root - g)
@@ -108,7 +113,12 @@ fn safe_step(h: f64, g: f64, curvature: f64) -> f64 {
             (g + root) / curvature
         }
     } else if g < 0.0 {
-        h / -g
+        let disc = g * g - 2.0 * floor * h;
+        if disc < 0.0 {
+            f64::INFINITY
+        } else {
+            2.0 * h / (disc.sqrt() - g)
+        }
     } else {
         f64::INFINITY
     }
@@ -118,13 +128,25 @@ fn safe_step(h: f64, g: f64, curvature: f64) -> f64 {
 mod tests {
     use super::*;
 
-    /// `f = a t^3 + b t^2 + c t + d` sampled at `t`, with its exact curvature bound.
+    /// `f = a t^3 + b t^2 + c t + d` sampled at `t`, with the floor `-sup |f''|`.
     fn cubic([a, b, c, d]: [f64; 4], t: f64) -> Sample<impl Fn(f64) -> f64> {
         Sample {
             value: ((a * t + b) * t + c) * t + d,
             slope: (3.0 * a * t + 2.0 * b) * t + c,
-            curvature: move |span: f64| {
-                (6.0 * a * (t + span)).abs().max((6.0 * a * t).abs()) + (2.0 * b).abs()
+            curvature_floor: move |span: f64| {
+                -((6.0 * a * (t + span)).abs().max((6.0 * a * t).abs()) + (2.0 * b).abs())
+            },
+        }
+    }
+
+    /// The cubic with its exact floor, the lesser `f''` at the ends of the span: positive
+    /// where `f` is convex.
+    fn cubic_exact([a, b, c, d]: [f64; 4], t: f64) -> Sample<impl Fn(f64) -> f64> {
+        Sample {
+            value: ((a * t + b) * t + c) * t + d,
+            slope: (3.0 * a * t + 2.0 * b) * t + c,
+            curvature_floor: move |span: f64| {
+                (6.0 * a * t + 2.0 * b).min(6.0 * a * (t + span) + 2.0 * b)
             },
         }
     }
@@ -162,9 +184,33 @@ mod tests {
         let f = |t: f64| Sample {
             value: (t - 1.0) * (t - 1.0) + 1e-6,
             slope: 2.0 * (t - 1.0),
-            curvature: move |span: f64| 2.0 + 1e4 * span,
+            curvature_floor: move |span: f64| -(2.0 + 1e4 * span),
         };
         assert_eq!(first_root(f, 0.0, 100.0), Root::None);
+    }
+
+    #[test]
+    fn convex_floors_keep_first_roots_and_misses() {
+        // Positive floors on convex stretches: the first root is found, not skipped; a grazing
+        // root is found; a near miss stays a miss.
+        match first_root(|t| cubic_exact([0.0, 1.0, -3.0, 2.0], t), 0.0, 10.0) {
+            Root::At(t) => assert!((t - 1.0).abs() < 1e-12, "{t}"),
+            r => panic!("{r:?}"),
+        }
+        match first_root(|t| cubic_exact([0.0, 1.0, -2.0, 1.0 - 1e-12], t), 0.0, 5.0) {
+            Root::At(t) => assert!((t - (1.0 - 1e-6)).abs() < 1e-10, "{t}"),
+            r => panic!("{r:?}"),
+        }
+        assert_eq!(
+            first_root(|t| cubic_exact([0.0, 1.0, -2.0, 1.0 + 1e-9], t), 0.0, 5.0),
+            Root::None
+        );
+        // (1 - t)(2 - t)(3 - t) = -t^3 + 6t^2 - 11t + 6: convex, then concave past t = 2;
+        // first root 1.
+        match first_root(|t| cubic_exact([-1.0, 6.0, -11.0, 6.0], t), 0.0, 10.0) {
+            Root::At(t) => assert!((t - 1.0).abs() < 1e-12, "{t}"),
+            r => panic!("{r:?}"),
+        }
     }
 
     #[test]

@@ -9,7 +9,7 @@
 use super::Grid;
 use crate::root::{Root, Sample, first_root};
 use crate::trajectory::{Drag, Flow};
-use crate::{Vec3, max_num};
+use crate::{Vec3, max_num, min_num};
 
 /// Where a particle leaves its cell next.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -143,6 +143,7 @@ fn x_exit(
     let accel = flow.speed_bound(c0, t_end - t0) / tau;
     let span = t_end - t0;
     let mut earliest = Exit::NotBefore(t_end);
+    let (shear, cap) = (flow.shear.abs(), tau * std::f64::consts::E.recip());
     for (dir, sign, face) in [(1i8, 1.0, hi), (-1i8, -1.0, lo)] {
         // The gap to a face, `sign (face - x)`, is at least the concave `g0 - sign vx s -
         // accel s^2 / 2` on the window, so it cannot close if that stays positive at both ends:
@@ -160,7 +161,16 @@ fn x_exit(
                 Sample {
                     value: sign * (face - r.x),
                     slope: -sign * (c.x + flow.shear * r.y),
-                    curvature: move |span: f64| flow.speed_bound(&c, span) / tau,
+                    curvature_floor: move |span: f64| {
+                        // The gap's curvature is sign C_x / tau. On the span |C_x| stays below
+                        // |C_x| + |gamma| min(span, tau/e) |C_y| (as in `Flow::speed_bound`), and
+                        // its rate of change, (C_x / tau + gamma C_y) / tau, below that over tau
+                        // plus |gamma C_y|, over tau (|C_y| only decays).
+                        let swing = shear * min_num(span, cap) * c.y.abs();
+                        let cx = c.x.abs() + swing;
+                        let jerk = (cx / tau + shear * c.y.abs()) / tau;
+                        max_num(sign * c.x / tau - jerk * span, -cx / tau)
+                    },
                 }
             },
             t_from,
