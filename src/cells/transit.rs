@@ -101,9 +101,24 @@ fn monotone_crossing(drag: Drag, d: f64, v: f64) -> Option<f64> {
         Drag::None => Some(ratio),
         Drag::Linear { tau } => {
             let q = ratio / tau;
-            (q < 1.0).then(|| -tau * (-q).ln_1p())
+            (q < 1.0).then(|| tau * neg_ln_1m(q))
         }
     }
+}
+
+/// `-ln(1 - q)` for `0 < q < 1`. Below `1/16`, where most transits fall (a cell is a small part
+/// of the stopping distance `tau |C|`), by the series `q + q^2/2 + ... + q^13/13`, whose rest is
+/// below `2^-55` of the sum, inline and at about half the cost of the library call.
+#[inline]
+fn neg_ln_1m(q: f64) -> f64 {
+    if q >= 0.0625 {
+        return -(-q).ln_1p();
+    }
+    let mut sum = 1.0 / 13.0;
+    for k in (1..13).rev() {
+        sum = 1.0 / f64::from(k) + q * sum;
+    }
+    q * sum
 }
 
 /// First crossing of `x = lo` or `x = hi` over `[t_from, t_end]`.
@@ -197,5 +212,24 @@ fn transit_or(time: f64, dir: i8, t_end: f64) -> Exit {
         Exit::Transit(Transit { time, axis: 0, dir })
     } else {
         Exit::NotBefore(t_end)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_series_matches_the_library_to_rounding() {
+        // Across the series' range, at its edge and past it.
+        for i in 1..=2000 {
+            let q = 0.07 * f64::from(i) / 2000.0;
+            let want = -(-q).ln_1p();
+            let got = neg_ln_1m(q);
+            assert!(
+                (got - want).abs() <= 4.0 * f64::EPSILON * want,
+                "{q}: {got} {want}"
+            );
+        }
     }
 }
