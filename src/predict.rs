@@ -12,9 +12,9 @@
 //!
 //! All times are relative to the instant at which `dr0`, `dC0` are given.
 
-use crate::Vec3;
 use crate::root::{Root, Sample, first_root};
 use crate::trajectory::{Drag, Flow};
+use crate::{Vec3, max_num, min_num};
 
 /// Outcome of a contact prediction.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -97,6 +97,7 @@ pub fn contact(flow: &Flow, dr0: &Vec3, dc0: &Vec3, sigma: f64, window: f64) -> 
                 return Contact::None;
             };
             let rate = 2.0 / tau;
+            let shear = flow.shear.abs();
             let root = first_root(
                 |t| {
                     let k = flow.coefficients(t);
@@ -104,13 +105,22 @@ pub fn contact(flow: &Flow, dr0: &Vec3, dc0: &Vec3, sigma: f64, window: f64) -> 
                     let dc = k.velocity(dc0);
                     let dv = Vec3::new(dc.x + flow.shear * dr.y, dc.y, dc.z);
                     let dist = dr.norm();
+                    // h'' = 2 |dv|^2 + 2 dr.a with the relative acceleration a = -dC/tau.
+                    let bend = 2.0 * dv.norm_squared() - rate * dr.dot(&dc);
                     Sample {
                         value: dr.norm_squared() - sigma2,
                         slope: 2.0 * dr.dot(&dv),
-                        curvature: move |span: f64| {
+                        curvature_floor: move |span: f64| {
                             let b = bounds(flow, &dr, &dc, span);
-                            2.0 * b.velocity * b.velocity
-                                + rate * (dist + span * b.velocity) * b.speed
+                            let reach = dist + span * b.velocity;
+                            // Everywhere on the span h'' >= -(2/tau) |dr| |dC| (|dv|^2 >= 0), and
+                            // h'' moves from `bend` at most by span sup |h'''|, where
+                            // h''' = 6 dv.a + 2 dr.a' and a' = (dC/tau + gamma dCy e_x)/tau
+                            // (|dCy| only decays).
+                            let jerk = (6.0 * b.velocity * b.speed
+                                + 2.0 * reach * (b.speed / tau + shear * dc.y.abs()))
+                                / tau;
+                            max_num(bend - jerk * span, -rate * reach * b.speed)
                         },
                     }
                 },
@@ -154,7 +164,7 @@ fn nearly_ballistic_bound(
     // The later root leaves the reach for good; with no relative motion the line never does.
     let leave = |disc: f64| {
         if a > 0.0 {
-            ((disc.sqrt() - b) / a).min(window)
+            min_num((disc.sqrt() - b) / a, window)
         } else {
             window
         }
@@ -170,7 +180,7 @@ fn nearly_ballistic_bound(
         return None;
     }
     let t = c / (disc.sqrt() - b);
-    (t <= window).then(|| (t, leave(disc).max(t)))
+    (t <= window).then(|| (t, max_num(leave(disc), t)))
 }
 
 /// Whether the segment `r + s v`, `s` in `[0, window]`, comes within `reach` of the origin.
@@ -184,7 +194,7 @@ pub fn line_within(r: &Vec3, v: &Vec3, reach: f64, window: f64) -> bool {
     if b >= 0.0 {
         return false;
     }
-    let s = (-b / v.norm_squared()).min(window);
+    let s = min_num(-b / v.norm_squared(), window);
     (r + s * v).norm_squared() <= r2
 }
 
@@ -195,8 +205,8 @@ pub fn line_within(r: &Vec3, v: &Vec3, reach: f64, window: f64) -> bool {
 pub fn line_within_any_x_image(r: &Vec3, v: &Vec3, reach: f64, window: f64, lx: f64) -> bool {
     // Only images whose x-separation comes within `reach` somewhere on the segment.
     let end = r.x + window * v.x;
-    let lo = ((r.x.min(end) - reach) / lx).ceil() as i64;
-    let hi = ((r.x.max(end) + reach) / lx).floor() as i64;
+    let lo = ((min_num(r.x, end) - reach) / lx).ceil() as i64;
+    let hi = ((max_num(r.x, end) + reach) / lx).floor() as i64;
     (lo..=hi).any(|n| line_within(&Vec3::new(r.x - n as f64 * lx, r.y, r.z), v, reach, window))
 }
 
