@@ -94,7 +94,10 @@ fn marginals(c: &mut Criterion) {
     let velocities = sim.velocities();
     let mut m = Marginals::new(0.5, 400);
     let bytes = std::mem::size_of::<Marginals>()
-        + m.axes.iter().map(|a| 8 * (a.linear.len() + a.log.len())).sum::<usize>();
+        + m.axes
+            .iter()
+            .map(|a| 8 * (a.linear.len() + a.log.len()))
+            .sum::<usize>();
     println!("marginal histograms: {bytes} bytes, whatever N");
     let mut group = c.benchmark_group("marginal");
     group.throughput(Throughput::Elements(3 * velocities.len() as u64));
