@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use plotters::chart::SeriesLabelPosition;
 use plotters::style::RGBColor;
 
-use super::{FigureError, PRINTED, Table, write_table};
+use super::{FigureError, PRINTED, SERIES, Table, write_table};
 use crate::plot::{self, Curve, Marks, Panel};
 use crate::theory::{Coefficients, composite};
 
@@ -21,14 +21,6 @@ use crate::theory::{Coefficients, composite};
 pub const PAPER_ST3_PHI: f64 = 1.5;
 
 const THEORY: RGBColor = RGBColor(0, 0, 0);
-const SERIES: [RGBColor; 6] = [
-    RGBColor(0, 90, 181),
-    RGBColor(220, 50, 32),
-    RGBColor(26, 133, 42),
-    RGBColor(148, 80, 160),
-    RGBColor(230, 140, 0),
-    RGBColor(0, 160, 160),
-];
 
 /// One located critical point.
 struct Point {

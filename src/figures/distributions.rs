@@ -11,9 +11,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use plotters::chart::SeriesLabelPosition;
-use plotters::style::RGBColor;
 
-use super::{FigureError, Table, write_table};
+use super::{FigureError, SERIES, Table, write_table};
 use crate::marginal::Marginals;
 use crate::plot::{self, Curve, Marks, Panel};
 
@@ -29,13 +28,6 @@ pub const FITS: [(usize, f64, f64, &str); 4] = [
 
 /// The paper's exponents for `f_x` and `f_y` (its section 4).
 pub const PAPER: [f64; 2] = [-0.91, -1.03];
-
-const COLORS: [RGBColor; 4] = [
-    RGBColor(0, 90, 181),
-    RGBColor(220, 50, 32),
-    RGBColor(26, 133, 42),
-    RGBColor(148, 80, 160),
-];
 
 /// One point's histograms, read back from its `distribution.csv`, and its replicas' own.
 struct Read {
@@ -165,7 +157,7 @@ pub fn draw(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
     // which a line would join across empty bins).
     let fig5: Vec<Marks> = points
         .iter()
-        .zip(COLORS)
+        .zip(SERIES)
         .map(|(p, color)| Marks {
             label: format!("phi = {}", p.phi),
             points: p.linear(0).into_iter().map(|(c, f)| (c, f, 0.0)).collect(),
@@ -195,7 +187,7 @@ pub fn draw(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
     };
     // Figure 6: f_x (dashed) and f_y (solid) on log bins.
     let mut fig6 = Vec::new();
-    for (p, color) in points.iter().zip(COLORS) {
+    for (p, color) in points.iter().zip(SERIES) {
         for (axis, name) in [(1, "f_y"), (0, "f_x")] {
             fig6.push(Curve {
                 label: format!("{name}, phi = {}", p.phi),

@@ -293,6 +293,16 @@ pub(crate) const MD: RGBColor = RGBColor(0, 90, 181);
 pub(crate) const MD_N2: RGBColor = RGBColor(220, 50, 32);
 pub(crate) const THEORY: RGBColor = RGBColor(30, 30, 30);
 pub(crate) const PRINTED: RGBColor = RGBColor(150, 150, 150);
+/// Colours of the series of one figure, in order (distinct also in grey and for colour-blind
+/// readers as far as six go).
+pub(crate) const SERIES: [RGBColor; 6] = [
+    RGBColor(0, 90, 181),
+    RGBColor(220, 50, 32),
+    RGBColor(26, 133, 42),
+    RGBColor(148, 80, 160),
+    RGBColor(230, 140, 0),
+    RGBColor(0, 160, 160),
+];
 
 /// Theory samples over `[lo, hi]`, log-spaced, where the ignited state exists.
 fn theory_line(

@@ -131,7 +131,10 @@ mod tests {
                 .unwrap()
                 .t;
             let t = threshold(st, phi);
-            assert!(t > 10.0 * q && 10.0 * t < i, "St = {st}, phi = {phi}: {q} < {t} < {i}");
+            assert!(
+                t > 10.0 * q && 10.0 * t < i,
+                "St = {st}, phi = {phi}: {q} < {t} < {i}"
+            );
         }
     }
 }

@@ -317,13 +317,7 @@ pub fn run(
     control: &Control,
 ) -> Result<(Outcome, Vec<PathBuf>), ProtocolError> {
     let started = Instant::now();
-    let threads = control
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .expect("a thread pool");
+    let (threads, pool) = crate::sweep::exec::pool(control.threads);
     std::fs::create_dir_all(out).map_err(|reason| ProtocolError::Output {
         path: out.display().to_string(),
         reason,

@@ -94,6 +94,16 @@ pub fn replica_measurements(point_dir: &Path) -> Vec<Measurement> {
         .collect()
 }
 
+/// A pool of `threads` workers (default: one per core), and its size.
+pub fn pool(threads: Option<usize>) -> (usize, rayon::ThreadPool) {
+    let n = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .expect("a thread pool of a few threads can be built");
+    (n, pool)
+}
+
 /// Expected collisions of a run, for the progress bar: the Enskog collision rate
 /// `4 n sigma^2 g(sigma) sqrt(pi T)` at the initial temperature, floored by the shear-induced
 /// rate `(8/pi) phi gamma` (PHYSICS.md §6, §10).
@@ -154,13 +164,7 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
     let runs_done = AtomicUsize::new(0);
     let failure: Mutex<Option<RunError>> = Mutex::new(None);
     let finished_all = AtomicBool::new(false);
-    let threads = control
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .expect("a thread pool of a few threads can be built");
+    let (threads, pool) = pool(control.threads);
     let to_run = tasks.len() - skipped;
     let run_one = |i: usize, from: Option<FinalState>| -> Option<FinalState> {
         if control.stop.load(Ordering::Relaxed) {
