@@ -4,11 +4,12 @@
 
 use std::path::Path;
 
-use shearbox::log::{self, LogError, LogSpec, ReplayOptions};
+use shearbox::log::{self, LogError, LogSpec};
 use shearbox::run::{Control, RunError};
 use shearbox::scenario::Scenario;
 
 mod common;
+use common::logs::{messages, verify};
 use common::{scratch_dir, shearbox, stderr};
 
 const SHEARED: &str = "(method: MD, particles: 200, volume_fraction: 0.05, shear_rate: 1.0,
@@ -36,16 +37,6 @@ fn spec(path: &Path) -> LogSpec {
         scene_fps: 200.0,
         ..LogSpec::new(path)
     }
-}
-
-fn messages(path: &Path, topic: &str) -> Vec<Vec<u8>> {
-    let buf = std::fs::read(path).unwrap();
-    mcap::MessageStream::new(&buf)
-        .unwrap()
-        .map(|m| m.unwrap())
-        .filter(|m| m.channel.topic == topic)
-        .map(|m| m.data.into_owned())
-        .collect()
 }
 
 fn physics(mut summary: serde_json::Value) -> serde_json::Value {
@@ -87,7 +78,7 @@ fn a_run_resumed_from_a_cut_log_is_the_uninterrupted_run() {
         let after = messages(&cont, "/collisions");
         assert!(!after.is_empty());
         assert_eq!(after[..], collisions[collisions.len() - after.len()..]);
-        let found = log::replay(&cont, ReplayOptions { resimulate: true }).unwrap();
+        let found = verify(&cont).unwrap();
         assert_eq!(found.reproduced.unwrap().0, again.len());
         assert_eq!(
             found

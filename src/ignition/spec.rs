@@ -111,26 +111,9 @@ pub struct Spec {
 /// the field.
 #[derive(Debug, thiserror::Error)]
 pub enum SpecError {
-    /// The file cannot be read.
-    #[error("{path}: cannot read protocol file: {reason}; check the path and its permissions")]
-    Unreadable {
-        /// File.
-        path: String,
-        /// OS reason.
-        reason: std::io::Error,
-    },
-    /// Not valid RON, or not shaped like a protocol.
-    #[error("{path}:{line}:{col}: {message}")]
-    Syntax {
-        /// File.
-        path: String,
-        /// 1-based line.
-        line: usize,
-        /// 1-based column.
-        col: usize,
-        /// ron's message.
-        message: String,
-    },
+    /// The file cannot be read or is not valid RON.
+    #[error(transparent)]
+    File(#[from] crate::sweep::FileError),
     /// A field out of range.
     #[error("{path}: field `{field}` {problem}")]
     Field {
@@ -150,22 +133,12 @@ impl Spec {
     /// Read and validate the protocol file at `path`.
     pub fn load(path: &Path) -> Result<Self, SpecError> {
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|reason| SpecError::Unreadable {
-            path: shown.clone(),
-            reason,
-        })?;
-        Self::from_ron_str(&text, &shown)
+        Self::from_ron_str(&crate::sweep::read_file(path, "protocol")?, &shown)
     }
 
     /// Parse and validate protocol text; `origin` names it in messages.
     pub fn from_ron_str(text: &str, origin: &str) -> Result<Self, SpecError> {
-        let file: File<'_> =
-            crate::sweep::parse_ron(text).map_err(|(line, col, message)| SpecError::Syntax {
-                path: origin.to_owned(),
-                line,
-                col,
-                message,
-            })?;
+        let file: File<'_> = crate::sweep::parse_ron(text, origin)?;
         let field = |field: &str, problem: &str| SpecError::Field {
             path: origin.to_owned(),
             field: field.to_owned(),

@@ -215,8 +215,8 @@ fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurem
     // A run ended by its ignition measured the quenched state and then the jump; its velocity
     // samples are left out, so the distribution is that of runs which stayed quenched.
     let mut marginals: Option<Marginals> = None;
-    let stayed = runs.iter().filter(|r| r.ignited_at.is_none());
-    for m in stayed.filter_map(|r| r.marginals.as_ref()) {
+    let stayed: Vec<&Measurement> = runs.iter().filter(|r| r.ignited_at.is_none()).collect();
+    for m in stayed.iter().filter_map(|r| r.marginals.as_ref()) {
         match &mut marginals {
             None => marginals = Some(m.clone()),
             // Replicas of one scenario share its bins.
@@ -225,8 +225,7 @@ fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurem
     }
     if let Some(m) = &marginals {
         summary["distribution"] = m.tails();
-        summary["distribution"]["runs"] =
-            json!(runs.iter().filter(|r| r.ignited_at.is_none()).count());
+        summary["distribution"]["runs"] = json!(stayed.len());
     }
     let ignited: Vec<f64> = runs.iter().filter_map(|r| r.ignited_at).collect();
     if !ignited.is_empty() {

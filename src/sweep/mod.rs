@@ -118,26 +118,9 @@ pub struct Sweep {
 /// field or point.
 #[derive(Debug, thiserror::Error)]
 pub enum SweepError {
-    /// The file cannot be read.
-    #[error("{path}: cannot read sweep file: {reason}; check the path and its permissions")]
-    Unreadable {
-        /// File.
-        path: String,
-        /// OS reason.
-        reason: std::io::Error,
-    },
-    /// Not valid RON, or not shaped like a sweep.
-    #[error("{path}:{line}:{col}: {message}")]
-    Syntax {
-        /// File.
-        path: String,
-        /// 1-based line.
-        line: usize,
-        /// 1-based column.
-        col: usize,
-        /// ron's message.
-        message: String,
-    },
+    /// The file cannot be read or is not valid RON.
+    #[error(transparent)]
+    File(#[from] FileError),
     /// Neither `points` nor `grid`, or both.
     #[error(
         "{path}: give exactly one of `points: [{{\"field\": value, ...}}, ...]` or `grid: {{\"field\": [values], ...}}`"
@@ -201,22 +184,12 @@ impl Sweep {
     /// Read and validate the sweep file at `path`.
     pub fn load(path: &Path) -> Result<Self, SweepError> {
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|reason| SweepError::Unreadable {
-            path: shown.clone(),
-            reason,
-        })?;
-        Self::from_ron_str(&text, &shown)
+        Self::from_ron_str(&read_file(path, "sweep")?, &shown)
     }
 
     /// Parse and validate sweep text; `origin` names it in messages.
     pub fn from_ron_str(text: &str, origin: &str) -> Result<Self, SweepError> {
-        let file: SweepFile<'_> =
-            parse_ron(text).map_err(|(line, col, message)| SweepError::Syntax {
-                path: origin.to_owned(),
-                line,
-                col,
-                message,
-            })?;
+        let file: SweepFile<'_> = parse_ron(text, origin)?;
         if !(1..=64).contains(&file.replicas) {
             return Err(SweepError::Replicas {
                 path: origin.to_owned(),
@@ -309,17 +282,56 @@ pub fn theory_state(sc: &Scenario) -> Option<ignited::IgnitedState> {
     ignited::state(sc.stokes()?, sc.volume_fraction, Coefficients::Rederived).ok()
 }
 
-/// A RON file of the project's kinds (sweeps, protocols: `Some` implicit), or where it is wrong:
-/// 1-based line and column, and ron's message on one line.
+/// A RON input file (a sweep, a critical-point protocol) that cannot be used; one line naming the
+/// file and, for syntax, the line and column.
+#[derive(Debug, thiserror::Error)]
+pub enum FileError {
+    /// The file cannot be read.
+    #[error("{path}: cannot read {kind} file: {reason}; check the path and its permissions")]
+    Unreadable {
+        /// File.
+        path: String,
+        /// What the file should be (`sweep`, `protocol`).
+        kind: &'static str,
+        /// OS reason.
+        reason: std::io::Error,
+    },
+    /// Not valid RON, or not shaped like the file it should be.
+    #[error("{path}:{line}:{col}: {message}")]
+    Syntax {
+        /// File.
+        path: String,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        col: usize,
+        /// ron's message, on one line.
+        message: String,
+    },
+}
+
+/// The text of the `kind` file at `path`.
+pub(crate) fn read_file(path: &Path, kind: &'static str) -> Result<String, FileError> {
+    std::fs::read_to_string(path).map_err(|reason| FileError::Unreadable {
+        path: path.display().to_string(),
+        kind,
+        reason,
+    })
+}
+
+/// Parse RON of the project's input files (`Some` implicit); `origin` names the text.
 pub(crate) fn parse_ron<'a, T: Deserialize<'a>>(
     text: &'a str,
-) -> Result<T, (usize, usize, String)> {
+    origin: &str,
+) -> Result<T, FileError> {
     ron::Options::default()
         .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
         .from_str(text)
-        .map_err(|e| {
-            let at = e.span.start;
-            (at.line, at.col, e.code.to_string().replace('\n', " "))
+        .map_err(|e| FileError::Syntax {
+            path: origin.to_owned(),
+            line: e.span.start.line,
+            col: e.span.start.col,
+            message: e.code.to_string().replace('\n', " "),
         })
 }
 
