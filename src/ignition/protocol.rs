@@ -229,7 +229,6 @@ impl Runner<'_> {
             return Ok(Some(&self.ensembles[k]));
         }
         let spec = self.spec;
-        let sample = spec.sample_interval * spec.scenario.shear_rate.recip();
         let scenarios = (0..seeds)
             .map(|k| spec.run(dir, st, phi, n, k))
             .collect::<Result<Vec<_>, _>>()?;
@@ -237,7 +236,14 @@ impl Runner<'_> {
         let passages: Vec<Option<Passage>> = scenarios
             .par_iter()
             .map(|sc| {
-                let p = first_passage(sc, level, dir, sample, spec.watch(), &self.stop);
+                let p = first_passage(
+                    sc,
+                    level,
+                    dir,
+                    spec.sample_interval,
+                    spec.watch(),
+                    &self.stop,
+                );
                 let d = self.done.fetch_add(1, Ordering::Relaxed) + 1;
                 if let Some(b) = &self.bar {
                     b.set_position(d as u64);

@@ -7,7 +7,8 @@
 //!            drag_time: Some(10.0), initial_temperature: 0.0, seed: 1,
 //!            warmup: 0.0, measure: 1.0),
 //!     seeds: 16,                 // runs per ensemble: seeds seed, seed+1, ...
-//!     sample_interval: 5.0,      // how often the temperature is looked at
+//!     sample_interval: 5.0,      // how often the temperature is looked at (time units of
+//!                                // the base scenario, as are the observation times)
 //!     observation_times: [300.0, 1000.0, 3000.0], // each defines its own critical point;
 //!                                                 // runs are watched until the longest
 //!     bisection_steps: 4,        // halvings of the bracket found on the grid
