@@ -91,6 +91,26 @@ impl Frame {
         self.w[p] = new;
     }
 
+    /// Hint that particle `p`'s velocity will be read soon: starts loading both cache lines it
+    /// may straddle. No effect on any value; a no-op off x86-64.
+    #[inline]
+    pub fn prefetch(&self, p: usize) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+            let first = (&self.w[p] as *const Vec3).cast::<i8>();
+            let last = first.wrapping_add(std::mem::size_of::<Vec3>() - 1);
+            // SAFETY: a prefetch never faults and reads nothing the program sees; both addresses
+            // lie inside `self.w[p]`.
+            unsafe {
+                _mm_prefetch::<_MM_HINT_T0>(first);
+                _mm_prefetch::<_MM_HINT_T0>(last);
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = p;
+    }
+
     /// Whether the speed bound still holds at time `t`.
     #[inline]
     pub fn holds_at(&self, t: f64) -> bool {

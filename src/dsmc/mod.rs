@@ -12,7 +12,8 @@
 //! `M = chi (N/2) n sigma^2 (4 pi) g_max dt` candidates (the fraction carried to the next step);
 //! each picks two distinct particles `i`, `j` and a uniform unit vector `k` (from `i` to `j`),
 //! forms `g = C_i - C_j + du` with `du = -gamma sigma k_y e_x`, and is accepted with probability
-//! `max(g.k, 0) / g_max`. `g_max = 2 max|C| + |gamma| sigma / 2` bounds `|g.k|` because
+//! `max(g.k, 0) / g_max`. Candidates and acceptances come from two independent random streams, so
+//! candidates are drawn ahead and their velocities fetched before they are needed ([`draws`]). `g_max = 2 max|C| + |gamma| sigma / 2` bounds `|g.k|` because
 //! `|du.k| = |gamma| sigma |k_x k_y| <= |gamma| sigma / 2`; `max|C|` is bounded by the frame after
 //! the flight, and when a collision raises it the bound and the step's remaining candidates are
 //! raised together, so the majorant stays true. A candidate with `g.k > g_max` would mean a defect:
@@ -24,7 +25,7 @@
 //! second-order [`nonlinear_flight`], at O(N) per half step, and the drag dissipation is recorded
 //! flight by flight so the energy identity still holds to rounding.
 
-use rand::{RngExt, SeedableRng};
+use rand::RngExt;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
@@ -33,9 +34,11 @@ use crate::collision::{approach_speed, collide};
 use crate::observe::{Bin, Observer, Sym, XX, YY, ZZ, flight_integral};
 use crate::trajectory::{Drag, Flow, nonlinear_drag_factor};
 
+pub mod draws;
 pub mod frame;
 pub mod step;
 
+use draws::{Candidate, Candidates, acceptance_stream};
 use frame::Frame;
 use step::{SAFETY, Scales, WARN_ABOVE};
 
@@ -158,7 +161,9 @@ pub struct Dsmc {
     params: Params,
     frame: Frame,
     now: f64,
-    rng: Xoshiro256PlusPlus,
+    candidates: Candidates,
+    /// Uniform numbers deciding which candidates collide.
+    acceptance: Xoshiro256PlusPlus,
     observer: Observer,
     /// Candidates owed to the next step (NTC's fractional remainder).
     carry: f64,
@@ -176,6 +181,7 @@ impl Dsmc {
         t: f64,
         seed: u64,
     ) -> Result<(Self, Vec<String>), TimeStepError> {
+        let n = c.len();
         let frame = Frame::new(params.flow, c, t, |speed| horizon(&params, speed));
         let k = frame.coefficients(t);
         let energy = frame.energy(&k);
@@ -184,7 +190,8 @@ impl Dsmc {
             observer: Observer::new(params.flow, t, energy),
             frame,
             now: t,
-            rng: Xoshiro256PlusPlus::seed_from_u64(seed),
+            candidates: Candidates::new(seed, n),
+            acceptance: acceptance_stream(seed),
             carry: 0.0,
             counters: Counters::default(),
         };
@@ -376,12 +383,7 @@ impl Dsmc {
         while budget >= 1.0 {
             budget -= 1.0;
             self.counters.candidates += 1;
-            let i = self.rng.random_range(0..n);
-            let mut j = self.rng.random_range(0..n - 1);
-            if j >= i {
-                j += 1;
-            }
-            let kv = unit_vector(&mut self.rng);
+            let Candidate { i, j, k: kv } = self.candidates.next(&self.frame);
             let mut ci = self.frame.velocity(&k, i);
             let mut cj = self.frame.velocity(&k, j);
             let dy = -sigma * kv.y;
@@ -391,7 +393,7 @@ impl Dsmc {
             }
             if gk > g_max {
                 self.counters.majorant_violations += 1;
-            } else if self.rng.random::<f64>() * g_max >= gk {
+            } else if self.acceptance.random::<f64>() * g_max >= gk {
                 continue;
             }
             let before = ci.norm_squared() + cj.norm_squared();
@@ -450,20 +452,6 @@ fn horizon(p: &Params, speed: f64) -> f64 {
         (CANDIDATES_PER_REBASE / per_particle_rate).min(longest)
     } else {
         longest
-    }
-}
-
-/// A uniform unit vector (Marsaglia 1972: no trigonometry).
-#[inline]
-fn unit_vector(rng: &mut Xoshiro256PlusPlus) -> Vec3 {
-    loop {
-        let a = 2.0 * rng.random::<f64>() - 1.0;
-        let b = 2.0 * rng.random::<f64>() - 1.0;
-        let s = a * a + b * b;
-        if s < 1.0 {
-            let r = 2.0 * (1.0 - s).sqrt();
-            return Vec3::new(a * r, b * r, 1.0 - 2.0 * s);
-        }
     }
 }
 

@@ -4,6 +4,7 @@
 use super::*;
 use crate::init;
 use crate::report::Moments;
+use rand::SeedableRng;
 
 fn system(phi: f64, gamma: f64, tau: Option<f64>, t0: f64, n: usize, seed: u64) -> Dsmc {
     let params = Params {
