@@ -228,13 +228,17 @@ fn table(
     let mut order: Vec<usize> = (0..t.len()).collect();
     order.sort_by(|&a, &b| x[a].total_cmp(&x[b]));
     let ignited_at = t.text("ignited_at")?;
+    let replicas = t.numbers("replicas")?;
     for i in order {
         if !ignited_at[i].is_empty() {
-            let times = ignited_at[i].replace(';', ", ");
+            let times: Vec<&str> = ignited_at[i].split(';').collect();
             let _ = writeln!(
                 s,
-                "| {} | ignited at t = {times} (runs ended there) |",
-                x[i]
+                "| {} | {} of {} runs ignited, at t = {} (and ended there) |",
+                x[i],
+                times.len(),
+                replicas[i],
+                times.join(", ")
             );
             continue;
         }
