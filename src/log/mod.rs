@@ -252,6 +252,11 @@ pub trait Sink {
     /// The state `snapshot` of a system with `setup`, in a run that started at time `origin`
     /// (to be encoded as [`encode::STATE_LAYOUT`] says).
     fn state(&mut self, setup: &Setup, origin: f64, snapshot: Snapshot) -> Result<(), LogError>;
+    /// A snapshot done with, for the next state to be taken into (its memory reused); `None`
+    /// if the sink keeps none, and the state is taken fresh.
+    fn spare(&mut self) -> Option<Snapshot> {
+        None
+    }
     /// An encoded collision.
     fn collision(&mut self, t: f64, data: &[u8; encode::COLLISION_BYTES]) -> Result<(), LogError>;
     /// A 3D frame of `sim` at time `t`; only called when the schedule has frames.
@@ -318,7 +323,14 @@ impl<S: Sink> Tap<S> {
         }
         let origin = *self.origin.get_or_insert(key.0);
         self.last = Some(key);
-        self.sink.state(sim.setup(), origin, sim.snapshot())
+        let snapshot = match self.sink.spare() {
+            Some(mut snap) => {
+                sim.snapshot_into(&mut snap);
+                snap
+            }
+            None => sim.snapshot(),
+        };
+        self.sink.state(sim.setup(), origin, snapshot)
     }
 
     /// Take the run's last state (unless just taken) and hand back the sink.

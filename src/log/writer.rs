@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::sync::mpsc::{self, Receiver, Sender, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
 use mcap::records::{MessageHeader, Metadata};
@@ -113,6 +113,8 @@ struct Encoder {
     painter: Painter,
     bytes: Vec<u8>,
     text: String,
+    /// Encoded snapshots go back to the run's side to be filled again.
+    spares: Sender<Box<Snapshot>>,
 }
 
 impl Encoder {
@@ -143,6 +145,8 @@ impl Encoder {
                     encode::encode_snapshot(&setup, origin, &snapshot, &mut bytes);
                     self.put(self.channels.state, snapshot.now, &bytes)?;
                     self.bytes = bytes;
+                    // The run may have finished and dropped its end; then the memory just goes.
+                    let _ = self.spares.send(snapshot);
                 }
                 Job::Scene { t, setup, stored } => {
                     let Some(id) = self.channels.scene else {
@@ -177,6 +181,8 @@ impl Encoder {
 /// nearly the time of the unlogged one.
 pub struct FileSink {
     jobs: Option<SyncSender<Job>>,
+    /// Snapshots the writer thread is done with (at most the queue's length and two more).
+    spares: Receiver<Box<Snapshot>>,
     thread: Option<JoinHandle<Result<Encoder, LogError>>>,
     path: PathBuf,
     partial_path: PathBuf,
@@ -277,6 +283,7 @@ impl FileSink {
         } else {
             None
         };
+        let (spare_sender, spares) = mpsc::channel();
         let encoder = Encoder {
             writer,
             path: path.clone(),
@@ -290,6 +297,7 @@ impl FileSink {
             painter: Painter::new(2.0 * crate::run::RADIUS),
             bytes: Vec::new(),
             text: String::new(),
+            spares: spare_sender,
         };
         let (jobs, queue) = sync_channel(QUEUE);
         let thread = std::thread::Builder::new()
@@ -298,6 +306,7 @@ impl FileSink {
             .map_err(|e| fail_io(&path, &e))?;
         Ok(FileSink {
             jobs: Some(jobs),
+            spares,
             thread: Some(thread),
             path,
             partial_path,
@@ -398,6 +407,10 @@ impl Sink for FileSink {
             origin,
             snapshot: Box::new(snapshot),
         })
+    }
+
+    fn spare(&mut self) -> Option<Snapshot> {
+        self.spares.try_recv().ok().map(|b| *b)
     }
 
     fn collision(&mut self, t: f64, data: &[u8; encode::COLLISION_BYTES]) -> Result<(), LogError> {

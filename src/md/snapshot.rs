@@ -42,22 +42,39 @@ pub struct Snapshot {
 impl Simulation {
     /// The complete state, to be continued with [`Simulation::restore`]; valid between events.
     pub fn snapshot(&self) -> Snapshot {
-        let grid = &self.grid;
-        let cells = grid.dims().iter().product::<usize>();
-        Snapshot {
+        let mut snap = Snapshot {
             now: self.now,
             counters: self.counters,
             bin: *self.observer.current(),
-            stored: self.particles.iter().map(|q| (q.r, q.c, q.t)).collect(),
-            plans: self.plans.clone(),
-            collisions: self.collisions.clone(),
-            cells: (0..self.particles.len())
-                .map(|p| grid.cell_of(p) as u32)
-                .collect(),
-            order: (0..cells)
-                .flat_map(|c| grid.members(c).map(|p| p as u32))
-                .collect(),
-        }
+            stored: Vec::new(),
+            plans: Vec::new(),
+            collisions: Vec::new(),
+            cells: Vec::new(),
+            order: Vec::new(),
+        };
+        self.snapshot_into(&mut snap);
+        snap
+    }
+
+    /// [`Simulation::snapshot`] into `snap`, whatever it held, reusing its memory: a log takes
+    /// a state every thousand collisions, and fresh megabytes each time cost page faults.
+    pub fn snapshot_into(&self, snap: &mut Snapshot) {
+        let grid = &self.grid;
+        let cells = grid.dims().iter().product::<usize>();
+        snap.now = self.now;
+        snap.counters = self.counters;
+        snap.bin = *self.observer.current();
+        snap.stored.clear();
+        snap.stored
+            .extend(self.particles.iter().map(|q| (q.r, q.c, q.t)));
+        snap.plans.clone_from(&self.plans);
+        snap.collisions.clone_from(&self.collisions);
+        snap.cells.clear();
+        snap.cells
+            .extend((0..self.particles.len()).map(|p| grid.cell_of(p) as u32));
+        snap.order.clear();
+        snap.order
+            .extend((0..cells).flat_map(|c| grid.members(c).map(|p| p as u32)));
     }
 
     /// The open bin as [`Simulation::close_bin`] would close it now, leaving the system as it
@@ -192,6 +209,15 @@ mod tests {
         let snap = sim.snapshot();
         let mut copy = Simulation::restore(*sim.setup(), snap.clone()).unwrap();
         assert_eq!(copy.snapshot(), snap);
+        // Taken into a snapshot of another system (longer vectors, other values): the same.
+        let mut reused = run::build(&Scenario {
+            particles: 90,
+            ..sc.clone()
+        })
+        .unwrap()
+        .snapshot();
+        sim.snapshot_into(&mut reused);
+        assert_eq!(reused, snap);
         let (a, b) = (events(&mut sim, 5000), events(&mut copy, 5000));
         assert!(
             a.iter()
