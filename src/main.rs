@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use shearbox::figures;
 use shearbox::ignition::protocol::{self, ProtocolError};
 use shearbox::ignition::spec::Spec;
-use shearbox::log::{self, Compress, LogError, LogFlags, ReplayOptions};
+use shearbox::log::{self, Compress, LogError, LogFlags, ReplayOptions, Resimulate};
 use shearbox::run::{self, Control, Progress, RunError};
 use shearbox::scenario::{Method, Scenario};
 use shearbox::sweep::{Sweep, SweepControl};
@@ -70,20 +70,27 @@ enum Command {
         #[arg(long, value_name = "LOG")]
         resume: Option<PathBuf>,
     },
-    /// Read an MCAP log, audit its states for overlaps and re-simulate the run to check that it
-    /// reproduces every logged state (and collision) bit for bit; print a summary.
+    /// Read an MCAP log, check it against itself, audit its states for overlaps and re-simulate
+    /// segments of the run (from one logged state to the next) to check that they reproduce the
+    /// logged states (and collisions) bit for bit; print a summary.
     Replay {
         /// The log (.mcap).
         file: PathBuf,
-        /// Only read and audit; skip the re-simulation.
-        #[arg(long)]
+        /// Which segments to re-simulate.
+        #[arg(long, value_enum, default_value_t = Resimulate::Sample)]
+        resimulate: Resimulate,
+        /// Only read, check and audit: --resimulate none.
+        #[arg(long, conflicts_with = "resimulate")]
         quick: bool,
+        /// Threads of the re-simulation (default: every core).
+        #[arg(long)]
+        threads: Option<usize>,
         /// Instead of verifying, write the logged states within --from/--to to this file.
         #[arg(long, value_name = "FILE")]
         export: Option<PathBuf>,
         /// Format of --export.
-        #[arg(long, value_enum, default_value_t = FrameFormat::Csv, requires = "export")]
-        format: FrameFormat,
+        #[arg(long, value_enum, default_value_t = log::export::Format::Csv, requires = "export")]
+        format: log::export::Format,
         /// Instead of verifying, print the run's summary recomputed from the logged bins
         /// within --from/--to.
         #[arg(long, conflicts_with = "export")]
@@ -183,15 +190,6 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-}
-
-/// Formats of `replay --export`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum FrameFormat {
-    /// t,particle,x,y,z,cx,cy,cz rows.
-    Csv,
-    /// XYZ frames.
-    Xyz,
 }
 
 /// The long validations.
@@ -355,7 +353,9 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
         }
         Command::Replay {
             file,
+            resimulate,
             quick,
+            threads,
             export,
             format,
             observables,
@@ -364,10 +364,6 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
         } => {
             let window = log::export::Window { from, to };
             if let Some(out) = export {
-                let format = match format {
-                    FrameFormat::Csv => log::export::Format::Csv,
-                    FrameFormat::Xyz => log::export::Format::Xyz,
-                };
                 let frames = log::export::export_frames(&file, window, format, &out)?;
                 eprintln!("wrote {frames} frames to {}", out.display());
                 return Ok(());
@@ -381,7 +377,15 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 eprintln!("recomputed from the {bins} logged bins within t = {from} .. {to}");
                 return Ok(());
             }
-            let found = log::replay(&file, ReplayOptions { resimulate: !quick })?;
+            at_least_one(threads)?;
+            let resimulate = if quick { Resimulate::None } else { resimulate };
+            let found = log::replay(
+                &file,
+                ReplayOptions {
+                    resimulate,
+                    threads,
+                },
+            )?;
             print!("{found}");
             match found.truncated {
                 Some(why) => Err(user_error(format!(

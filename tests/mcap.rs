@@ -7,7 +7,9 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
-use shearbox::log::{self, FileSink, LogError, LogSpec, ReplayOptions, Schedule, Tap, writer};
+use shearbox::log::{
+    self, FileSink, LogError, LogSpec, ReplayOptions, Resimulate, Schedule, Tap, writer,
+};
 use shearbox::run::{self, Control};
 
 mod common;
@@ -34,7 +36,9 @@ fn a_logged_sheared_run_replays_bit_for_bit() {
     let collisions = plain.summary["collisions"].as_u64().unwrap();
     assert_eq!(found.collisions, collisions);
     assert!(found.states as u64 > collisions / 100, "{}", found.states);
-    assert_eq!(found.reproduced, Some((found.states, collisions)));
+    let r = found.reproduced.clone().unwrap();
+    assert_eq!((r.states, r.collisions), (found.states, collisions));
+    assert_eq!(r.segments.len(), found.states - 1, "every segment");
     assert_eq!(found.truncated, None);
     assert_eq!(found.span, (0.0, 2.5));
     let count = |topic: &str| {
@@ -115,7 +119,14 @@ fn one_flipped_bit_in_a_state_fails_the_replay() {
     assert!(err.to_string().contains("particle 7"), "{err}");
     assert!(!err.is_user_error());
     // Reading and auditing alone cannot see it.
-    log::replay(&bad, ReplayOptions { resimulate: false }).expect("audit passes");
+    log::replay(
+        &bad,
+        ReplayOptions {
+            resimulate: Resimulate::None,
+            threads: None,
+        },
+    )
+    .expect("audit passes");
 }
 
 #[test]
@@ -167,7 +178,7 @@ fn a_stopped_run_still_finishes_its_log() {
     let end = found.end.expect("an end record");
     assert_eq!(end["partial"], "true");
     // The stopping point is not part of the scenario: all but the last state are re-simulated.
-    assert_eq!(found.reproduced.unwrap().0, found.states - 1);
+    assert_eq!(found.reproduced.unwrap().states, found.states - 1);
     assert!(found.states >= 2);
 }
 
@@ -243,7 +254,7 @@ fn a_truncated_log_replays_up_to_its_last_complete_chunk() {
         found.states,
         full.states
     );
-    assert_eq!(found.reproduced.unwrap().0, found.states);
+    assert_eq!(found.reproduced.unwrap().states, found.states);
 
     let o = shearbox(&["replay", cut.to_str().unwrap()]);
     refused(&o, "is truncated");
@@ -308,7 +319,14 @@ fn a_bin_altered_on_observables_fails_the_energy_identity() {
             *data = serde_json::to_vec(&v).unwrap();
         }
     });
-    let err = log::replay(&bad, ReplayOptions { resimulate: false }).unwrap_err();
+    let err = log::replay(
+        &bad,
+        ReplayOptions {
+            resimulate: Resimulate::None,
+            threads: None,
+        },
+    )
+    .unwrap_err();
     assert!(matches!(err, LogError::Mismatch { .. }), "{err}");
     assert!(err.to_string().contains("energy_"), "{err}");
 }
@@ -434,7 +452,15 @@ fn a_damaged_chunk_ends_the_reading_there() {
         ..spec(&path)
     };
     log::run_logged(&sc, &Control::default(), &plain).unwrap();
-    let quick = |p: &std::path::Path| log::replay(p, ReplayOptions { resimulate: false });
+    let quick = |p: &std::path::Path| {
+        log::replay(
+            p,
+            ReplayOptions {
+                resimulate: Resimulate::None,
+                threads: None,
+            },
+        )
+    };
     let full = quick(&path).unwrap();
     assert_eq!(full.truncated, None);
     let mut bytes = std::fs::read(&path).unwrap();

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use shearbox::log::{self, LogError, ReplayOptions};
+use shearbox::log::{self, LogError, ReplayOptions, Resimulate};
 use shearbox::md::Record;
 use shearbox::run::{self, Control};
 
@@ -26,7 +26,14 @@ fn a_collision_logged_at_another_time_is_not_in_contact() {
             data[..8].copy_from_slice(&t.to_le_bytes());
         }
     });
-    let err = log::replay(&bad, ReplayOptions { resimulate: false }).unwrap_err();
+    let err = log::replay(
+        &bad,
+        ReplayOptions {
+            resimulate: Resimulate::None,
+            threads: None,
+        },
+    )
+    .unwrap_err();
     assert!(matches!(err, LogError::Mismatch { .. }), "{err}");
     assert!(err.to_string().contains("radii from contact"), "{err}");
 }
@@ -85,7 +92,15 @@ fn a_collision_logged_with_another_impulse_or_image_fails_the_replay() {
     let sc = scenario(SHEARED);
     let good = dir.join("good.mcap");
     log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
-    let quick = |path: &Path| log::replay(path, ReplayOptions { resimulate: false });
+    let quick = |path: &Path| {
+        log::replay(
+            path,
+            ReplayOptions {
+                resimulate: Resimulate::None,
+                threads: None,
+            },
+        )
+    };
     let found = quick(&good).unwrap();
     assert!(found.contacts.0 > 100, "{:?}", found.contacts);
     let first = log::encode::decode_collision(&messages(&good, "/collisions")[0]).unwrap();
@@ -141,5 +156,6 @@ fn a_hot_sheared_log_replays_bit_for_bit() {
     log::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();
     let found = verify(&path).unwrap();
     assert!(found.states > 5, "{}", found.states);
-    assert_eq!(found.reproduced, Some((found.states, found.collisions)));
+    let r = found.reproduced.unwrap();
+    assert_eq!((r.states, r.collisions), (found.states, found.collisions));
 }

@@ -79,7 +79,7 @@ fn a_run_resumed_from_a_cut_log_is_the_uninterrupted_run() {
         assert!(!after.is_empty());
         assert_eq!(after[..], collisions[collisions.len() - after.len()..]);
         let found = verify(&cont).unwrap();
-        assert_eq!(found.reproduced.unwrap().0, again.len());
+        assert_eq!(found.reproduced.unwrap().states, again.len());
         assert_eq!(
             found
                 .channels

@@ -13,13 +13,13 @@ use super::{LogError, encode};
 use crate::run::{self, Measurement, Outcome};
 use crate::scenario::Scenario;
 
-/// Formats of exported frames.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Formats of exported frames (`replay --format`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Format {
-    /// One row per particle and state: `t,particle,x,y,z,cx,cy,cz`.
+    /// One row per particle and state: t,particle,x,y,z,cx,cy,cz.
     Csv,
     /// XYZ frames: the particle count, a comment line with the time and box side, then
-    /// `P x y z` per particle.
+    /// "P x y z" per particle.
     Xyz,
 }
 

@@ -5,8 +5,9 @@
 //! - [`run_logged`] runs a scenario with a [`Tap`] on its event loop writing `/state` (exact
 //!   engine snapshots, [`encode`]), `/collisions`, `/observables` (per-bin JSON with the exact
 //!   bins) and `/scene` (Foxglove frames, [`scene`]) through a [`writer::FileSink`];
-//! - [`replay`] reads a log, checks it against itself and re-simulates the run to check that it
-//!   reproduces every logged state and collision bit for bit;
+//! - [`replay`] reads a log, checks it against itself and re-simulates the run segment by
+//!   segment (from one logged state to the next, [`segments`]) to check that it reproduces the
+//!   logged states and collisions bit for bit;
 //! - [`export`] writes its states as CSV or XYZ frames and recomputes observables over a window;
 //! - [`resume_run`] continues a logged run from its last state, bit for bit.
 //!
@@ -20,6 +21,7 @@ mod read;
 pub mod replay;
 pub mod resume;
 pub mod scene;
+pub mod segments;
 pub mod writer;
 
 use std::path::{Path, PathBuf};
@@ -31,6 +33,7 @@ use crate::scenario::{Output, Scenario};
 pub use checks::CONTACT_TOLERANCE;
 pub use replay::{Replay, ReplayOptions, replay};
 pub use resume::{Checkpoint, resume_run};
+pub use segments::{Reproduced, Resimulate};
 pub use writer::FileSink;
 
 /// Topic of exact states.
@@ -262,6 +265,10 @@ pub trait Sink {
     fn observables(&mut self, _sim: &Simulation, _bin: &Phased) -> Result<(), LogError> {
         Ok(())
     }
+    /// Whether the sink has all it wants, so that the run may stop (see [`Recorder::done`]).
+    fn done(&self) -> bool {
+        false
+    }
 }
 
 /// When a [`Tap`] takes states, collisions and frames: the part of a [`LogSpec`] that a replay
@@ -376,6 +383,10 @@ impl<S: Sink> Recorder for Tap<S> {
 
     fn bin(&mut self, sim: &Simulation, bin: &Phased) -> Result<(), RunError> {
         Ok(self.sink.observables(sim, bin)?)
+    }
+
+    fn done(&self) -> bool {
+        self.sink.done()
     }
 }
 

@@ -5,8 +5,9 @@
 //! chunk, and hand out owned records, so each byte of a log was moved four times before it was
 //! looked at. Here a chunk is decompressed in one call into a buffer reused from chunk to
 //! chunk, its CRC checked, and each record is parsed by `mcap::parse_record` borrowed from the
-//! file or that buffer. The re-simulation, which pulls states one at a time while it runs,
-//! keeps `mcap`'s iterator (see `replay::records`).
+//! file or that buffer. Each record comes with the offset of the top-level record holding it,
+//! from which a later pass can read again (a segment of the re-simulation reads only the
+//! chunks from its first state to its last).
 
 use std::io::Read;
 
@@ -20,16 +21,25 @@ const RECORD_HEADER: usize = 9;
 const CHUNK_LIMIT: u64 = 1 << 32;
 
 /// Hand every record of the MCAP file `buf` (magic checked by the caller) to `visit` in file
-/// order, chunks unpacked, up to and including the data-end record. Returns why reading
-/// stopped early (a record cut short or damaged, a chunk that does not decompress or fails its
-/// CRC), or `None` if it reached the data-end record; `visit`'s first error ends the reading.
+/// order, with the byte offset of the top-level record (the chunk, or itself) holding it,
+/// chunks unpacked, up to and including the data-end record. Returns why reading stopped early
+/// (a record cut short or damaged, a chunk that does not decompress or fails its CRC), or
+/// `None` if it reached the data-end record; `visit`'s first error ends the reading.
 pub(super) fn each_record<E>(
     buf: &[u8],
-    mut visit: impl FnMut(Record<'_>) -> Result<(), E>,
+    visit: impl FnMut(usize, Record<'_>) -> Result<(), E>,
+) -> Result<Option<String>, E> {
+    each_record_from(buf, mcap::MAGIC.len(), visit)
+}
+
+/// [`each_record`] from the top-level record at byte `at` (an offset it handed out).
+pub(super) fn each_record_from<E>(
+    buf: &[u8],
+    mut at: usize,
+    mut visit: impl FnMut(usize, Record<'_>) -> Result<(), E>,
 ) -> Result<Option<String>, E> {
     let mut chunk = Vec::new();
     let mut zstd = None;
-    let mut at = mcap::MAGIC.len();
     loop {
         let (op, body) = match frame(buf, at) {
             Ok(Some(r)) => r,
@@ -55,16 +65,16 @@ pub(super) fn each_record<E>(
                 } {
                     inner += RECORD_HEADER + body.len();
                     match mcap::parse_record(op, body) {
-                        Ok(r) => visit(r)?,
+                        Ok(r) => visit(start, r)?,
                         Err(e) => return Ok(Some(format!("chunk at byte {start}: {e}"))),
                     }
                 }
             }
             Record::DataEnd(_) => {
-                visit(record)?;
+                visit(start, record)?;
                 return Ok(None);
             }
-            other => visit(other)?,
+            other => visit(start, other)?,
         }
     }
 }

@@ -7,16 +7,16 @@
 //!   collision rule's impulse; the summary's energy identity recomputed from the logged bins;
 //! - the collision counters of successive states grow, and by exactly the number of
 //!   `/collisions` messages between them when collisions were logged;
-//! - the run is re-simulated with the logged schedule from its first state (an exact engine
-//!   snapshot; for a log that is not a continuation it must be the scenario's initial state),
-//!   and every state and collision it produces must equal the logged bytes bit for bit.
+//! - the run is re-simulated with the logged schedule segment by segment, from each logged
+//!   state (an exact engine snapshot) to the next, and the states and collisions it produces
+//!   must equal the logged bytes bit for bit; by default a sample of the segments, on request
+//!   all or none ([`Resimulate`], module `segments`). For a log that is not a continuation the
+//!   first state must be the scenario's initial state.
 //!
 //! A file cut short (a killed writer) is read up to its last complete chunk; the replay says so.
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use mcap::read::{ChunkFlattener, Options};
@@ -25,17 +25,18 @@ use mcap::records::Record;
 use super::checks::{
     AUDIT_BATCH, CONTACT_TOLERANCE, Contacts, audit_all, check_state, check_summary,
 };
-use super::{LogError, Schedule, Sink, Tap};
-use super::{encode, read};
-use crate::md::{Setup, Snapshot};
-use crate::run::{self, Control, Resumed};
+use super::segments::{self, Located, Reproduced, Resimulate};
+use super::{LogError, encode, read};
+use crate::run;
 use crate::scenario::Scenario;
 
 /// What a replay does besides reading.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct ReplayOptions {
-    /// Re-simulate the run and compare it with the log bit for bit.
-    pub resimulate: bool,
+    /// Which segments of the run to re-simulate and compare with the log bit for bit.
+    pub resimulate: Resimulate,
+    /// Threads of the re-simulation (`None`: every core).
+    pub threads: Option<usize>,
 }
 
 /// One channel as found in the file.
@@ -75,8 +76,8 @@ pub struct Replay {
     /// Bins on `/observables` from which the summary's energy identity was recomputed and found
     /// equal to the one in the end record (none for a log without a complete end record).
     pub energy: Option<usize>,
-    /// States and collisions the re-simulation reproduced, if run.
-    pub reproduced: Option<(usize, u64)>,
+    /// What the re-simulation reproduced, if run.
+    pub reproduced: Option<Reproduced>,
     /// Why reading stopped before the end of the file, if it did.
     pub truncated: Option<String>,
     /// File size in bytes.
@@ -103,12 +104,12 @@ pub fn replay(path: &Path, options: ReplayOptions) -> Result<Replay, LogError> {
         });
     }
     let started = Instant::now();
-    let mut found = scan(&buf, &shown)?;
+    let (mut found, states) = scan(&buf, &shown)?;
     found.file_bytes = buf.len() as u64;
     found.read_seconds = started.elapsed().as_secs_f64();
-    if options.resimulate {
+    if options.resimulate != Resimulate::None {
         let started = Instant::now();
-        found.reproduced = Some(resimulate(&buf, &found)?);
+        found.reproduced = Some(segments::resimulate(&buf, &found, &states, options)?);
         found.resimulate_seconds = started.elapsed().as_secs_f64();
     }
     Ok(found)
@@ -129,17 +130,8 @@ pub(super) fn records(buf: &[u8]) -> impl Iterator<Item = Result<Record<'_>, Str
     })
 }
 
-/// Payloads of channel `id`, in order, up to the first unreadable record.
-fn payloads(buf: &[u8], id: u16) -> impl Iterator<Item = Vec<u8>> + '_ {
-    records(buf)
-        .map_while(Result::ok)
-        .filter_map(move |r| match r {
-            Record::Message { header, data } if header.channel_id == id => Some(data.into_owned()),
-            _ => None,
-        })
-}
-
-fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
+/// The first pass: everything but the re-simulation, and where the states are.
+fn scan(buf: &[u8], shown: &str) -> Result<(Replay, Vec<Located>), LogError> {
     let foreign = |reason: String| LogError::Foreign {
         path: shown.to_string(),
         reason,
@@ -154,7 +146,8 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
     let mut pending = Vec::with_capacity(AUDIT_BATCH);
     let mut bins = Vec::new();
     let mut contacts: Option<Contacts> = None;
-    let truncated = read::each_record(buf, |record| {
+    let mut located = Vec::new();
+    let truncated = read::each_record(buf, |at, record| {
         match record {
             Record::Schema { header, .. } => {
                 schemas.insert(header.id, header.name);
@@ -228,6 +221,10 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
                     }
                     span.1 = frame.time;
                     last = Some((frame.time, frame.collisions));
+                    located.push(Located {
+                        at,
+                        time: frame.time,
+                    });
                     pending.push((states, frame));
                     states += 1;
                     if pending.len() == AUDIT_BATCH {
@@ -270,7 +267,7 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
         });
     }
     let energy = check_summary(&scenario, bins, end.as_ref())?;
-    Ok(Replay {
+    let found = Replay {
         contacts: contacts.map_or((0, 0), |c| c.checked),
         energy,
         scenario,
@@ -286,207 +283,12 @@ fn scan(buf: &[u8], shown: &str) -> Result<Replay, LogError> {
         read_seconds: 0.0,
         audit_seconds,
         resimulate_seconds: 0.0,
-    })
+    };
+    Ok((found, located))
 }
 
 fn has_collisions(channels: &BTreeMap<u16, ChannelSummary>) -> bool {
     channels.values().any(|c| c.topic == super::COLLISION_TOPIC)
-}
-
-/// The schedule the log was written with, from its metadata.
-fn schedule(found: &Replay) -> Result<Schedule, LogError> {
-    let get = |key: &str| {
-        found.metadata.get(key).ok_or_else(|| LogError::Corrupt {
-            reason: format!("the shearbox metadata record has no {key:?}"),
-        })
-    };
-    let parse_err = |key: &str| LogError::Corrupt {
-        reason: format!("the shearbox metadata field {key:?} does not parse"),
-    };
-    Ok(Schedule {
-        state_every: get("state_every")?
-            .parse()
-            .map_err(|_| parse_err("state_every"))?,
-        // Frames do not change the run, so the replay takes none.
-        scene_fps: 0.0,
-        collisions: get("collisions")?
-            .parse()
-            .map_err(|_| parse_err("collisions"))?,
-    })
-}
-
-/// The [`Sink`] of a re-simulation: compares what the run produces with the log.
-struct Expect<S, C> {
-    states: S,
-    collisions: C,
-    /// States to compare: all, less the last of a run that was stopped early (its stopping
-    /// point is not part of the scenario).
-    wanted: usize,
-    matched: (usize, u64),
-    stop: Arc<AtomicBool>,
-    /// Encoding buffer.
-    buf: Vec<u8>,
-}
-
-impl<S: Iterator<Item = Vec<u8>>, C: Iterator<Item = Vec<u8>>> Expect<S, C> {
-    /// Compare the re-simulation's next state, encoded as `data`, with the log's.
-    fn compare(&mut self, t: f64, data: &[u8]) -> Result<(), LogError> {
-        let k = self.matched.0;
-        let Some(logged) = self.states.next() else {
-            return Err(LogError::Corrupt {
-                reason: format!("state {k} could be read once but not twice"),
-            });
-        };
-        if logged != data {
-            return Err(LogError::Mismatch {
-                reason: format!("state {k} at t = {t}: {}", difference(&logged, data)),
-            });
-        }
-        self.matched.0 += 1;
-        if self.matched.0 == self.wanted {
-            self.stop.store(true, Ordering::Relaxed);
-        }
-        Ok(())
-    }
-}
-
-impl<S: Iterator<Item = Vec<u8>>, C: Iterator<Item = Vec<u8>>> Sink for Expect<S, C> {
-    fn state(&mut self, setup: &Setup, origin: f64, snapshot: Snapshot) -> Result<(), LogError> {
-        if self.matched.0 == self.wanted {
-            return Ok(());
-        }
-        let t = snapshot.now;
-        let mut made = std::mem::take(&mut self.buf);
-        encode::encode_snapshot(setup, origin, &snapshot, &mut made);
-        let compared = self.compare(t, &made);
-        self.buf = made;
-        compared
-    }
-
-    fn collision(&mut self, _t: f64, data: &[u8; encode::COLLISION_BYTES]) -> Result<(), LogError> {
-        if self.matched.0 == self.wanted {
-            return Ok(());
-        }
-        match self.collisions.next() {
-            Some(logged) if logged == data => {
-                self.matched.1 += 1;
-                Ok(())
-            }
-            Some(logged) => Err(LogError::Mismatch {
-                reason: format!(
-                    "collision {} of the re-simulation {:?} differs from the logged {:?}",
-                    self.matched.1,
-                    encode::decode_collision(data)?,
-                    encode::decode_collision(&logged)?
-                ),
-            }),
-            // A truncated log ends its collisions early; its states bound what is compared.
-            None => Ok(()),
-        }
-    }
-}
-
-/// Where a re-simulated state first differs from the logged one.
-fn difference(logged: &[u8], made: &[u8]) -> String {
-    let (Ok(a), Ok(b)) = (encode::decode_state(logged), encode::decode_state(made)) else {
-        return "the logged state does not decode".into();
-    };
-    if a.time != b.time || a.collisions != b.collisions || a.events != b.events {
-        return format!(
-            "logged at t = {} after {} collisions and {} events, re-simulated at t = {} after {} and {}",
-            a.time, a.collisions, a.events, b.time, b.collisions, b.events
-        );
-    }
-    match a
-        .particles
-        .iter()
-        .zip(&b.particles)
-        .position(|(x, y)| x != y)
-    {
-        Some(p) => format!(
-            "particle {p} is logged at r = {:?}, C = {:?}, re-simulated at r = {:?}, C = {:?}",
-            a.particles[p].0.as_slice(),
-            a.particles[p].1.as_slice(),
-            b.particles[p].0.as_slice(),
-            b.particles[p].1.as_slice()
-        ),
-        None => "the headers or engine sections differ".into(),
-    }
-}
-
-/// Re-run the logged scenario with the logged schedule, comparing as it goes.
-fn resimulate(buf: &[u8], found: &Replay) -> Result<(usize, u64), LogError> {
-    let id = |topic: &str| {
-        found
-            .channels
-            .iter()
-            .find(|(_, c)| c.topic == topic)
-            .map(|(&id, _)| id)
-    };
-    let state_id = id(super::STATE_TOPIC).expect("scan found /state");
-    let schedule = schedule(found)?;
-    let stopped_early = found
-        .end
-        .as_ref()
-        .is_some_and(|e| e.get("partial").is_some_and(|p| p == "true"));
-    let wanted = found.states - usize::from(stopped_early && found.states > 1);
-    let control = Control::default();
-    let collisions = id(super::COLLISION_TOPIC)
-        .into_iter()
-        .flat_map(|c| payloads(buf, c));
-    let sink = Expect {
-        states: payloads(buf, state_id),
-        collisions,
-        wanted,
-        matched: (0, 0),
-        stop: control.stop.clone(),
-        buf: Vec::new(),
-    };
-    let sc = &found.scenario;
-    let first = payloads(buf, state_id)
-        .next()
-        .expect("scan read a first state");
-    let (origin, snapshot) = encode::decode_snapshot(&first)?;
-    if !found.metadata.contains_key("resumed_from") {
-        let initial = run::build(sc).map_err(|e| LogError::Mismatch {
-            reason: format!("the logged scenario cannot be rebuilt: {e}"),
-        })?;
-        let mut expected = Vec::new();
-        encode::encode_state(&initial, initial.now(), &mut expected);
-        if expected != first {
-            return Err(LogError::Mismatch {
-                reason: format!(
-                    "the first state is not the scenario's initial state: {}",
-                    difference(&expected, &first)
-                ),
-            });
-        }
-    }
-    let mut sim = super::resume::restore(sc, &snapshot)?;
-    let from = Resumed {
-        start: origin,
-        bin_start: snapshot.bin.t0,
-        bins: Vec::new(),
-    };
-    let mut tap = Tap::resumed(sink, schedule, origin);
-    let unwrap = |e: run::RunError| match e {
-        run::RunError::Log(e) => e,
-        other => LogError::Mismatch {
-            reason: format!("the re-simulation failed: {other}"),
-        },
-    };
-    run::measure_resumed(sc, &mut sim, &control, Some(&mut tap), from).map_err(unwrap)?;
-    let sink = tap.close(&sim)?;
-    if sink.matched.0 < wanted {
-        return Err(LogError::Mismatch {
-            reason: format!(
-                "the re-simulation ended at t = {} with {} of the {wanted} logged states",
-                sim.now(),
-                sink.matched.0
-            ),
-        });
-    }
-    Ok(sink.matched)
 }
 
 impl std::fmt::Display for Replay {
@@ -568,18 +370,16 @@ impl std::fmt::Display for Replay {
             mb(self.file_bytes) / self.read_seconds.max(1e-9),
             self.audit_seconds
         )?;
-        match self.reproduced {
-            Some((states, collisions)) => writeln!(
+        match &self.reproduced {
+            Some(r) => writeln!(
                 f,
-                "re-simulation: {states} states{} reproduced bit for bit in {:.2} s",
-                if has_collisions(&self.channels) {
-                    format!(" and {collisions} collisions")
-                } else {
-                    String::new()
-                },
-                self.resimulate_seconds
+                "{}",
+                r.line(has_collisions(&self.channels), self.resimulate_seconds)
             ),
-            None => writeln!(f, "re-simulation: skipped"),
+            None => writeln!(
+                f,
+                "re-simulation: skipped; --resimulate sample or all to re-simulate"
+            ),
         }
     }
 }

@@ -122,6 +122,12 @@ pub trait Recorder {
     fn bin(&mut self, _sim: &Simulation, _bin: &Phased) -> Result<(), RunError> {
         Ok(())
     }
+    /// Whether the recorder has all it wants, asked after each event: the run then stops
+    /// there as if stopped by [`Control::stop`] (partial, its bin left open), instead of at the
+    /// stop flag's next poll thousands of events later.
+    fn done(&self) -> bool {
+        false
+    }
 }
 
 /// The recorder of an unrecorded but audited run.
@@ -516,6 +522,9 @@ fn run_stepwise(
             .map_err(overlap_at(sim))?;
         }
         recorder.event(sim, &record)?;
+        if recorder.done() {
+            return Ok(false);
+        }
         if check {
             *audited += 1;
             if *audited % AUDIT_EVERY == 0 {

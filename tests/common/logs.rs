@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Output;
 
-use shearbox::log::{self, LogError, LogSpec, ReplayOptions};
+use shearbox::log::{self, LogError, LogSpec, ReplayOptions, Resimulate};
 
 use super::stderr;
 
@@ -25,7 +25,13 @@ pub fn spec(path: &Path) -> LogSpec {
 
 /// Replay with the re-simulation.
 pub fn verify(path: &Path) -> Result<log::Replay, LogError> {
-    log::replay(path, ReplayOptions { resimulate: true })
+    log::replay(
+        path,
+        ReplayOptions {
+            resimulate: Resimulate::All,
+            threads: None,
+        },
+    )
 }
 
 /// The payloads of `topic`, in order.

@@ -1,0 +1,481 @@
+//! The re-simulation of `shearbox replay`, segment by segment.
+//!
+//! Segment `k` of a log is its run from logged state `k` to state `k + 1`. Every `/state` is an
+//! exact engine snapshot, so a segment is re-simulated on its own: state `k` is restored (and
+//! must encode back to its own bytes), run with the logged schedule until the next state is
+//! taken, and that state, and the `/collisions` between the two when they were logged, must
+//! equal the logged bytes bit for bit. Whenever anything is re-simulated, the first state of a
+//! log that is not a continuation must also be the scenario's initial state.
+//!
+//! Contracts:
+//! - with every segment ([`Resimulate::All`]) this catches whatever re-simulating the whole run
+//!   from its first state catches: if states `0..=k` are the run's and state `k + 1` (or a
+//!   collision before it) is not, segment `k` finds it. A wrong state is found by the segment
+//!   that ends on it; the segment starting from it restores it as it is;
+//! - [`Resimulate::Sample`], the default, re-simulates the segments of [`sample`] (the first, the
+//!   last and every [`SAMPLE_EVERY`]th), and so checks about a tenth of the states and
+//!   collisions; the report says which;
+//! - segments run on a thread pool; the outcome does not depend on the number of threads: a
+//!   failure reports the first failing segment in log order, and every segment before it is
+//!   done;
+//! - a run stopped early (Ctrl-C, `max_events`) ends on a state that is not part of the
+//!   scenario, so its last segment is not re-simulated. Segments run with `max_events` lifted,
+//!   since the stop is polled at event counts that depend on where the run started, and it
+//!   does not change the trajectory.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use mcap::records::Record;
+use rayon::prelude::*;
+
+use super::replay::{Replay, ReplayOptions};
+use super::{LogError, Schedule, Sink, Tap, encode, read, resume};
+use crate::md::{Setup, Snapshot};
+use crate::run::{self, Control, Resumed};
+use crate::scenario::Scenario;
+
+/// Which segments a replay re-simulates (`replay --resimulate`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Resimulate {
+    /// The first, the last and every 10th segment (about a tenth of the run's cost).
+    #[default]
+    Sample,
+    /// Every segment, on every core (about the run's cost, divided by the cores).
+    All,
+    /// None: only the checks of the log against itself (what --quick does).
+    None,
+}
+
+/// Spacing of the segments of [`Resimulate::Sample`].
+pub const SAMPLE_EVERY: usize = 10;
+
+/// The segments that [`Resimulate::Sample`] re-simulates out of `segments`, in order: `0`,
+/// every multiple of [`SAMPLE_EVERY`], and the last one.
+///
+/// A fixed share rather than a time budget, so that every replay of a log checks the same
+/// segments whatever the machine and its load. The first segment starts from the run's
+/// initial state, the last ends on its final state, and the ones between are spread evenly
+/// over the run. A tenth costs a tenth of the run; with a state every 1000 collisions at
+/// N = 10^4 that is a fraction of the time spent reading the log (README, "Replay").
+pub fn sample(segments: usize) -> Vec<usize> {
+    (0..segments)
+        .filter(|&k| k % SAMPLE_EVERY == 0 || k + 1 == segments)
+        .collect()
+}
+
+/// What the re-simulation did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reproduced {
+    /// The selection asked for.
+    pub selection: Resimulate,
+    /// The segments re-simulated, in order.
+    pub segments: Vec<usize>,
+    /// Segments of the log: its states less one, less the stopping point of a run stopped early.
+    pub of: usize,
+    /// Logged states reproduced bit for bit (the ends of the segments re-simulated).
+    pub states: usize,
+    /// Logged collisions reproduced bit for bit.
+    pub collisions: u64,
+    /// Threads the segments ran on.
+    pub threads: usize,
+}
+
+impl Reproduced {
+    /// The report's line, `collisions` saying whether the log has them.
+    pub(super) fn line(&self, collisions: bool, seconds: f64) -> String {
+        let which = match self.selection {
+            Resimulate::All => format!("all {} segments", self.of),
+            _ => format!(
+                "{} of {} segments (the first, the last and every {SAMPLE_EVERY}th)",
+                self.segments.len(),
+                self.of
+            ),
+        };
+        let what = match collisions {
+            true => format!("{} states and {} collisions", self.states, self.collisions),
+            false => format!("{} states", self.states),
+        };
+        let hint = match self.selection {
+            Resimulate::All => "",
+            _ => "; --resimulate all for every one",
+        };
+        format!(
+            "re-simulation: {which}, each from its logged state to the next: {what} reproduced bit for bit in {seconds:.2} s on {} threads{hint}",
+            self.threads
+        )
+    }
+}
+
+/// Where a logged state is: the top-level record holding it (as `read` hands it out), and
+/// its time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Located {
+    pub(super) at: usize,
+    pub(super) time: f64,
+}
+
+/// Re-simulate the segments that `options` asks for of the log `buf`, read as `found` with
+/// its states at `states`.
+pub(super) fn resimulate(
+    buf: &[u8],
+    found: &Replay,
+    states: &[Located],
+    options: ReplayOptions,
+) -> Result<Reproduced, LogError> {
+    let id = |topic: &str| {
+        found
+            .channels
+            .iter()
+            .find(|(_, c)| c.topic == topic)
+            .map(|(&id, _)| id)
+    };
+    let ids = Ids {
+        state: id(super::STATE_TOPIC).expect("scan found /state"),
+        collision: id(super::COLLISION_TOPIC),
+    };
+    let schedule = schedule(found)?;
+    let sc = Scenario {
+        max_events: None,
+        ..found.scenario.clone()
+    };
+    let stopped_early = found
+        .end
+        .as_ref()
+        .is_some_and(|e| e.get("partial").is_some_and(|p| p == "true"));
+    let wanted = found.states - usize::from(stopped_early && found.states > 1);
+    let of = wanted - 1;
+    let segments = match options.resimulate {
+        Resimulate::All => (0..of).collect(),
+        Resimulate::Sample => sample(of),
+        Resimulate::None => Vec::new(),
+    };
+    if !found.metadata.contains_key("resumed_from") {
+        let first = gather(buf, states, ids, 0, false)?;
+        initial(&sc, &first.from)?;
+    }
+    let (threads, pool) = crate::sweep::exec::pool(options.threads);
+    // Segments after a failed one are skipped; those before it are all done, so the failure
+    // reported is the first in log order whatever the threads did.
+    let failed = AtomicUsize::new(usize::MAX);
+    let outcomes: Vec<Option<Result<u64, LogError>>> = pool.install(|| {
+        segments
+            .par_iter()
+            .map(|&k| {
+                if k > failed.load(Ordering::Relaxed) {
+                    return None;
+                }
+                let done = gather(buf, states, ids, k, true)
+                    .and_then(|segment| run_segment(&sc, schedule, &segment))
+                    .map_err(|e| in_segment(e, k, states));
+                if done.is_err() {
+                    failed.fetch_min(k, Ordering::Relaxed);
+                }
+                Some(done)
+            })
+            .collect()
+    });
+    let mut collisions = 0;
+    for outcome in outcomes.into_iter().flatten() {
+        collisions += outcome?;
+    }
+    let starts = segments
+        .iter()
+        .enumerate()
+        .filter(|&(i, &k)| i == 0 || segments[i - 1] + 1 != k)
+        .count();
+    Ok(Reproduced {
+        selection: options.resimulate,
+        states: segments.len() + starts,
+        segments,
+        of,
+        collisions,
+        threads,
+    })
+}
+
+/// Ids of the channels a segment reads.
+#[derive(Debug, Clone, Copy)]
+struct Ids {
+    state: u16,
+    collision: Option<u16>,
+}
+
+/// The schedule the log was written with, from its metadata.
+fn schedule(found: &Replay) -> Result<Schedule, LogError> {
+    let get = |key: &str| {
+        found.metadata.get(key).ok_or_else(|| LogError::Corrupt {
+            reason: format!("the shearbox metadata record has no {key:?}"),
+        })
+    };
+    let parse_err = |key: &str| LogError::Corrupt {
+        reason: format!("the shearbox metadata field {key:?} does not parse"),
+    };
+    Ok(Schedule {
+        state_every: get("state_every")?
+            .parse()
+            .map_err(|_| parse_err("state_every"))?,
+        // Frames do not change the run, so the replay takes none.
+        scene_fps: 0.0,
+        collisions: get("collisions")?
+            .parse()
+            .map_err(|_| parse_err("collisions"))?,
+    })
+}
+
+/// The first state of a log that is not a continuation must be the scenario's initial state.
+fn initial(sc: &Scenario, first: &[u8]) -> Result<(), LogError> {
+    let initial = run::build(sc).map_err(|e| LogError::Mismatch {
+        reason: format!("the logged scenario cannot be rebuilt: {e}"),
+    })?;
+    let mut expected = Vec::new();
+    encode::encode_state(&initial, initial.now(), &mut expected);
+    if expected != first {
+        return Err(LogError::Mismatch {
+            reason: format!(
+                "the first state is not the scenario's initial state: {}",
+                difference(&expected, first)
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// A segment's logged messages.
+struct Segment {
+    k: usize,
+    /// State `k`.
+    from: Vec<u8>,
+    /// State `k + 1` (empty if not asked for).
+    to: Vec<u8>,
+    /// The collisions logged between them.
+    collisions: Vec<Vec<u8>>,
+}
+
+/// Read state `k` of the log, and with `whole` the state after it and the collisions
+/// between, starting at the record holding state `k`.
+fn gather(
+    buf: &[u8],
+    states: &[Located],
+    ids: Ids,
+    k: usize,
+    whole: bool,
+) -> Result<Segment, LogError> {
+    let at = states[k].at;
+    // Index of the next state message: the first in the record holding state k may be earlier.
+    let mut next = states.partition_point(|s| s.at < at);
+    let last = k + usize::from(whole);
+    let mut segment = Segment {
+        k,
+        from: Vec::new(),
+        to: Vec::new(),
+        collisions: Vec::new(),
+    };
+    // The visitor's "error" is the end of the segment: the reading stops there.
+    let read = read::each_record_from(buf, at, |_, record| {
+        let Record::Message { header, data } = record else {
+            return Ok(());
+        };
+        if header.channel_id == ids.state {
+            if next == k {
+                segment.from = data.into_owned();
+            } else if whole && next == k + 1 {
+                segment.to = data.into_owned();
+            }
+            next += 1;
+            if next > last {
+                return Err(());
+            }
+        } else if Some(header.channel_id) == ids.collision && next == k + 1 {
+            segment.collisions.push(data.into_owned());
+        }
+        Ok(())
+    });
+    match read {
+        Err(()) => Ok(segment),
+        Ok(_) => Err(LogError::Corrupt {
+            reason: format!("state {last} could be read once but not twice"),
+        }),
+    }
+}
+
+/// Re-simulate `segment`; returns the collisions compared.
+fn run_segment(sc: &Scenario, schedule: Schedule, segment: &Segment) -> Result<u64, LogError> {
+    let (origin, snapshot) = encode::decode_snapshot(&segment.from)?;
+    let mut sim = resume::restore(sc, &snapshot)?;
+    let from = Resumed {
+        start: origin,
+        bin_start: snapshot.bin.t0,
+        bins: Vec::new(),
+    };
+    let sink = Expect {
+        segment,
+        matched: (0, 0),
+        counted: snapshot.counters.collisions,
+        buf: Vec::new(),
+    };
+    let mut tap = Tap::resumed(sink, schedule, origin);
+    run::measure_resumed(sc, &mut sim, &Control::default(), Some(&mut tap), from).map_err(|e| {
+        match e {
+            run::RunError::Log(e) => e,
+            other => LogError::Mismatch {
+                reason: format!("the re-simulation failed: {other}"),
+            },
+        }
+    })?;
+    let sink = tap.close(&sim)?;
+    if !sink.done() {
+        return Err(LogError::Mismatch {
+            reason: format!(
+                "the re-simulation ended at t = {} after {} collisions without taking state {}",
+                sim.now(),
+                sim.counters().collisions,
+                segment.k + 1
+            ),
+        });
+    }
+    Ok(sink.matched.1 as u64)
+}
+
+/// Say which segment an error is about.
+fn in_segment(e: LogError, k: usize, states: &[Located]) -> LogError {
+    let within = |reason: String| {
+        format!(
+            "segment {k} (t = {} .. {}): {reason}",
+            states[k].time,
+            states[k + 1].time
+        )
+    };
+    match e {
+        LogError::Mismatch { reason } => LogError::Mismatch {
+            reason: within(reason),
+        },
+        LogError::Corrupt { reason } => LogError::Corrupt {
+            reason: within(reason),
+        },
+        other => other,
+    }
+}
+
+/// The [`Sink`] of a segment's re-simulation: compares what the run produces with the log.
+struct Expect<'a> {
+    segment: &'a Segment,
+    /// Logged states matched (the segment's two ends) and collisions matched.
+    matched: (usize, usize),
+    /// Collisions of the run at the segment's start.
+    counted: u64,
+    /// Encoding buffer.
+    buf: Vec<u8>,
+}
+
+impl Sink for Expect<'_> {
+    fn state(&mut self, setup: &Setup, origin: f64, snapshot: Snapshot) -> Result<(), LogError> {
+        if self.done() {
+            return Ok(());
+        }
+        let (k, t) = (self.segment.k, snapshot.now);
+        self.buf.clear();
+        encode::encode_snapshot(setup, origin, &snapshot, &mut self.buf);
+        let (logged, made) = (&self.segment, &self.buf);
+        let differs = match self.matched.0 {
+            0 if logged.from != *made => Some(format!(
+                "state {k}, restored, does not encode back to itself: {}",
+                difference(&logged.from, made)
+            )),
+            1 if logged.to != *made => Some(format!(
+                "state {} at t = {t}: {}",
+                k + 1,
+                difference(&logged.to, made)
+            )),
+            _ => None,
+        };
+        if let Some(reason) = differs {
+            return Err(LogError::Mismatch { reason });
+        }
+        self.matched.0 += 1;
+        Ok(())
+    }
+
+    fn collision(&mut self, _t: f64, data: &[u8; encode::COLLISION_BYTES]) -> Result<(), LogError> {
+        let n = self.counted + self.matched.1 as u64 + 1;
+        match self.segment.collisions.get(self.matched.1) {
+            Some(logged) if logged == data => {
+                self.matched.1 += 1;
+                Ok(())
+            }
+            Some(logged) => Err(LogError::Mismatch {
+                reason: format!(
+                    "collision {n} of the run: re-simulated {:?}, logged {:?}",
+                    encode::decode_collision(data)?,
+                    encode::decode_collision(logged)?
+                ),
+            }),
+            None => Err(LogError::Mismatch {
+                reason: format!(
+                    "collision {n} of the run, re-simulated {:?}, is not in the log before state {}",
+                    encode::decode_collision(data)?,
+                    self.segment.k + 1
+                ),
+            }),
+        }
+    }
+
+    fn done(&self) -> bool {
+        self.matched.0 >= 2
+    }
+}
+
+/// Where a re-simulated state first differs from the logged one.
+fn difference(logged: &[u8], made: &[u8]) -> String {
+    let (Ok(a), Ok(b)) = (encode::decode_state(logged), encode::decode_state(made)) else {
+        return "the logged state does not decode".into();
+    };
+    if a.time != b.time || a.collisions != b.collisions || a.events != b.events {
+        return format!(
+            "logged at t = {} after {} collisions and {} events, re-simulated at t = {} after {} and {}",
+            a.time, a.collisions, a.events, b.time, b.collisions, b.events
+        );
+    }
+    match a
+        .particles
+        .iter()
+        .zip(&b.particles)
+        .position(|(x, y)| x != y)
+    {
+        Some(p) => format!(
+            "particle {p} is logged at r = {:?}, C = {:?}, re-simulated at r = {:?}, C = {:?}",
+            a.particles[p].0.as_slice(),
+            a.particles[p].1.as_slice(),
+            b.particles[p].0.as_slice(),
+            b.particles[p].1.as_slice()
+        ),
+        None => "the headers or engine sections differ".into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sample_is_the_first_the_last_and_every_tenth_segment() {
+        assert_eq!(sample(0), Vec::<usize>::new());
+        assert_eq!(sample(1), vec![0]);
+        assert_eq!(sample(2), vec![0, 1]);
+        assert_eq!(sample(10), vec![0, 9]);
+        assert_eq!(sample(11), vec![0, 10]);
+        assert_eq!(sample(12), vec![0, 10, 11]);
+        let s = sample(403);
+        assert_eq!(s.len(), 42);
+        assert_eq!(&s[..3], &[0, 10, 20]);
+        assert_eq!(&s[s.len() - 2..], &[400, 402]);
+        // About a tenth of any long log, and the same every time.
+        for n in [100, 1000, 12345] {
+            let k = sample(n).len();
+            assert!(
+                k >= n / SAMPLE_EVERY && k <= n / SAMPLE_EVERY + 2,
+                "{n}: {k}"
+            );
+            assert_eq!(sample(n), sample(n));
+        }
+    }
+}
