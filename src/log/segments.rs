@@ -100,8 +100,9 @@ impl Reproduced {
             _ => "; --resimulate all for every one",
         };
         format!(
-            "re-simulation: {which}, each from its logged state to the next: {what} reproduced bit for bit in {seconds:.2} s on {} threads{hint}",
-            self.threads
+            "re-simulation: {which}, each from its logged state to the next: {what} reproduced bit for bit in {seconds:.2} s on {} thread{}{hint}",
+            self.threads,
+            if self.threads == 1 { "" } else { "s" }
         )
     }
 }
