@@ -64,15 +64,14 @@ enum Command {
         collisions: bool,
         /// Chunk compression of the log [default: zstd].
         #[arg(long, value_enum)]
-        mcap_compression: Option<Compression>,
+        mcap_compression: Option<Compress>,
         /// Continue the run logged in this MCAP file from its last state, bit for bit as if it
         /// had not stopped, to the scenario's end (the scenario must be the logged one).
         #[arg(long, value_name = "LOG")]
         resume: Option<PathBuf>,
     },
-    /// Read an MCAP log, check it against itself, audit its states for overlaps and re-simulate
-    /// segments of the run (from one logged state to the next) to check that they reproduce the
-    /// logged states (and collisions) bit for bit; print a summary.
+    /// Read an MCAP log, check it against itself, audit it for overlaps and re-simulate segments
+    /// of the run (from a logged state to the next) to compare them bit for bit; print a summary.
     Replay {
         /// The log (.mcap).
         file: PathBuf,
@@ -91,8 +90,7 @@ enum Command {
         /// Format of --export.
         #[arg(long, value_enum, default_value_t = log::export::Format::Csv, requires = "export")]
         format: log::export::Format,
-        /// Instead of verifying, print the run's summary recomputed from the logged bins
-        /// within --from/--to.
+        /// Instead of verifying, print the run's summary recomputed from the bins in --from/--to.
         #[arg(long, conflicts_with = "export")]
         observables: bool,
         /// Start of the time window of --export and --observables.
@@ -198,14 +196,6 @@ enum Validation {
     Dsmc,
 }
 
-/// Chunk compression of `--mcap` logs.
-#[derive(Clone, Copy, ValueEnum)]
-enum Compression {
-    Zstd,
-    Lz4,
-    None,
-}
-
 /// The tables of `shearbox theory`.
 #[derive(Clone, Copy, ValueEnum)]
 enum Kind {
@@ -309,11 +299,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 scene_fps,
                 scene_particles,
                 collisions,
-                compression: mcap_compression.map(|c| match c {
-                    Compression::Zstd => Compress::Zstd,
-                    Compression::Lz4 => Compress::Lz4,
-                    Compression::None => Compress::None,
-                }),
+                compression: mcap_compression,
             };
             let spec = flags.spec(&sc, &out).map_err(user_error)?;
             let (outcome, log_file) = match (&resume, spec) {

@@ -141,8 +141,19 @@ pub const DEFAULT_SCENE_FPS: f64 = 10.0;
 
 /// Chunk compression of a log, done on the writer thread. At N = 10^4 with a state every 1000
 /// collisions and 10 frames per time unit, zstd (level 1) writes 121 MB for 228 MB of messages
-/// and is 85% of the writer thread's work; lz4 is faster and compresses less.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+/// and is 85% of the writer thread's work; lz4 is faster and compresses less. The command line
+/// takes it as is (`--mcap-compression`).
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
 pub enum Compress {
     /// zstd, level 1.
     #[default]
