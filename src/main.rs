@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use shearbox::figures;
 use shearbox::ignition::protocol::{self, ProtocolError};
 use shearbox::ignition::spec::Spec;
-use shearbox::log::{self, Compress, LogError, LogFlags, ReplayOptions};
+use shearbox::log::{self, Compress, LogError, LogFlags, ReplayOptions, Resimulate};
 use shearbox::run::{self, Control, Progress, RunError};
 use shearbox::scenario::{Method, Scenario};
 use shearbox::sweep::{Sweep, SweepControl};
@@ -64,28 +64,33 @@ enum Command {
         collisions: bool,
         /// Chunk compression of the log [default: zstd].
         #[arg(long, value_enum)]
-        mcap_compression: Option<Compression>,
+        mcap_compression: Option<Compress>,
         /// Continue the run logged in this MCAP file from its last state, bit for bit as if it
         /// had not stopped, to the scenario's end (the scenario must be the logged one).
         #[arg(long, value_name = "LOG")]
         resume: Option<PathBuf>,
     },
-    /// Read an MCAP log, audit its states for overlaps and re-simulate the run to check that it
-    /// reproduces every logged state (and collision) bit for bit; print a summary.
+    /// Read an MCAP log, check it against itself, audit it for overlaps and re-simulate segments
+    /// of the run (from a logged state to the next) to compare them bit for bit; print a summary.
     Replay {
         /// The log (.mcap).
         file: PathBuf,
-        /// Only read and audit; skip the re-simulation.
-        #[arg(long)]
+        /// Which segments to re-simulate.
+        #[arg(long, value_enum, default_value_t = Resimulate::Sample)]
+        resimulate: Resimulate,
+        /// Only read, check and audit: --resimulate none.
+        #[arg(long, conflicts_with = "resimulate")]
         quick: bool,
+        /// Threads of the re-simulation (default: every core).
+        #[arg(long)]
+        threads: Option<usize>,
         /// Instead of verifying, write the logged states within --from/--to to this file.
         #[arg(long, value_name = "FILE")]
         export: Option<PathBuf>,
         /// Format of --export.
-        #[arg(long, value_enum, default_value_t = FrameFormat::Csv, requires = "export")]
-        format: FrameFormat,
-        /// Instead of verifying, print the run's summary recomputed from the logged bins
-        /// within --from/--to.
+        #[arg(long, value_enum, default_value_t = log::export::Format::Csv, requires = "export")]
+        format: log::export::Format,
+        /// Instead of verifying, print the run's summary recomputed from the bins in --from/--to.
         #[arg(long, conflicts_with = "export")]
         observables: bool,
         /// Start of the time window of --export and --observables.
@@ -185,27 +190,10 @@ enum Command {
     },
 }
 
-/// Formats of `replay --export`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum FrameFormat {
-    /// t,particle,x,y,z,cx,cy,cz rows.
-    Csv,
-    /// XYZ frames.
-    Xyz,
-}
-
 /// The long validations.
 #[derive(Clone, Copy, ValueEnum)]
 enum Validation {
     Dsmc,
-}
-
-/// Chunk compression of `--mcap` logs.
-#[derive(Clone, Copy, ValueEnum)]
-enum Compression {
-    Zstd,
-    Lz4,
-    None,
 }
 
 /// The tables of `shearbox theory`.
@@ -311,11 +299,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 scene_fps,
                 scene_particles,
                 collisions,
-                compression: mcap_compression.map(|c| match c {
-                    Compression::Zstd => Compress::Zstd,
-                    Compression::Lz4 => Compress::Lz4,
-                    Compression::None => Compress::None,
-                }),
+                compression: mcap_compression,
             };
             let spec = flags.spec(&sc, &out).map_err(user_error)?;
             let (outcome, log_file) = match (&resume, spec) {
@@ -355,7 +339,9 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
         }
         Command::Replay {
             file,
+            resimulate,
             quick,
+            threads,
             export,
             format,
             observables,
@@ -364,10 +350,6 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
         } => {
             let window = log::export::Window { from, to };
             if let Some(out) = export {
-                let format = match format {
-                    FrameFormat::Csv => log::export::Format::Csv,
-                    FrameFormat::Xyz => log::export::Format::Xyz,
-                };
                 let frames = log::export::export_frames(&file, window, format, &out)?;
                 eprintln!("wrote {frames} frames to {}", out.display());
                 return Ok(());
@@ -381,7 +363,15 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 eprintln!("recomputed from the {bins} logged bins within t = {from} .. {to}");
                 return Ok(());
             }
-            let found = log::replay(&file, ReplayOptions { resimulate: !quick })?;
+            at_least_one(threads)?;
+            let resimulate = if quick { Resimulate::None } else { resimulate };
+            let found = log::replay(
+                &file,
+                ReplayOptions {
+                    resimulate,
+                    threads,
+                },
+            )?;
             print!("{found}");
             match found.truncated {
                 Some(why) => Err(user_error(format!(
