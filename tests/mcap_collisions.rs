@@ -159,3 +159,30 @@ fn a_hot_sheared_log_replays_bit_for_bit() {
     let r = found.reproduced.unwrap();
     assert_eq!((r.states, r.collisions), (found.states, found.collisions));
 }
+
+/// Without `/collisions` the run goes through the stretches between states and frames without
+/// showing each event to the log; with it, event by event. Both must take the same states and
+/// frames, to the byte.
+#[test]
+fn a_log_without_collisions_has_the_states_and_frames_of_one_with_them() {
+    let dir = scratch_dir("mcap", "quiet");
+    let sc = scenario(SHEARED);
+    let (with, without) = (dir.join("with.mcap"), dir.join("without.mcap"));
+    let mut every = spec(&with);
+    every.collisions = true;
+    every.state_every = 37;
+    every.scene_fps = 3.0;
+    log::run_logged(&sc, &Control::default(), &every).unwrap();
+    let quiet = log::LogSpec {
+        path: without.clone(),
+        collisions: false,
+        ..every
+    };
+    log::run_logged(&sc, &Control::default(), &quiet).unwrap();
+    for topic in ["/state", "/scene", "/observables"] {
+        let (a, b) = (messages(&with, topic), messages(&without, topic));
+        assert!(a.len() > 3, "{topic}: {} messages", a.len());
+        assert!(a == b, "{topic} differs");
+    }
+    assert!(messages(&without, "/collisions").is_empty());
+}

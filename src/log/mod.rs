@@ -408,6 +408,25 @@ impl<S: Sink> Recorder for Tap<S> {
         Ok(self.sink.observables(sim, bin)?)
     }
 
+    fn quiet(&self, sim: &Simulation) -> Option<(f64, u64)> {
+        if self.schedule.collisions {
+            return None;
+        }
+        let frame = if self.schedule.scene_fps > 0.0 {
+            let (start, k) = self.frames;
+            start + k as f64 / self.schedule.scene_fps
+        } else {
+            f64::INFINITY
+        };
+        let every = self.schedule.state_every;
+        let state = if every > 0 {
+            (sim.counters().collisions / every + 1) * every
+        } else {
+            u64::MAX
+        };
+        Some((frame, state))
+    }
+
     fn done(&self) -> bool {
         self.sink.done()
     }

@@ -128,6 +128,13 @@ pub trait Recorder {
     fn done(&self) -> bool {
         false
     }
+    /// A stretch the recorder wants nothing from: no [`Recorder::before`] call for events up
+    /// to time `.0`, and no [`Recorder::event`] call before the event that brings the collision
+    /// count to `.1`. The run then goes through it without showing each event. `None` (the
+    /// default): every event is wanted.
+    fn quiet(&self, _sim: &Simulation) -> Option<(f64, u64)> {
+        None
+    }
 }
 
 /// The recorder of an unrecorded but audited run.
@@ -503,6 +510,22 @@ fn run_stepwise(
     while let Some(next) = sim.next_time() {
         if next > t_end {
             break;
+        }
+        if let (false, Some((t, collisions))) = (check, recorder.quiet(sim)) {
+            let (last, going) =
+                sim.run_quietly(t.min(t_end), collisions, &mut polled, &mut keep_going);
+            if let Some(record) = last {
+                recorder.event(sim, &record)?;
+                if recorder.done() {
+                    return Ok(false);
+                }
+            }
+            if !going {
+                return Ok(false);
+            }
+            if last.is_some() {
+                continue;
+            }
         }
         recorder.before(sim, next)?;
         let Some(record) = sim.step() else { break };
