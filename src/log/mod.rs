@@ -419,11 +419,11 @@ impl<S: Sink> Recorder for Tap<S> {
             f64::INFINITY
         };
         let every = self.schedule.state_every;
-        let state = if every > 0 {
-            (sim.counters().collisions / every + 1) * every
-        } else {
-            u64::MAX
-        };
+        let state = sim
+            .counters()
+            .collisions
+            .checked_div(every)
+            .map_or(u64::MAX, |k| (k + 1) * every);
         Some((frame, state))
     }
 
