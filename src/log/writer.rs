@@ -8,7 +8,7 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{self, BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{self, Receiver, Sender, SyncSender, sync_channel};
 use std::thread::JoinHandle;
@@ -105,7 +105,7 @@ struct Channels {
 
 /// The writer thread's side: encodes, compresses and writes.
 struct Encoder {
-    writer: Writer<BufWriter<File>>,
+    writer: Writer<BufWriter<Flushing>>,
     path: PathBuf,
     channels: Channels,
     /// Next sequence number per channel, by channel id.
@@ -184,6 +184,8 @@ pub struct FileSink {
     /// Snapshots the writer thread is done with (at most the queue's length and two more).
     spares: Receiver<Box<Snapshot>>,
     thread: Option<JoinHandle<Result<Encoder, LogError>>>,
+    /// The thread syncing what is written so far ([`Flushing`]).
+    flusher: Option<JoinHandle<()>>,
     path: PathBuf,
     partial_path: PathBuf,
     collisions: Vec<(f64, [u8; encode::COLLISION_BYTES])>,
@@ -218,8 +220,9 @@ impl FileSink {
             .compression_threads(0)
             .profile("shearbox")
             .library(format!("shearbox {}", env!("CARGO_PKG_VERSION")));
+        let (flushing, flusher) = Flushing::start(file).map_err(|e| fail_io(&partial_path, &e))?;
         let mut writer = options
-            .create(BufWriter::with_capacity(1 << 20, file))
+            .create(BufWriter::with_capacity(1 << 20, flushing))
             .map_err(&fail)?;
         let mut run = BTreeMap::from([
             ("scenario".to_string(), sc.to_ron_string()),
@@ -308,6 +311,7 @@ impl FileSink {
             jobs: Some(jobs),
             spares,
             thread: Some(thread),
+            flusher: Some(flusher),
             path,
             partial_path,
             collisions: Vec::new(),
@@ -389,14 +393,78 @@ impl FileSink {
             })
             .map_err(&fail)?;
         encoder.writer.finish().map_err(&fail)?;
-        let file = encoder
+        let Flushing { file, .. } = encoder
             .writer
             .into_inner()
             .into_inner()
             .map_err(|e| fail_io(&self.path, e.error()))?;
+        if let Some(flusher) = self.flusher.take() {
+            // Its channel closed with the `Flushing` above; it ends after its current sync.
+            let _ = flusher.join();
+        }
         file.sync_all().map_err(|e| fail_io(&self.path, &e))?;
         std::fs::rename(&self.partial_path, &self.path).map_err(|e| fail_io(&self.path, &e))?;
         Ok(self.path)
+    }
+}
+
+/// Bytes written between requests to sync the file so far.
+const FLUSH_EVERY: u64 = 32 << 20;
+
+/// The log file, asking a background thread to sync it to disk every [`FLUSH_EVERY`] bytes:
+/// the log's finish must sync the whole file before renaming it, and a run that wrote half a
+/// gigabyte would otherwise wait for all of it at its end. The background syncs' errors are
+/// not lost: the finish's own sync reports the file's.
+struct Flushing {
+    file: File,
+    since: u64,
+    flusher: SyncSender<()>,
+}
+
+impl Flushing {
+    /// Wrap `file`, starting the thread that syncs it.
+    fn start(file: File) -> io::Result<(Self, JoinHandle<()>)> {
+        let other = file.try_clone()?;
+        // One request waiting is enough: a sync covers every byte written before it starts.
+        let (flusher, requests) = sync_channel::<()>(1);
+        let thread = std::thread::Builder::new()
+            .name("mcap-sync".into())
+            .spawn(move || {
+                for () in requests {
+                    let _ = other.sync_data();
+                }
+            })?;
+        Ok((
+            Flushing {
+                file,
+                since: 0,
+                flusher,
+            },
+            thread,
+        ))
+    }
+}
+
+impl Write for Flushing {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let n = self.file.write(buf)?;
+        self.since += n as u64;
+        if self.since >= FLUSH_EVERY {
+            self.since = 0;
+            // A sync already waiting will cover these bytes too.
+            let _ = self.flusher.try_send(());
+        }
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.file.flush()
+    }
+}
+
+impl Seek for Flushing {
+    fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
+        self.file.seek(pos)
     }
 }
 
