@@ -7,13 +7,11 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
-use shearbox::log::{
-    self, FileSink, LogError, LogSpec, ReplayOptions, Resimulate, Schedule, Tap, writer,
-};
+use shearbox::log::{self, FileSink, LogError, LogSpec, Schedule, Tap, writer};
 use shearbox::run::{self, Control};
 
 mod common;
-use common::logs::{SHEARED, messages, refused, rewrite, spec, verify};
+use common::logs::{SHEARED, messages, quick, refused, rewrite, spec, verify};
 use common::{scenario, scratch_dir, shearbox, stderr};
 
 #[test]
@@ -119,14 +117,7 @@ fn one_flipped_bit_in_a_state_fails_the_replay() {
     assert!(err.to_string().contains("particle 7"), "{err}");
     assert!(!err.is_user_error());
     // Reading and auditing alone cannot see it.
-    log::replay(
-        &bad,
-        ReplayOptions {
-            resimulate: Resimulate::None,
-            threads: None,
-        },
-    )
-    .expect("audit passes");
+    quick(&bad).expect("audit passes");
 }
 
 #[test]
@@ -319,14 +310,7 @@ fn a_bin_altered_on_observables_fails_the_energy_identity() {
             *data = serde_json::to_vec(&v).unwrap();
         }
     });
-    let err = log::replay(
-        &bad,
-        ReplayOptions {
-            resimulate: Resimulate::None,
-            threads: None,
-        },
-    )
-    .unwrap_err();
+    let err = quick(&bad).unwrap_err();
     assert!(matches!(err, LogError::Mismatch { .. }), "{err}");
     assert!(err.to_string().contains("energy_"), "{err}");
 }
@@ -452,15 +436,6 @@ fn a_damaged_chunk_ends_the_reading_there() {
         ..spec(&path)
     };
     log::run_logged(&sc, &Control::default(), &plain).unwrap();
-    let quick = |p: &std::path::Path| {
-        log::replay(
-            p,
-            ReplayOptions {
-                resimulate: Resimulate::None,
-                threads: None,
-            },
-        )
-    };
     let full = quick(&path).unwrap();
     assert_eq!(full.truncated, None);
     let mut bytes = std::fs::read(&path).unwrap();

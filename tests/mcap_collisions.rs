@@ -1,15 +1,14 @@
 //! `/collisions` in MCAP logs: each collision carries the engine's image and impulse, and a
 //! replay catches a collision logged at another time, with another impulse or through another
-//! image; a hot sheared system restored from its log continues bit for bit.
+//! image; a hot sheared system restored from its log continues bit for bit; and a log without
+//! collisions has the states and frames of one with them.
 
-use std::path::Path;
-
-use shearbox::log::{self, LogError, ReplayOptions, Resimulate};
+use shearbox::log::{self, LogError};
 use shearbox::md::Record;
 use shearbox::run::{self, Control};
 
 mod common;
-use common::logs::{SHEARED, messages, rewrite, spec, verify};
+use common::logs::{SHEARED, messages, quick, rewrite, spec, verify};
 use common::{scenario, scratch_dir};
 
 #[test]
@@ -26,14 +25,7 @@ fn a_collision_logged_at_another_time_is_not_in_contact() {
             data[..8].copy_from_slice(&t.to_le_bytes());
         }
     });
-    let err = log::replay(
-        &bad,
-        ReplayOptions {
-            resimulate: Resimulate::None,
-            threads: None,
-        },
-    )
-    .unwrap_err();
+    let err = quick(&bad).unwrap_err();
     assert!(matches!(err, LogError::Mismatch { .. }), "{err}");
     assert!(err.to_string().contains("radii from contact"), "{err}");
 }
@@ -92,15 +84,6 @@ fn a_collision_logged_with_another_impulse_or_image_fails_the_replay() {
     let sc = scenario(SHEARED);
     let good = dir.join("good.mcap");
     log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
-    let quick = |path: &Path| {
-        log::replay(
-            path,
-            ReplayOptions {
-                resimulate: Resimulate::None,
-                threads: None,
-            },
-        )
-    };
     let found = quick(&good).unwrap();
     assert!(found.contacts.0 > 100, "{:?}", found.contacts);
     let first = log::encode::decode_collision(&messages(&good, "/collisions")[0]).unwrap();

@@ -34,6 +34,17 @@ pub fn verify(path: &Path) -> Result<log::Replay, LogError> {
     )
 }
 
+/// Replay with the checks and the audit only (`--quick`).
+pub fn quick(path: &Path) -> Result<log::Replay, LogError> {
+    log::replay(
+        path,
+        ReplayOptions {
+            resimulate: Resimulate::None,
+            threads: None,
+        },
+    )
+}
+
 /// The payloads of `topic`, in order.
 pub fn messages(path: &Path, topic: &str) -> Vec<Vec<u8>> {
     let buf = std::fs::read(path).unwrap();
