@@ -130,8 +130,9 @@ pub trait Recorder {
     }
     /// A stretch the recorder wants nothing from: no [`Recorder::before`] call for events up
     /// to time `.0`, and no [`Recorder::event`] call before the event that brings the collision
-    /// count to `.1`. The run then goes through it without showing each event. `None` (the
-    /// default): every event is wanted.
+    /// count to `.1`. The run then goes through it without showing each event; only the
+    /// stretch's last event is shown to [`Recorder::event`], which must ignore it if it is not
+    /// that one. `None` (the default): every event is wanted.
     fn quiet(&self, _sim: &Simulation) -> Option<(f64, u64)> {
         None
     }
