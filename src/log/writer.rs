@@ -88,9 +88,11 @@ enum Job {
     Collisions(Vec<(f64, [u8; encode::COLLISION_BYTES])>),
 }
 
-/// Jobs waiting for the writer thread: enough to keep it busy, few enough to bound memory (a
-/// state at N = 10^4 is 1.5 MB).
-const QUEUE: usize = 4;
+/// Memory the jobs waiting for the writer thread may take: enough for a few states, so that
+/// the run rarely waits while the writer compresses, and bounded whatever the system's size.
+const QUEUE_BYTES: usize = 64 << 20;
+/// Fewest and most jobs waiting (a state at N = 10^4 is 1.5 MB: 16 of them).
+const QUEUE: (usize, usize) = (2, 16);
 /// Collisions sent to the writer thread at once.
 const COLLISION_BATCH: usize = 4096;
 
@@ -302,7 +304,10 @@ impl FileSink {
             text: String::new(),
             spares: spare_sender,
         };
-        let (jobs, queue) = sync_channel(QUEUE);
+        let state_bytes = encode::STATE_HEADER
+            + encode::ENGINE_HEADER
+            + (encode::STATE_RECORD + encode::ENGINE_RECORD) * sc.particles;
+        let (jobs, queue) = sync_channel((QUEUE_BYTES / state_bytes).clamp(QUEUE.0, QUEUE.1));
         let thread = std::thread::Builder::new()
             .name("mcap-writer".into())
             .spawn(move || encoder.run(queue))
