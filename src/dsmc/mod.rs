@@ -12,8 +12,9 @@
 //! `M = chi (N/2) n sigma^2 (4 pi) g_max dt` candidates (the fraction carried to the next step);
 //! each picks two distinct particles `i`, `j` and a uniform unit vector `k` (from `i` to `j`),
 //! forms `g = C_i - C_j + du` with `du = -gamma sigma k_y e_x`, and is accepted with probability
-//! `max(g.k, 0) / g_max`. Candidates and acceptances come from two independent random streams, so
-//! candidates are drawn ahead and their velocities fetched before they are needed ([`draws`]). `g_max = 2 max|C| + |gamma| sigma / 2` bounds `|g.k|` because
+//! `max(g.k, 0) / g_max`. Candidates and acceptances come from two independent random streams,
+//! so candidates are drawn ahead and their velocities fetched before they are needed
+//! ([`draws`]). `g_max = 2 max|C| + |gamma| sigma / 2` bounds `|g.k|` because
 //! `|du.k| = |gamma| sigma |k_x k_y| <= |gamma| sigma / 2`; `max|C|` is bounded by the frame after
 //! the flight, and when a collision raises it the bound and the step's remaining candidates are
 //! raised together, so the majorant stays true. A candidate with `g.k > g_max` would mean a defect:
