@@ -108,6 +108,11 @@ pub struct StateFrame {
     pub particles: Vec<(Vec3, Vec3)>,
 }
 
+/// Bytes of the `/state` message of `n` particles.
+pub fn state_bytes(n: usize) -> usize {
+    STATE_HEADER + ENGINE_HEADER + (STATE_RECORD + ENGINE_RECORD) * n
+}
+
 /// Encode the state of `sim` at its current time into `out` (cleared first, capacity reused);
 /// `origin` is the time its run started.
 ///
@@ -123,7 +128,7 @@ pub fn encode_snapshot(setup: &Setup, origin: f64, snap: &Snapshot, out: &mut Ve
     let n = snap.stored.len();
     let counters = snap.counters;
     out.clear();
-    out.reserve(STATE_HEADER + ENGINE_HEADER + (STATE_RECORD + ENGINE_RECORD) * n);
+    out.reserve(state_bytes(n));
     out.extend_from_slice(&STATE_MAGIC);
     out.extend_from_slice(&STATE_VERSION.to_le_bytes());
     let f64s = |out: &mut Vec<u8>, vs: &[f64]| {

@@ -304,10 +304,8 @@ impl FileSink {
             text: String::new(),
             spares: spare_sender,
         };
-        let state_bytes = encode::STATE_HEADER
-            + encode::ENGINE_HEADER
-            + (encode::STATE_RECORD + encode::ENGINE_RECORD) * sc.particles;
-        let (jobs, queue) = sync_channel((QUEUE_BYTES / state_bytes).clamp(QUEUE.0, QUEUE.1));
+        let depth = QUEUE_BYTES / encode::state_bytes(sc.particles);
+        let (jobs, queue) = sync_channel(depth.clamp(QUEUE.0, QUEUE.1));
         let thread = std::thread::Builder::new()
             .name("mcap-writer".into())
             .spawn(move || encoder.run(queue))

@@ -9,28 +9,17 @@ use crate::scheduler::Calendar;
 impl Simulation {
     /// Process every event up to and including time `t`, then stand at `t`.
     /// `keep_going` is polled every few thousand events; returns `false` if it stopped the run early.
-    pub fn run_until(&mut self, t: f64, mut keep_going: impl FnMut(&Self) -> bool) -> bool {
-        let mut polled = 0u32;
-        while let Some((_, next)) = self.calendar.peek() {
-            if next > t {
-                break;
-            }
-            self.step();
-            polled += 1;
-            if polled == 4096 {
-                polled = 0;
-                if !keep_going(self) {
-                    return false;
-                }
-            }
+    pub fn run_until(&mut self, t: f64, keep_going: impl FnMut(&Self) -> bool) -> bool {
+        let (_, going) = self.run_quietly(t, u64::MAX, &mut 0, keep_going);
+        if going {
+            self.now = t;
         }
-        self.now = t;
-        true
+        going
     }
 
-    /// [`Simulation::step`] through every event up to time `t` like [`Simulation::run_until`],
-    /// but stopping right after the collision that brings the collision count to `collisions`,
-    /// and leaving the clock at the last event (not at `t`). `keep_going` is polled every 4096
+    /// [`Simulation::step`] through every event up to and including time `t`, stopping right
+    /// after the collision that brings the collision count to `collisions`, and leaving the clock
+    /// at the last event (not at `t`). `keep_going` is polled every 4096
     /// events counted in `polled`, which carries the count across calls. Returns the last event's
     /// record, and `false` if `keep_going` asked to stop.
     pub fn run_quietly(

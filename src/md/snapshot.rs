@@ -19,7 +19,7 @@ use super::{Counters, Interaction, Particle, Plan, Setup, Simulation};
 pub struct SnapshotError(String);
 
 /// The complete engine state between two events.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Snapshot {
     /// Current time.
     pub now: f64,
@@ -42,16 +42,7 @@ pub struct Snapshot {
 impl Simulation {
     /// The complete state, to be continued with [`Simulation::restore`]; valid between events.
     pub fn snapshot(&self) -> Snapshot {
-        let mut snap = Snapshot {
-            now: self.now,
-            counters: self.counters,
-            bin: *self.observer.current(),
-            stored: Vec::new(),
-            plans: Vec::new(),
-            collisions: Vec::new(),
-            cells: Vec::new(),
-            order: Vec::new(),
-        };
+        let mut snap = Snapshot::default();
         self.snapshot_into(&mut snap);
         snap
     }
