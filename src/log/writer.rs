@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{self, BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{self, Receiver, Sender, SyncSender, sync_channel};
+use std::sync::mpsc::{self, Receiver, Sender, SyncSender, TryRecvError, sync_channel};
 use std::thread::JoinHandle;
 
 use mcap::records::{MessageHeader, Metadata};
@@ -69,6 +69,9 @@ pub enum Ending {
     Failed(String),
 }
 
+/// Particles' stored states (position, peculiar velocity, time), as a frame is painted from.
+type Stored = Vec<(Vec3, Vec3, f64)>;
+
 /// Work for the writer thread, in file order.
 enum Job {
     State {
@@ -79,7 +82,7 @@ enum Job {
     Scene {
         t: f64,
         setup: Setup,
-        stored: Vec<(Vec3, Vec3, f64)>,
+        stored: Stored,
     },
     Observables {
         t: f64,
@@ -93,6 +96,9 @@ enum Job {
 const QUEUE_BYTES: usize = 64 << 20;
 /// Fewest and most jobs waiting (a state at N = 10^4 is 1.5 MB: 16 of them).
 const QUEUE: (usize, usize) = (2, 16);
+/// How long the writer thread sleeps when it finds the queue empty: short next to the time
+/// the queue takes to fill (16 states of 10^4 particles take the run about 0.2 s).
+const IDLE: std::time::Duration = std::time::Duration::from_millis(1);
 /// Collisions sent to the writer thread at once.
 const COLLISION_BATCH: usize = 4096;
 
@@ -117,6 +123,8 @@ struct Encoder {
     text: String,
     /// Encoded snapshots go back to the run's side to be filled again.
     spares: Sender<Box<Snapshot>>,
+    /// And so do painted frames.
+    scene_spares: Sender<Stored>,
 }
 
 impl Encoder {
@@ -135,8 +143,22 @@ impl Encoder {
             .map_err(write_error(&self.path))
     }
 
+    /// Encode and write jobs until the run's end of the queue is dropped.
+    ///
+    /// The thread polls rather than blocks: handing a job to a blocked thread makes the sender
+    /// wake it, a system call that in a virtual machine costs the run tens of microseconds per
+    /// job (an inter-processor interrupt). Polling moves that cost to this thread, which sleeps
+    /// [`IDLE`] whenever the queue is empty and then takes everything queued meanwhile.
     fn run(mut self, jobs: Receiver<Job>) -> Result<Self, LogError> {
-        for job in jobs {
+        loop {
+            let job = match jobs.try_recv() {
+                Ok(job) => job,
+                Err(TryRecvError::Empty) => {
+                    std::thread::sleep(IDLE);
+                    continue;
+                }
+                Err(TryRecvError::Disconnected) => break,
+            };
             match job {
                 Job::State {
                     setup,
@@ -158,6 +180,7 @@ impl Encoder {
                     self.painter.frame(&setup, &stored, t, &mut text);
                     self.put(id, t, text.as_bytes())?;
                     self.text = text;
+                    let _ = self.scene_spares.send(stored);
                 }
                 Job::Observables { t, text } => {
                     self.put(self.channels.observables, t, text.as_bytes())?;
@@ -185,6 +208,8 @@ pub struct FileSink {
     jobs: Option<SyncSender<Job>>,
     /// Snapshots the writer thread is done with (at most the queue's length and two more).
     spares: Receiver<Box<Snapshot>>,
+    /// Frames' particle states the writer thread is done with.
+    scene_spares: Receiver<Stored>,
     thread: Option<JoinHandle<Result<Encoder, LogError>>>,
     /// The thread syncing what is written so far ([`Flushing`]).
     flusher: Option<JoinHandle<()>>,
@@ -289,6 +314,7 @@ impl FileSink {
             None
         };
         let (spare_sender, spares) = mpsc::channel();
+        let (scene_spare_sender, scene_spares) = mpsc::channel();
         let encoder = Encoder {
             writer,
             path: path.clone(),
@@ -303,6 +329,7 @@ impl FileSink {
             bytes: Vec::new(),
             text: String::new(),
             spares: spare_sender,
+            scene_spares: scene_spare_sender,
         };
         let depth = QUEUE_BYTES / encode::state_bytes(sc.particles);
         let (jobs, queue) = sync_channel(depth.clamp(QUEUE.0, QUEUE.1));
@@ -313,6 +340,7 @@ impl FileSink {
         Ok(FileSink {
             jobs: Some(jobs),
             spares,
+            scene_spares,
             thread: Some(thread),
             flusher: Some(flusher),
             path,
@@ -501,10 +529,9 @@ impl Sink for FileSink {
             return Ok(());
         }
         let n = sim.particles().len().min(self.shown);
-        let stored = sim.particles()[..n]
-            .iter()
-            .map(|q| (q.r, q.c, q.t))
-            .collect();
+        let mut stored = self.scene_spares.try_recv().unwrap_or_default();
+        stored.clear();
+        stored.extend(sim.particles()[..n].iter().map(|q| (q.r, q.c, q.t)));
         self.send(Job::Scene {
             t,
             setup: *sim.setup(),
