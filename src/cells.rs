@@ -18,7 +18,7 @@ mod transit;
 pub use transit::{Exit, Transit};
 
 /// End of a cell's member list.
-const NIL: u32 = u32::MAX;
+pub const NIL: u32 = u32::MAX;
 
 /// A run of neighbour cells, consecutive in flat order, all seen through one image.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -196,6 +196,17 @@ impl Grid {
     #[inline]
     pub fn cell_of(&self, p: usize) -> usize {
         self.cell[p] as usize
+    }
+
+    /// Every particle's cell, by particle.
+    pub fn cells(&self) -> &[u32] {
+        &self.cell
+    }
+
+    /// The member after each particle in its cell's scanning order ([`NIL`] after the last):
+    /// with [`Grid::cells`], every cell's member list.
+    pub fn successors(&self) -> &[u32] {
+        &self.next
     }
 
     /// Put `p` (not in any cell) into cell `c`.

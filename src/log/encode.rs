@@ -121,7 +121,9 @@ pub fn encode_state(sim: &Simulation, origin: f64, out: &mut Vec<u8>) {
     encode_snapshot(sim.setup(), origin, &sim.snapshot(), out);
 }
 
-/// [`encode_state`] of the system `snap` was taken of, with setup `setup`.
+/// [`encode_state`] of the system `snap` was taken of, with setup `setup`. Panics if `snap`'s
+/// cell lists are invalid, which those of a snapshot taken of a system or decoded from a log
+/// never are.
 pub fn encode_snapshot(setup: &Setup, origin: f64, snap: &Snapshot, out: &mut Vec<u8>) {
     let t = snap.now;
     let bx = setup.bx;
@@ -178,7 +180,10 @@ pub fn encode_snapshot(setup: &Setup, origin: f64, snap: &Snapshot, out: &mut Ve
         }
         out.extend_from_slice(&[kind, plan.transit.0, plan.transit.1 as u8, 0]);
     }
-    for p in &snap.order {
+    let order = snap
+        .order()
+        .expect("the cell lists of a snapshot taken of a system are valid");
+    for p in order {
         out.extend_from_slice(&p.to_le_bytes());
     }
 }
@@ -289,7 +294,7 @@ pub fn decode_snapshot(data: &[u8]) -> Result<(f64, Snapshot), LogError> {
         plans: Vec::with_capacity(n),
         collisions: Vec::with_capacity(n),
         cells: Vec::with_capacity(n),
-        order: Vec::with_capacity(n),
+        next: Vec::new(),
     };
     for p in 0..n {
         let o = records + ENGINE_PARTICLE * p;
@@ -317,8 +322,16 @@ pub fn decode_snapshot(data: &[u8]) -> Result<(f64, Snapshot), LogError> {
         snap.collisions.push(b.u32(o + 88));
         snap.cells.push(b.u32(o + 92));
     }
-    let order = records + ENGINE_PARTICLE * n;
-    snap.order = (0..n).map(|k| b.u32(order + 4 * k)).collect();
+    let at = records + ENGINE_PARTICLE * n;
+    let order: Vec<u32> = (0..n).map(|k| b.u32(at + 4 * k)).collect();
+    let corrupt = || LogError::Corrupt {
+        reason: "a /state message's cell order is not every particle once, cell by cell".into(),
+    };
+    snap.next = Snapshot::successors(&order, &snap.cells).ok_or_else(corrupt)?;
+    // The lists must give back the order they were built from, or encoding them would not.
+    if snap.order().ok().as_ref() != Some(&order) {
+        return Err(corrupt());
+    }
     Ok((b.f64(e), snap))
 }
 
@@ -413,6 +426,15 @@ mod tests {
         let mut wrong = buf.clone();
         wrong[0] = b'X';
         assert!(decode_state(&wrong).is_err());
+        // The cell order, the last 4 bytes per particle: a particle twice, or the first and
+        // last cells' members swapped.
+        let order = buf.len() - 4 * 30;
+        let mut twice = buf.clone();
+        twice.copy_within(order + 4..order + 8, order);
+        assert!(decode_snapshot(&twice).is_err());
+        let mut swapped = buf.clone();
+        swapped[order..].rotate_left(4);
+        assert!(decode_snapshot(&swapped).is_err());
     }
 
     #[test]

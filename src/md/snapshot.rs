@@ -7,7 +7,7 @@
 //! time and then slot, so rescheduling every plan rebuilds the same event order.
 
 use crate::Vec3;
-use crate::cells::Grid;
+use crate::cells::{Grid, NIL};
 use crate::observe::{Bin, Observer};
 use crate::scheduler::{Calendar, DefaultCalendar};
 
@@ -35,8 +35,70 @@ pub struct Snapshot {
     pub collisions: Vec<u32>,
     /// Cell of each particle.
     pub cells: Vec<u32>,
-    /// Every particle once, cell by cell, each cell's members in scanning order.
-    pub order: Vec<u32>,
+    /// The member after each particle in its cell's scanning order ([`NIL`] after the last):
+    /// the grid's own lists, copied as they are, so that a snapshot does not walk the cells
+    /// ([`Snapshot::order`] does).
+    pub next: Vec<u32>,
+}
+
+impl Snapshot {
+    /// Every particle once, cell by cell, each cell's members in scanning order; an error if
+    /// [`Snapshot::cells`] and [`Snapshot::next`] are not one list per cell holding every
+    /// particle once.
+    pub fn order(&self) -> Result<Vec<u32>, SnapshotError> {
+        let n = self.cells.len();
+        let bad = || SnapshotError("its cell lists do not hold every particle once".into());
+        if self.next.len() != n {
+            return Err(bad());
+        }
+        // A list starts at the one member no other member points to; with nobody pointed to
+        // twice, the lists from those starts are disjoint, and miss exactly the particles
+        // caught in cycles.
+        let mut pointed = vec![false; n];
+        for &q in &self.next {
+            if q != NIL && (q as usize >= n || std::mem::replace(&mut pointed[q as usize], true)) {
+                return Err(bad());
+            }
+        }
+        let mut heads: Vec<(u32, u32)> = (0..n)
+            .filter(|&p| !pointed[p])
+            .map(|p| (self.cells[p], p as u32))
+            .collect();
+        heads.sort_unstable();
+        if heads.windows(2).any(|w| w[0].0 == w[1].0) {
+            return Err(bad());
+        }
+        let mut order = Vec::with_capacity(n);
+        for (c, mut p) in heads {
+            while p != NIL {
+                if self.cells[p as usize] != c {
+                    return Err(bad());
+                }
+                order.push(p);
+                p = self.next[p as usize];
+            }
+        }
+        if order.len() == n {
+            Ok(order)
+        } else {
+            Err(bad())
+        }
+    }
+
+    /// The [`Snapshot::next`] of cell lists that hold, cell by cell, the particles of `order`
+    /// whose cells are `cells`; `None` if `order` names a particle `cells` does not have.
+    pub fn successors(order: &[u32], cells: &[u32]) -> Option<Vec<u32>> {
+        if order.iter().any(|&p| p as usize >= cells.len()) {
+            return None;
+        }
+        let mut next = vec![NIL; cells.len()];
+        for w in order.windows(2) {
+            if cells[w[0] as usize] == cells[w[1] as usize] {
+                next[w[0] as usize] = w[1];
+            }
+        }
+        Some(next)
+    }
 }
 
 impl Simulation {
@@ -51,7 +113,6 @@ impl Simulation {
     /// a state every thousand collisions, and fresh megabytes each time cost page faults.
     pub fn snapshot_into(&self, snap: &mut Snapshot) {
         let grid = &self.grid;
-        let cells = grid.dims().iter().product::<usize>();
         snap.now = self.now;
         snap.counters = self.counters;
         snap.bin = *self.observer.current();
@@ -61,11 +122,9 @@ impl Simulation {
         snap.plans.clone_from(&self.plans);
         snap.collisions.clone_from(&self.collisions);
         snap.cells.clear();
-        snap.cells
-            .extend((0..self.particles.len()).map(|p| grid.cell_of(p) as u32));
-        snap.order.clear();
-        snap.order
-            .extend((0..cells).flat_map(|c| grid.members(c).map(|p| p as u32)));
+        snap.cells.extend_from_slice(grid.cells());
+        snap.next.clear();
+        snap.next.extend_from_slice(grid.successors());
     }
 
     /// The open bin as [`Simulation::close_bin`] would close it now, leaving the system as it
@@ -98,7 +157,7 @@ impl Simulation {
         let cells = setup.cells.iter().product::<usize>();
         check(&snapshot, n, cells)?;
         // Insertion puts a particle first in its cell, so inserting in reverse keeps the order.
-        for &p in snapshot.order.iter().rev() {
+        for &p in snapshot.order()?.iter().rev() {
             grid.insert(p as usize, snapshot.cells[p as usize] as usize);
         }
         let mut sim = Simulation::new(setup, Vec::new(), snapshot.now);
@@ -134,7 +193,7 @@ fn check(s: &Snapshot, n: usize, cells: usize) -> Result<(), SnapshotError> {
         s.plans.len(),
         s.collisions.len(),
         s.cells.len(),
-        s.order.len(),
+        s.next.len(),
     ] != [n; 4]
     {
         return bad(format!(
@@ -143,13 +202,6 @@ fn check(s: &Snapshot, n: usize, cells: usize) -> Result<(), SnapshotError> {
     }
     if u32::try_from(n).is_err() || !s.now.is_finite() || s.now < 0.0 {
         return bad(format!("{n} particles at time {}", s.now));
-    }
-    let mut seen = vec![false; n];
-    for &p in &s.order {
-        let p = p as usize;
-        if p >= n || std::mem::replace(&mut seen[p], true) {
-            return bad("its cell order is not a permutation of the particles".into());
-        }
     }
     if let Some(c) = s.cells.iter().find(|&&c| c as usize >= cells) {
         return bad(format!("cell {c} of a grid of {cells}"));
@@ -198,6 +250,11 @@ mod tests {
         let mut sim = run::build(&sc).unwrap();
         events(&mut sim, 3000);
         let snap = sim.snapshot();
+        let cells = sim.grid.dims().iter().product::<usize>();
+        let walked: Vec<u32> = (0..cells)
+            .flat_map(|c| sim.grid.members(c).map(|p| p as u32))
+            .collect();
+        assert_eq!(snap.order().unwrap(), walked);
         let mut copy = Simulation::restore(*sim.setup(), snap.clone()).unwrap();
         assert_eq!(copy.snapshot(), snap);
         // Taken into a snapshot of another system (longer vectors, other values): the same.
@@ -235,7 +292,12 @@ mod tests {
         .unwrap();
         let sim = run::build(&sc).unwrap();
         let mut snap = sim.snapshot();
-        snap.order[0] = snap.order[1];
+        // A list through particle 0 twice, or a cycle.
+        snap.next[0] = 0;
+        assert!(Simulation::restore(*sim.setup(), snap).is_err());
+        let mut snap = sim.snapshot();
+        let (a, b) = (snap.order().unwrap()[0], snap.order().unwrap()[1]);
+        snap.next[b as usize] = a;
         assert!(Simulation::restore(*sim.setup(), snap).is_err());
         let mut snap = sim.snapshot();
         snap.cells[3] = u32::MAX;
