@@ -1,9 +1,12 @@
 //! The segmented re-simulation of `shearbox replay`: the default sample re-simulates the
 //! segments it names and catches a wrong state at the end of one of them; a wrong state or
-//! collision elsewhere is caught by re-simulating every segment, which says which segment; and
-//! the outcome does not depend on the number of threads.
+//! collision elsewhere is caught by re-simulating every segment, which says which segment; the
+//! outcome does not depend on the number of threads; an error of the reading comes before the
+//! segments' (which run alongside it); and a run stopped early has all its segments but the
+//! stopping point re-simulated.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
 
 use shearbox::log::{self, LogError, LogSpec, Replay, ReplayOptions, Resimulate, segments};
 use shearbox::run::Control;
@@ -153,6 +156,68 @@ fn the_outcome_does_not_depend_on_the_threads() {
             err.to_string().contains("segment 3 (t = "),
             "{threads}: {err}"
         );
+    }
+}
+
+#[test]
+fn an_error_of_the_reading_comes_before_any_segment_whatever_the_threads() {
+    let (dir, good) = logged("reading");
+    let states = messages(&good, "/state");
+    // The first collision of a segment near the end names its particle i twice.
+    let late = log::encode::decode_state(&states[states.len() - 3]).unwrap();
+    let m = usize::try_from(late.collisions).unwrap();
+    let bad = dir.join("both.mcap");
+    rewrite(&good, &bad, |topic, k, data| {
+        if topic == "/state" && k == 3 {
+            data[64 + 48 * 7] ^= 1;
+        }
+        if topic == "/collisions" && k == m {
+            let i: [u8; 4] = data[8..12].try_into().unwrap();
+            data[12..16].copy_from_slice(&i);
+        }
+    });
+    // Segment 2 fails long before the reading gets there; the reading's error is reported.
+    for threads in [1, 2] {
+        let err = replay(&bad, Resimulate::All, Some(threads)).unwrap_err();
+        let text = err.to_string();
+        assert!(matches!(err, LogError::Mismatch { .. }), "{text}");
+        assert!(
+            text.contains("is impossible after the state"),
+            "{threads}: {text}"
+        );
+        assert!(!text.contains("segment 2 "), "{threads}: {text}");
+    }
+}
+
+#[test]
+fn a_stopped_run_re_simulates_its_segments_but_the_stopping_point() {
+    let dir = scratch_dir("segments", "stopped");
+    // Bins long enough for the run to poll its stop flag (every 4096 events) inside one.
+    let mut sc = scenario(SHEARED);
+    sc.measure = 8.0;
+    sc.sample_interval = Some(8.0);
+    let path = dir.join("stopped.mcap");
+    let control = Control::default();
+    control.stop.store(true, Ordering::Relaxed);
+    let spec = LogSpec {
+        state_every: 20,
+        collisions: true,
+        ..LogSpec::new(&path)
+    };
+    log::run_logged(&sc, &control, &spec).unwrap();
+    for (resimulate, threads) in [(Resimulate::Sample, 1), (Resimulate::All, 2)] {
+        let found = replay(&path, resimulate, Some(threads)).unwrap();
+        assert_eq!(found.end.as_ref().unwrap()["partial"], "true");
+        assert!(found.states > 25, "{}", found.states);
+        let r = found.reproduced.unwrap();
+        assert_eq!(r.of, found.states - 2, "{resimulate:?}");
+        // The segments the report lists are those that ran, the last one included.
+        let expected = match resimulate {
+            Resimulate::Sample => segments::sample(r.of),
+            _ => (0..r.of).collect(),
+        };
+        assert_eq!(r.segments, expected, "{resimulate:?}");
+        assert_eq!(r.segments.last(), Some(&(r.of - 1)));
     }
 }
 

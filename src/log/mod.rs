@@ -17,6 +17,7 @@
 mod checks;
 pub mod encode;
 pub mod export;
+mod pipeline;
 mod read;
 pub mod replay;
 pub mod resume;

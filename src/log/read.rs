@@ -5,9 +5,7 @@
 //! chunk, and hand out owned records, so each byte of a log was moved four times before it was
 //! looked at. Here a chunk is decompressed in one call into a buffer reused from chunk to
 //! chunk, its CRC checked, and each record is parsed by `mcap::parse_record` borrowed from the
-//! file or that buffer. Each record comes with the offset of the top-level record holding it,
-//! from which a later pass can read again (a segment of the re-simulation reads only the
-//! chunks from its first state to its last).
+//! file or that buffer.
 
 use std::io::Read;
 
@@ -21,23 +19,14 @@ const RECORD_HEADER: usize = 9;
 const CHUNK_LIMIT: u64 = 1 << 32;
 
 /// Hand every record of the MCAP file `buf` (magic checked by the caller) to `visit` in file
-/// order, with the byte offset of the top-level record (the chunk, or itself) holding it,
-/// chunks unpacked, up to and including the data-end record. Returns why reading stopped early
-/// (a record cut short or damaged, a chunk that does not decompress or fails its CRC), or
-/// `None` if it reached the data-end record; `visit`'s first error ends the reading.
+/// order, chunks unpacked, up to and including the data-end record. Returns why reading
+/// stopped early (a record cut short or damaged, a chunk that does not decompress or fails its
+/// CRC), or `None` if it reached the data-end record; `visit`'s first error ends the reading.
 pub(super) fn each_record<E>(
     buf: &[u8],
-    visit: impl FnMut(usize, Record<'_>) -> Result<(), E>,
+    mut visit: impl FnMut(Record<'_>) -> Result<(), E>,
 ) -> Result<Option<String>, E> {
-    each_record_from(buf, mcap::MAGIC.len(), visit)
-}
-
-/// [`each_record`] from the top-level record at byte `at` (an offset it handed out).
-pub(super) fn each_record_from<E>(
-    buf: &[u8],
-    mut at: usize,
-    mut visit: impl FnMut(usize, Record<'_>) -> Result<(), E>,
-) -> Result<Option<String>, E> {
+    let mut at = mcap::MAGIC.len();
     let mut chunk = Vec::new();
     let mut zstd = None;
     loop {
@@ -65,16 +54,16 @@ pub(super) fn each_record_from<E>(
                 } {
                     inner += RECORD_HEADER + body.len();
                     match mcap::parse_record(op, body) {
-                        Ok(r) => visit(start, r)?,
+                        Ok(r) => visit(r)?,
                         Err(e) => return Ok(Some(format!("chunk at byte {start}: {e}"))),
                     }
                 }
             }
             Record::DataEnd(_) => {
-                visit(start, record)?;
+                visit(record)?;
                 return Ok(None);
             }
-            other => visit(start, other)?,
+            other => visit(other)?,
         }
     }
 }

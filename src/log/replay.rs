@@ -10,14 +10,14 @@
 //! - the run is re-simulated with the logged schedule segment by segment, from each logged
 //!   state (an exact engine snapshot) to the next, and the states and collisions it produces
 //!   must equal the logged bytes bit for bit; by default a sample of the segments, on request
-//!   all or none ([`Resimulate`], module `segments`). For a log that is not a continuation the
-//!   first state must be the scenario's initial state.
+//!   all or none ([`Resimulate`], module `segments`), re-simulated while the file is still
+//!   being read (module `pipeline`). For a log that is not a continuation the first state must
+//!   be the scenario's initial state.
 //!
 //! A file cut short (a killed writer) is read up to its last complete chunk; the replay says so.
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::time::Instant;
 
 use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
@@ -25,7 +25,8 @@ use mcap::records::Record;
 use super::checks::{
     AUDIT_BATCH, CONTACT_TOLERANCE, Contacts, audit_all, check_state, check_summary,
 };
-use super::segments::{self, Located, Reproduced, Resimulate};
+use super::pipeline::{self, Feed};
+use super::segments::{Reproduced, Resimulate};
 use super::{LogError, encode, read};
 use crate::run;
 use crate::scenario::Scenario;
@@ -82,11 +83,13 @@ pub struct Replay {
     pub truncated: Option<String>,
     /// File size in bytes.
     pub file_bytes: u64,
-    /// Seconds spent reading, decoding and auditing.
+    /// Seconds spent reading, decoding and auditing, less the waits for the re-simulation to
+    /// take the segments read (the two share the cores).
     pub read_seconds: f64,
     /// Of those, seconds spent in the overlap audit.
     pub audit_seconds: f64,
-    /// Seconds spent re-simulating.
+    /// Seconds the re-simulated segments took, added up over the threads (wall clock, alongside
+    /// the reading).
     pub resimulate_seconds: f64,
 }
 
@@ -103,15 +106,8 @@ pub fn replay(path: &Path, options: ReplayOptions) -> Result<Replay, LogError> {
             reason: "not an MCAP file (no MCAP magic at the start)".into(),
         });
     }
-    let started = Instant::now();
-    let (mut found, states) = scan(&buf, &shown)?;
+    let mut found = pipeline::read_and_resimulate(options, |feed| scan(&buf, &shown, feed))?;
     found.file_bytes = buf.len() as u64;
-    found.read_seconds = started.elapsed().as_secs_f64();
-    if options.resimulate != Resimulate::None {
-        let started = Instant::now();
-        found.reproduced = Some(segments::resimulate(&buf, &found, &states, options)?);
-        found.resimulate_seconds = started.elapsed().as_secs_f64();
-    }
     Ok(found)
 }
 
@@ -130,8 +126,9 @@ pub(super) fn records(buf: &[u8]) -> impl Iterator<Item = Result<Record<'_>, Str
     })
 }
 
-/// The first pass: everything but the re-simulation, and where the states are.
-fn scan(buf: &[u8], shown: &str) -> Result<(Replay, Vec<Located>), LogError> {
+/// The reading and the checks of the log against itself, handing its states and collisions on
+/// to `feed` in order.
+fn scan(buf: &[u8], shown: &str, feed: &mut Feed) -> Result<Replay, LogError> {
     let foreign = |reason: String| LogError::Foreign {
         path: shown.to_string(),
         reason,
@@ -146,8 +143,7 @@ fn scan(buf: &[u8], shown: &str) -> Result<(Replay, Vec<Located>), LogError> {
     let mut pending = Vec::with_capacity(AUDIT_BATCH);
     let mut bins = Vec::new();
     let mut contacts: Option<Contacts> = None;
-    let mut located = Vec::new();
-    let truncated = read::each_record(buf, |at, record| {
+    let truncated = read::each_record(buf, |record| {
         match record {
             Record::Schema { header, .. } => {
                 schemas.insert(header.id, header.name);
@@ -189,6 +185,7 @@ fn scan(buf: &[u8], shown: &str) -> Result<(Replay, Vec<Located>), LogError> {
                     if let Some(contacts) = &mut contacts {
                         contacts.check(&collision)?;
                     }
+                    feed.collision(&data);
                 }
                 if ch.topic == super::OBSERVABLES_TOPIC {
                     bins.push(super::resume::exact_bin(&data)?);
@@ -221,10 +218,8 @@ fn scan(buf: &[u8], shown: &str) -> Result<(Replay, Vec<Located>), LogError> {
                     }
                     span.1 = frame.time;
                     last = Some((frame.time, frame.collisions));
-                    located.push(Located {
-                        at,
-                        time: frame.time,
-                    });
+                    let metadata = metadata.as_ref().expect("read with the scenario");
+                    feed.state(&data, frame.time, sc, metadata);
                     pending.push((states, frame));
                     states += 1;
                     if pending.len() == AUDIT_BATCH {
@@ -284,7 +279,7 @@ fn scan(buf: &[u8], shown: &str) -> Result<(Replay, Vec<Located>), LogError> {
         audit_seconds,
         resimulate_seconds: 0.0,
     };
-    Ok((found, located))
+    Ok(found)
 }
 
 fn has_collisions(channels: &BTreeMap<u16, ChannelSummary>) -> bool {

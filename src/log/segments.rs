@@ -15,21 +15,18 @@
 //! - [`Resimulate::Sample`], the default, re-simulates the segments of [`sample`] (the first, the
 //!   last and every [`SAMPLE_EVERY`]th), and so checks about a tenth of the states and
 //!   collisions; the report says which;
-//! - segments run on a thread pool; the outcome does not depend on the number of threads: a
-//!   failure reports the first failing segment in log order, and every segment before it is
-//!   done;
+//! - segments run on worker threads while the log is still being read (module `pipeline`);
+//!   the outcome does not depend on the number of threads: a failure reports the first
+//!   failing segment in log order, and every segment before it is done;
 //! - a run stopped early (Ctrl-C, `max_events`) ends on a state that is not part of the
 //!   scenario, so its last segment is not re-simulated. Segments run with `max_events` lifted,
 //!   since the stop is polled at event counts that depend on where the run started, and it
 //!   does not change the trajectory.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::collections::BTreeMap;
+use std::sync::Arc;
 
-use mcap::records::Record;
-use rayon::prelude::*;
-
-use super::replay::{Replay, ReplayOptions};
-use super::{LogError, Schedule, Sink, Tap, encode, read, resume};
+use super::{LogError, Schedule, Sink, Tap, encode, resume};
 use crate::md::{Setup, Snapshot};
 use crate::run::{self, Control, Resumed};
 use crate::scenario::Scenario;
@@ -59,7 +56,7 @@ pub const SAMPLE_EVERY: usize = 10;
 /// N = 10^4 that is a fraction of the time spent reading the log (README, "Replay").
 pub fn sample(segments: usize) -> Vec<usize> {
     (0..segments)
-        .filter(|&k| k % SAMPLE_EVERY == 0 || k + 1 == segments)
+        .filter(|&k| takes(Resimulate::Sample, segments, k))
         .collect()
 }
 
@@ -100,111 +97,28 @@ impl Reproduced {
             _ => "; --resimulate all for every one",
         };
         format!(
-            "re-simulation: {which}, each from its logged state to the next: {what} reproduced bit for bit in {seconds:.2} s on {} thread{}{hint}",
+            "re-simulation: {which}, each from its logged state to the next: {what} reproduced bit for bit on {} thread{} alongside the reading ({seconds:.2} s of segments, added up){hint}",
             self.threads,
             if self.threads == 1 { "" } else { "s" }
         )
     }
 }
 
-/// Where a logged state is: the top-level record holding it (as `read` hands it out), and
-/// its time.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Located {
-    pub(super) at: usize,
-    pub(super) time: f64,
+/// Whether `selection` takes segment `k` of a log of `of` segments. It is the same for every
+/// `of` from `k + 2` on: only the last segment depends on where the log ends.
+pub(super) fn takes(selection: Resimulate, of: usize, k: usize) -> bool {
+    k < of
+        && match selection {
+            Resimulate::All => true,
+            Resimulate::Sample => k % SAMPLE_EVERY == 0 || k + 1 == of,
+            Resimulate::None => false,
+        }
 }
 
-/// Re-simulate the segments that `options` asks for of the log `buf`, read as `found` with
-/// its states at `states`.
-pub(super) fn resimulate(
-    buf: &[u8],
-    found: &Replay,
-    states: &[Located],
-    options: ReplayOptions,
-) -> Result<Reproduced, LogError> {
-    let id = |topic: &str| {
-        found
-            .channels
-            .iter()
-            .find(|(_, c)| c.topic == topic)
-            .map(|(&id, _)| id)
-    };
-    let ids = Ids {
-        state: id(super::STATE_TOPIC).expect("scan found /state"),
-        collision: id(super::COLLISION_TOPIC),
-    };
-    let schedule = schedule(found)?;
-    let sc = Scenario {
-        max_events: None,
-        ..found.scenario.clone()
-    };
-    let stopped_early = found
-        .end
-        .as_ref()
-        .is_some_and(|e| e.get("partial").is_some_and(|p| p == "true"));
-    let wanted = found.states - usize::from(stopped_early && found.states > 1);
-    let of = wanted - 1;
-    let segments = match options.resimulate {
-        Resimulate::All => (0..of).collect(),
-        Resimulate::Sample => sample(of),
-        Resimulate::None => Vec::new(),
-    };
-    if !found.metadata.contains_key("resumed_from") {
-        let first = gather(buf, states, ids, 0, false)?;
-        initial(&sc, &first.from)?;
-    }
-    let (threads, pool) = crate::sweep::exec::pool(options.threads);
-    // Segments after a failed one are skipped; those before it are all done, so the failure
-    // reported is the first in log order whatever the threads did.
-    let failed = AtomicUsize::new(usize::MAX);
-    let outcomes: Vec<Option<Result<u64, LogError>>> = pool.install(|| {
-        segments
-            .par_iter()
-            .map(|&k| {
-                if k > failed.load(Ordering::Relaxed) {
-                    return None;
-                }
-                let done = gather(buf, states, ids, k, true)
-                    .and_then(|segment| run_segment(&sc, schedule, &segment))
-                    .map_err(|e| in_segment(e, k, states));
-                if done.is_err() {
-                    failed.fetch_min(k, Ordering::Relaxed);
-                }
-                Some(done)
-            })
-            .collect()
-    });
-    let mut collisions = 0;
-    for outcome in outcomes.into_iter().flatten() {
-        collisions += outcome?;
-    }
-    let starts = segments
-        .iter()
-        .enumerate()
-        .filter(|&(i, &k)| i == 0 || segments[i - 1] + 1 != k)
-        .count();
-    Ok(Reproduced {
-        selection: options.resimulate,
-        states: segments.len() + starts,
-        segments,
-        of,
-        collisions,
-        threads,
-    })
-}
-
-/// Ids of the channels a segment reads.
-#[derive(Debug, Clone, Copy)]
-struct Ids {
-    state: u16,
-    collision: Option<u16>,
-}
-
-/// The schedule the log was written with, from its metadata.
-fn schedule(found: &Replay) -> Result<Schedule, LogError> {
+/// The schedule the log was written with, from its run metadata.
+pub(super) fn schedule(metadata: &BTreeMap<String, String>) -> Result<Schedule, LogError> {
     let get = |key: &str| {
-        found.metadata.get(key).ok_or_else(|| LogError::Corrupt {
+        metadata.get(key).ok_or_else(|| LogError::Corrupt {
             reason: format!("the shearbox metadata record has no {key:?}"),
         })
     };
@@ -224,7 +138,7 @@ fn schedule(found: &Replay) -> Result<Schedule, LogError> {
 }
 
 /// The first state of a log that is not a continuation must be the scenario's initial state.
-fn initial(sc: &Scenario, first: &[u8]) -> Result<(), LogError> {
+pub(super) fn initial(sc: &Scenario, first: &[u8]) -> Result<(), LogError> {
     let initial = run::build(sc).map_err(|e| LogError::Mismatch {
         reason: format!("the logged scenario cannot be rebuilt: {e}"),
     })?;
@@ -241,67 +155,34 @@ fn initial(sc: &Scenario, first: &[u8]) -> Result<(), LogError> {
     Ok(())
 }
 
-/// A segment's logged messages.
-struct Segment {
-    k: usize,
-    /// State `k`.
-    from: Vec<u8>,
-    /// State `k + 1` (empty if not asked for).
-    to: Vec<u8>,
-    /// The collisions logged between them.
-    collisions: Vec<Vec<u8>>,
+/// A segment's logged messages, as the reading decoded them.
+#[derive(Debug, Clone)]
+pub(super) struct Segment {
+    pub(super) k: usize,
+    /// State `k`, and its time.
+    pub(super) from: (Arc<Vec<u8>>, f64),
+    /// State `k + 1`, and its time.
+    pub(super) to: (Arc<Vec<u8>>, f64),
+    /// The collisions logged between them, [`encode::COLLISION_BYTES`] each, end to end.
+    pub(super) collisions: Vec<u8>,
 }
 
-/// Read state `k` of the log, and with `whole` the state after it and the collisions
-/// between, starting at the record holding state `k`.
-fn gather(
-    buf: &[u8],
-    states: &[Located],
-    ids: Ids,
-    k: usize,
-    whole: bool,
-) -> Result<Segment, LogError> {
-    let at = states[k].at;
-    // Index of the next state message: the first in the record holding state k may be earlier.
-    let mut next = states.partition_point(|s| s.at < at);
-    let last = k + usize::from(whole);
-    let mut segment = Segment {
-        k,
-        from: Vec::new(),
-        to: Vec::new(),
-        collisions: Vec::new(),
-    };
-    // The visitor's "error" is the end of the segment: the reading stops there.
-    let read = read::each_record_from(buf, at, |_, record| {
-        let Record::Message { header, data } = record else {
-            return Ok(());
-        };
-        if header.channel_id == ids.state {
-            if next == k {
-                segment.from = data.into_owned();
-            } else if whole && next == k + 1 {
-                segment.to = data.into_owned();
-            }
-            next += 1;
-            if next > last {
-                return Err(());
-            }
-        } else if Some(header.channel_id) == ids.collision && next == k + 1 {
-            segment.collisions.push(data.into_owned());
-        }
-        Ok(())
-    });
-    match read {
-        Err(()) => Ok(segment),
-        Ok(_) => Err(LogError::Corrupt {
-            reason: format!("state {last} could be read once but not twice"),
-        }),
+impl Segment {
+    /// Logged collision `i` of the segment.
+    fn collision(&self, i: usize) -> Option<&[u8]> {
+        let b = encode::COLLISION_BYTES;
+        self.collisions.get(i * b..(i + 1) * b)
     }
 }
 
-/// Re-simulate `segment`; returns the collisions compared.
+/// Re-simulate `segment` of a run of `sc` logged on `schedule` (with `max_events` lifted) and
+/// compare it with the log; returns the collisions compared. An error names the segment.
+pub(super) fn check(sc: &Scenario, schedule: Schedule, segment: &Segment) -> Result<u64, LogError> {
+    run_segment(sc, schedule, segment).map_err(|e| in_segment(e, segment))
+}
+
 fn run_segment(sc: &Scenario, schedule: Schedule, segment: &Segment) -> Result<u64, LogError> {
-    let (origin, snapshot) = encode::decode_snapshot(&segment.from)?;
+    let (origin, snapshot) = encode::decode_snapshot(&segment.from.0)?;
     let mut sim = resume::restore(sc, &snapshot)?;
     let from = Resumed {
         start: origin,
@@ -338,12 +219,11 @@ fn run_segment(sc: &Scenario, schedule: Schedule, segment: &Segment) -> Result<u
 }
 
 /// Say which segment an error is about.
-fn in_segment(e: LogError, k: usize, states: &[Located]) -> LogError {
+fn in_segment(e: LogError, segment: &Segment) -> LogError {
     let within = |reason: String| {
         format!(
-            "segment {k} (t = {} .. {}): {reason}",
-            states[k].time,
-            states[k + 1].time
+            "segment {} (t = {} .. {}): {reason}",
+            segment.k, segment.from.1, segment.to.1
         )
     };
     match e {
@@ -378,14 +258,14 @@ impl Sink for Expect<'_> {
         encode::encode_snapshot(setup, origin, &snapshot, &mut self.buf);
         let (logged, made) = (&self.segment, &self.buf);
         let differs = match self.matched.0 {
-            0 if logged.from != *made => Some(format!(
+            0 if *logged.from.0 != *made => Some(format!(
                 "state {k}, restored, does not encode back to itself: {}",
-                difference(&logged.from, made)
+                difference(&logged.from.0, made)
             )),
-            1 if logged.to != *made => Some(format!(
+            1 if *logged.to.0 != *made => Some(format!(
                 "state {} at t = {t}: {}",
                 k + 1,
-                difference(&logged.to, made)
+                difference(&logged.to.0, made)
             )),
             _ => None,
         };
@@ -398,7 +278,7 @@ impl Sink for Expect<'_> {
 
     fn collision(&mut self, _t: f64, data: &[u8; encode::COLLISION_BYTES]) -> Result<(), LogError> {
         let n = self.counted + self.matched.1 as u64 + 1;
-        match self.segment.collisions.get(self.matched.1) {
+        match self.segment.collision(self.matched.1) {
             Some(logged) if logged == data => {
                 self.matched.1 += 1;
                 Ok(())
@@ -477,6 +357,22 @@ mod tests {
                 "{n}: {k}"
             );
             assert_eq!(sample(n), sample(n));
+        }
+    }
+
+    #[test]
+    fn whether_a_segment_is_taken_depends_on_the_end_of_the_log_only_for_the_last_one() {
+        // The replay decides on segment k when it has read k + 2 more segments (module
+        // pipeline): any log that long takes it or not alike.
+        for selection in [Resimulate::Sample, Resimulate::All, Resimulate::None] {
+            for k in 0..45 {
+                let early = takes(selection, k + 2, k);
+                for of in k + 2..60 {
+                    assert_eq!(takes(selection, of, k), early, "{selection:?} {k} of {of}");
+                }
+                assert!(!takes(selection, k, k), "past the end");
+                assert_eq!(takes(selection, k + 1, k), selection != Resimulate::None);
+            }
         }
     }
 }

@@ -94,9 +94,16 @@ pub fn replica_measurements(point_dir: &Path) -> Vec<Measurement> {
         .collect()
 }
 
+/// How many workers `threads` asks for: one per core if `None` or 0 (as rayon takes 0).
+pub fn threads(threads: Option<usize>) -> usize {
+    threads
+        .filter(|&n| n > 0)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
 /// A pool of `threads` workers (default: one per core), and its size.
 pub fn pool(threads: Option<usize>) -> (usize, rayon::ThreadPool) {
-    let n = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let n = self::threads(threads);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(n)
         .build()
