@@ -3,9 +3,11 @@
 //!
 //! `mcap`'s readers copy the file into their own buffer, zero and stream-decompress each
 //! chunk, and hand out owned records, so each byte of a log was moved four times before it was
-//! looked at. Here a chunk is decompressed in one call into a buffer reused from chunk to
-//! chunk, its CRC checked, and each record is parsed by `mcap::parse_record` borrowed from the
-//! file or that buffer.
+//! looked at. Here the file is streamed one top-level record at a time into a buffer reused
+//! from record to record (memory does not grow with the log, and reading the file overlaps
+//! with the work on what was read), a chunk is decompressed in one call into another reused
+//! buffer, its CRC checked, and each record is parsed by `mcap::parse_record` borrowed from
+//! those buffers.
 
 use std::io::Read;
 
@@ -18,26 +20,27 @@ const RECORD_HEADER: usize = 9;
 /// writer makes chunks of about 1 MiB.
 const CHUNK_LIMIT: u64 = 1 << 32;
 
-/// Hand every record of the MCAP file `buf` (magic checked by the caller) to `visit` in file
-/// order, chunks unpacked, up to and including the data-end record. Returns why reading
+/// Hand every record of the MCAP file `file` (read past its magic by the caller) to `visit` in
+/// file order, chunks unpacked, up to and including the data-end record. Returns why reading
 /// stopped early (a record cut short or damaged, a chunk that does not decompress or fails its
-/// CRC), or `None` if it reached the data-end record; `visit`'s first error ends the reading.
+/// CRC, a read that fails), or `None` if it reached the data-end record; `visit`'s first error
+/// ends the reading.
 pub(super) fn each_record<E>(
-    buf: &[u8],
+    file: &mut impl Read,
     mut visit: impl FnMut(Record<'_>) -> Result<(), E>,
 ) -> Result<Option<String>, E> {
     let mut at = mcap::MAGIC.len();
-    let mut chunk = Vec::new();
+    let (mut body, mut chunk) = (Vec::new(), Vec::new());
     let mut zstd = None;
     loop {
-        let (op, body) = match frame(buf, at) {
-            Ok(Some(r)) => r,
+        let op = match next(file, at, &mut body) {
+            Ok(Some(op)) => op,
             Ok(None) => return Ok(Some("the file ends without its data-end record".into())),
             Err(why) => return Ok(Some(why)),
         };
         let start = at;
         at += RECORD_HEADER + body.len();
-        let record = match mcap::parse_record(op, body) {
+        let record = match mcap::parse_record(op, &body) {
             Ok(r) => r,
             Err(e) => return Ok(Some(format!("record at byte {start}: {e}"))),
         };
@@ -66,6 +69,32 @@ pub(super) fn each_record<E>(
             other => visit(other)?,
         }
     }
+}
+
+/// Read the top-level record at byte `at` of the file into `body`, and return its opcode;
+/// `None` at the end of the file.
+fn next(file: &mut impl Read, at: usize, body: &mut Vec<u8>) -> Result<Option<u8>, String> {
+    let cut = || format!("the record at byte {at} is cut short");
+    let failed = |e: std::io::Error| format!("the record at byte {at} cannot be read: {e}");
+    let mut header = [0; RECORD_HEADER];
+    let mut got = 0;
+    while got < RECORD_HEADER {
+        match file.read(&mut header[got..]) {
+            Ok(0) if got == 0 => return Ok(None),
+            Ok(0) => return Err(cut()),
+            Ok(n) => got += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(failed(e)),
+        }
+    }
+    let len = u64::from_le_bytes(header[1..].try_into().expect("8 bytes"));
+    body.clear();
+    // Grows with what is there rather than with what the length claims.
+    let read = file.take(len).read_to_end(body).map_err(failed)?;
+    if read as u64 != len {
+        return Err(cut());
+    }
+    Ok(Some(header[0]))
 }
 
 /// The opcode and body of the record at byte `at` of `buf`; `None` at its end.
@@ -130,4 +159,102 @@ fn unpack<'a>(
         return Err("its CRC does not match its records".into());
     }
     Ok(records)
+}
+
+#[cfg(test)]
+mod tests {
+    use std::borrow::Cow;
+    use std::collections::BTreeMap;
+    use std::io::Cursor;
+    use std::sync::Arc;
+
+    use super::*;
+
+    /// A small MCAP file with a few zstd chunks of messages.
+    fn file() -> Vec<u8> {
+        let mut out = Cursor::new(Vec::new());
+        let mut w = mcap::WriteOptions::new()
+            .chunk_size(Some(4096))
+            .create(&mut out)
+            .unwrap();
+        let channel = Arc::new(mcap::Channel {
+            id: 1,
+            topic: "/t".into(),
+            schema: None,
+            message_encoding: "raw".into(),
+            metadata: BTreeMap::new(),
+        });
+        for k in 0..100u32 {
+            w.write(&mcap::Message {
+                channel: Arc::clone(&channel),
+                sequence: k,
+                log_time: k.into(),
+                publish_time: k.into(),
+                data: Cow::Owned(k.to_le_bytes().repeat(100)),
+            })
+            .unwrap();
+        }
+        w.finish().unwrap();
+        drop(w);
+        out.into_inner()
+    }
+
+    /// Hands out at most one byte per read, as a slow pipe may.
+    struct Trickle<'a>(&'a [u8]);
+
+    impl Read for Trickle<'_> {
+        fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+            let n = self.0.len().min(out.len()).min(1);
+            out[..n].copy_from_slice(&self.0[..n]);
+            self.0 = &self.0[n..];
+            Ok(n)
+        }
+    }
+
+    /// The sequence numbers of the messages read, and why the reading stopped.
+    fn read(file: &mut impl Read) -> (Vec<u32>, Option<String>) {
+        let mut seen = Vec::new();
+        let stopped = each_record(file, |record| {
+            if let Record::Message { header, .. } = record {
+                seen.push(header.sequence);
+            }
+            Ok::<_, ()>(())
+        })
+        .unwrap();
+        (seen, stopped)
+    }
+
+    #[test]
+    fn a_file_cut_anywhere_reads_its_whole_records_and_says_where_it_stopped() {
+        let bytes = file();
+        let body = &bytes[mcap::MAGIC.len()..];
+        let (all, stopped) = read(&mut &body[..]);
+        assert_eq!(all, (0..100).collect::<Vec<_>>());
+        assert_eq!(stopped, None);
+        assert_eq!(read(&mut Trickle(body)), (all.clone(), None));
+        let (mut before, mut ended) = (0, false);
+        for cut in (0..body.len()).step_by(97) {
+            let (seen, stopped) = read(&mut &body[..cut]);
+            let trickled = read(&mut Trickle(&body[..cut]));
+            assert_eq!(trickled, (seen.clone(), stopped.clone()), "{cut}");
+            assert_eq!(seen, all[..seen.len()], "{cut}");
+            assert!(seen.len() >= before, "{cut}");
+            before = seen.len();
+            match stopped {
+                // The summary section after the data-end record is not read.
+                None => {
+                    ended = true;
+                    assert_eq!(seen, all, "{cut}");
+                }
+                Some(why) => {
+                    assert!(!ended, "{cut}: {why}");
+                    assert!(
+                        why.contains("is cut short") || why.contains("without its data-end record"),
+                        "{cut}: {why}"
+                    );
+                }
+            }
+        }
+        assert!(ended, "some cuts keep the data-end record");
+    }
 }

@@ -17,6 +17,8 @@
 //! A file cut short (a killed writer) is read up to its last complete chunk; the replay says so.
 
 use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufReader, Read};
 use std::path::Path;
 
 use mcap::read::{ChunkFlattener, Options};
@@ -96,18 +98,26 @@ pub struct Replay {
 /// Read and verify the log at `path`.
 pub fn replay(path: &Path, options: ReplayOptions) -> Result<Replay, LogError> {
     let shown = path.display().to_string();
-    let buf = std::fs::read(path).map_err(|e| LogError::Read {
+    let unreadable = |e: std::io::Error| LogError::Read {
         path: shown.clone(),
         reason: e.to_string(),
-    })?;
-    if !buf.starts_with(mcap::MAGIC) {
+    };
+    let file = File::open(path).map_err(unreadable)?;
+    let file_bytes = file.metadata().map_err(unreadable)?.len();
+    let mut file = BufReader::with_capacity(1 << 16, file);
+    let mut magic = Vec::with_capacity(mcap::MAGIC.len());
+    (&mut file)
+        .take(mcap::MAGIC.len() as u64)
+        .read_to_end(&mut magic)
+        .map_err(unreadable)?;
+    if magic != mcap::MAGIC {
         return Err(LogError::Read {
             path: shown,
             reason: "not an MCAP file (no MCAP magic at the start)".into(),
         });
     }
-    let mut found = pipeline::read_and_resimulate(options, |feed| scan(&buf, &shown, feed))?;
-    found.file_bytes = buf.len() as u64;
+    let mut found = pipeline::read_and_resimulate(options, |feed| scan(&mut file, &shown, feed))?;
+    found.file_bytes = file_bytes;
     Ok(found)
 }
 
@@ -128,7 +138,7 @@ pub(super) fn records(buf: &[u8]) -> impl Iterator<Item = Result<Record<'_>, Str
 
 /// The reading and the checks of the log against itself, handing its states and collisions on
 /// to `feed` in order.
-fn scan(buf: &[u8], shown: &str, feed: &mut Feed) -> Result<Replay, LogError> {
+fn scan(file: &mut impl Read, shown: &str, feed: &mut Feed) -> Result<Replay, LogError> {
     let foreign = |reason: String| LogError::Foreign {
         path: shown.to_string(),
         reason,
@@ -143,7 +153,7 @@ fn scan(buf: &[u8], shown: &str, feed: &mut Feed) -> Result<Replay, LogError> {
     let mut pending = Vec::with_capacity(AUDIT_BATCH);
     let mut bins = Vec::new();
     let mut contacts: Option<Contacts> = None;
-    let truncated = read::each_record(buf, |record| {
+    let truncated = read::each_record(file, |record| {
         match record {
             Record::Schema { header, .. } => {
                 schemas.insert(header.id, header.name);
