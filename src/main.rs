@@ -350,17 +350,24 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
         } => {
             let window = log::export::Window { from, to };
             if let Some(out) = export {
-                let frames = log::export::export_frames(&file, window, format, &out)?;
-                eprintln!("wrote {frames} frames to {}", out.display());
+                let (frames, truncated) = log::export::export_frames(&file, window, format, &out)?;
+                eprintln!(
+                    "wrote {frames} frames to {}{}",
+                    out.display(),
+                    cut_short(truncated)
+                );
                 return Ok(());
             }
             if observables {
-                let (outcome, bins) = log::export::observables(&file, window)?;
+                let (outcome, bins, truncated) = log::export::observables(&file, window)?;
                 println!(
                     "{}",
                     serde_json::to_string_pretty(&outcome.summary).expect("plain JSON")
                 );
-                eprintln!("recomputed from the {bins} logged bins within t = {from} .. {to}");
+                eprintln!(
+                    "recomputed from the {bins} logged bins within t = {from} .. {to}{}",
+                    cut_short(truncated)
+                );
                 return Ok(());
             }
             at_least_one(threads)?;
@@ -555,6 +562,12 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             Ok(())
         }
     }
+}
+
+/// The note on an export from a log cut short (`why`, if it is).
+fn cut_short(why: Option<String>) -> String {
+    let note = |why| format!(" (the log is truncated: {why}; read up to its last complete chunk)");
+    why.map(note).unwrap_or_default()
 }
 
 /// `--threads 0` is a mistake.

@@ -250,6 +250,35 @@ fn a_truncated_log_replays_up_to_its_last_complete_chunk() {
     let o = shearbox(&["replay", cut.to_str().unwrap()]);
     refused(&o, "is truncated");
     assert!(String::from_utf8_lossy(&o.stdout).contains("channels:"));
+
+    // Export and the recomputed observables read the same complete chunks, and say so.
+    let every = log::export::Window {
+        from: f64::NEG_INFINITY,
+        to: f64::INFINITY,
+    };
+    let csv = dir.join("cut.csv");
+    let (frames, why) =
+        log::export::export_frames(&cut, every, log::export::Format::Csv, &csv).unwrap();
+    assert_eq!(
+        (frames, why.as_deref()),
+        (found.states, found.truncated.as_deref())
+    );
+    let rows = std::fs::read_to_string(&csv).unwrap().lines().count();
+    assert_eq!(rows, 1 + sc.particles * frames);
+    let (_, bins, why) = log::export::observables(&cut, every).unwrap();
+    assert!(why.is_some() && bins > 0);
+    let o = shearbox(&[
+        "replay",
+        cut.to_str().unwrap(),
+        "--export",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("the log is truncated"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -422,6 +451,38 @@ fn the_cli_exports_frames_and_recomputes_observables_over_a_window() {
     let part: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(part["measured_time"].as_f64().unwrap().round(), 1.0);
     assert_ne!(part["temperature"], outcome.summary["temperature"]);
+
+    // An export that would replace the log, or cannot be written, or fails half-way, leaves
+    // the log as it was and no output behind.
+    let logged = std::fs::read(&path).unwrap();
+    refused(
+        &shearbox(&["replay", p, "--export", p]),
+        "it is the log being read",
+    );
+    assert_eq!(std::fs::read(&path).unwrap(), logged);
+    let nowhere = dir.join("no/such/dir/frames.csv");
+    refused(
+        &shearbox(&["replay", p, "--export", nowhere.to_str().unwrap()]),
+        "choose another --export path",
+    );
+    let broken = dir.join("broken.mcap");
+    let last = times.len() - 1;
+    rewrite(&path, &broken, |topic, k, data| {
+        if topic == "/state" && k == last {
+            data.truncate(100);
+        }
+    });
+    let out = dir.join("half.csv");
+    refused(
+        &shearbox(&[
+            "replay",
+            broken.to_str().unwrap(),
+            "--export",
+            out.to_str().unwrap(),
+        ]),
+        "corrupt log",
+    );
+    assert!(!out.exists() && !writer::partial_name(&out).exists());
 }
 
 #[test]

@@ -6,10 +6,11 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use super::replay::records;
+use mcap::records::Record;
+
 use super::resume::exact_bin;
 use super::writer::partial_name;
-use super::{LogError, encode};
+use super::{LogError, encode, read};
 use crate::run::{self, Measurement, Outcome};
 use crate::scenario::Scenario;
 
@@ -38,108 +39,132 @@ impl Window {
     }
 }
 
-/// The log's messages on `topic` (up to its last complete chunk) and its scenario.
-fn read(path: &Path, topic: &str) -> Result<(Scenario, Vec<Vec<u8>>), LogError> {
+/// Hand the log's messages on `topic` (up to its last complete chunk) to `visit` in order, and
+/// return its scenario and why the reading stopped short, if it did. The file is streamed:
+/// memory does not grow with the log.
+fn each_message(
+    path: &Path,
+    topic: &str,
+    mut visit: impl FnMut(&[u8]) -> Result<(), LogError>,
+) -> Result<(Scenario, Option<String>), LogError> {
     let shown = path.display().to_string();
-    let buf = std::fs::read(path).map_err(|e| LogError::Read {
-        path: shown.clone(),
-        reason: e.to_string(),
-    })?;
     let foreign = |reason: String| LogError::Foreign {
         path: shown.clone(),
         reason,
     };
-    if !buf.starts_with(mcap::MAGIC) {
-        return Err(foreign(
-            "not an MCAP file (no MCAP magic at the start)".into(),
-        ));
-    }
-    let (mut scenario, mut channel, mut found) = (None, None, Vec::new());
-    for record in records(&buf).map_while(Result::ok) {
-        match record {
-            mcap::records::Record::Channel(c) if c.topic == topic => channel = Some(c.id),
-            mcap::records::Record::Metadata(m) if m.name == super::RUN_METADATA => {
-                let text = m.metadata.get("scenario").cloned().unwrap_or_default();
-                let sc = Scenario::from_ron_str(&text, "the log's metadata")
-                    .map_err(|e| foreign(format!("its scenario does not read back: {e}")))?;
-                scenario = Some(sc);
-            }
-            mcap::records::Record::Message { header, data }
-                if Some(header.channel_id) == channel =>
-            {
-                found.push(data.into_owned());
-            }
-            _ => {}
+    let (mut file, _) = read::open(path)?;
+    let (mut scenario, mut channel) = (None, None);
+    let truncated = read::each_record(&mut file, |record| match record {
+        Record::Channel(c) if c.topic == topic => {
+            channel = Some(c.id);
+            Ok(())
         }
-    }
+        Record::Metadata(m) if m.name == super::RUN_METADATA => {
+            let text = m.metadata.get("scenario").cloned().unwrap_or_default();
+            let sc = Scenario::from_ron_str(&text, "the log's metadata")
+                .map_err(|e| foreign(format!("its scenario does not read back: {e}")))?;
+            scenario = Some(sc);
+            Ok(())
+        }
+        Record::Message { header, data } if Some(header.channel_id) == channel => visit(&data),
+        _ => Ok(()),
+    })?;
     let scenario = scenario.ok_or_else(|| foreign("no \"shearbox\" metadata record".into()))?;
     if channel.is_none() {
         return Err(foreign(format!("no {topic} channel")));
     }
-    Ok((scenario, found))
+    Ok((scenario, truncated))
 }
 
 /// Write the states of the log at `path` within `window` to `out` (as `<out>.partial`, renamed
-/// when complete). Returns the number of frames written.
+/// when complete, removed on an error), each as soon as it is read. Returns the number of
+/// frames written, and why the reading stopped before the end of the log, if it did (a file
+/// cut short is exported up to its last complete chunk).
 pub fn export_frames(
     path: &Path,
     window: Window,
     format: Format,
     out: &Path,
-) -> Result<usize, LogError> {
-    let (_, states) = read(path, super::STATE_TOPIC)?;
+) -> Result<(usize, Option<String>), LogError> {
     let partial: PathBuf = partial_name(out);
-    let fail = |e: std::io::Error| LogError::Create {
+    let fail = |e: std::io::Error| LogError::Export {
         path: out.display().to_string(),
         reason: e.to_string(),
     };
+    let same = |p: &Path| std::fs::canonicalize(p).ok();
+    if out.exists() && same(out) == same(path) {
+        return Err(LogError::Export {
+            path: out.display().to_string(),
+            reason: "it is the log being read, which the export would replace".into(),
+        });
+    }
     let mut w = BufWriter::new(File::create(&partial).map_err(fail)?);
-    if format == Format::Csv {
-        writeln!(w, "t,particle,x,y,z,cx,cy,cz").map_err(fail)?;
-    }
     let mut frames = 0;
-    for data in &states {
-        let f = encode::decode_state(data)?;
-        if !window.holds(f.time, f.time) {
-            continue;
+    let written = (|| {
+        if format == Format::Csv {
+            writeln!(w, "t,particle,x,y,z,cx,cy,cz").map_err(fail)?;
         }
-        frames += 1;
-        if format == Format::Xyz {
-            writeln!(w, "{}", f.particles.len()).map_err(fail)?;
-            writeln!(w, "t = {} box_side = {}", f.time, f.box_side).map_err(fail)?;
-        }
-        for (p, (r, c)) in f.particles.iter().enumerate() {
-            match format {
-                Format::Csv => writeln!(
-                    w,
-                    "{},{p},{},{},{},{},{},{}",
-                    f.time, r.x, r.y, r.z, c.x, c.y, c.z
-                ),
-                Format::Xyz => writeln!(w, "P {} {} {}", r.x, r.y, r.z),
+        let (_, truncated) = each_message(path, super::STATE_TOPIC, |data| {
+            let f = encode::decode_state(data)?;
+            if window.holds(f.time, f.time) {
+                frames += 1;
+                write_frame(&mut w, &f, format).map_err(fail)?;
             }
+            Ok(())
+        })?;
+        w.into_inner()
+            .map_err(|e| fail(e.into_error()))?
+            .sync_all()
             .map_err(fail)?;
-        }
+        std::fs::rename(&partial, out).map_err(fail)?;
+        Ok(truncated)
+    })();
+    if written.is_err() {
+        // What was written is not the export asked for; the error says why.
+        let _ = std::fs::remove_file(&partial);
     }
-    w.into_inner()
-        .map_err(|e| fail(e.into_error()))?
-        .sync_all()
-        .map_err(fail)?;
-    std::fs::rename(&partial, out).map_err(fail)?;
-    Ok(frames)
+    written.map(|truncated| (frames, truncated))
+}
+
+/// Write the state `f` as one frame of `format`.
+fn write_frame(w: &mut impl Write, f: &encode::StateFrame, format: Format) -> std::io::Result<()> {
+    if format == Format::Xyz {
+        writeln!(w, "{}", f.particles.len())?;
+        writeln!(w, "t = {} box_side = {}", f.time, f.box_side)?;
+    }
+    for (p, (r, c)) in f.particles.iter().enumerate() {
+        match format {
+            Format::Csv => writeln!(
+                w,
+                "{},{p},{},{},{},{},{},{}",
+                f.time, r.x, r.y, r.z, c.x, c.y, c.z
+            ),
+            Format::Xyz => writeln!(w, "P {} {} {}", r.x, r.y, r.z),
+        }?;
+    }
+    Ok(())
 }
 
 /// The run's summary recomputed from the logged bins that lie within `window` (its averages
-/// cover those outside the warm-up), and the number of bins in the window.
-pub fn observables(path: &Path, window: Window) -> Result<(Outcome, usize), LogError> {
-    let (sc, messages) = read(path, super::OBSERVABLES_TOPIC)?;
+/// cover those outside the warm-up), the number of bins in the window, and why the reading
+/// stopped before the end of the log, if it did.
+pub fn observables(
+    path: &Path,
+    window: Window,
+) -> Result<(Outcome, usize, Option<String>), LogError> {
     let mut bins = Vec::new();
-    for data in &messages {
+    let (sc, truncated) = each_message(path, super::OBSERVABLES_TOPIC, |data| {
         let b = exact_bin(data)?;
         if window.holds(b.bin.t0, b.bin.t1) {
             bins.push(b);
         }
-    }
+        Ok(())
+    })?;
     let count = bins.len();
     let m = Measurement::of_bins(sc.seed, bins, window.from);
-    Ok((run::summarize(&sc, &run::setup(&sc), &[m]), count))
+    Ok((
+        run::summarize(&sc, &run::setup(&sc), &[m]),
+        count,
+        truncated,
+    ))
 }

@@ -61,6 +61,14 @@ pub enum LogError {
         /// Why.
         reason: String,
     },
+    /// Exported frames cannot be written.
+    #[error("cannot write the export {path}: {reason}; choose another --export path")]
+    Export {
+        /// Path.
+        path: String,
+        /// Why.
+        reason: String,
+    },
     /// The MCAP writer failed.
     #[error("writing MCAP log {path} failed: {reason}")]
     Write {

@@ -1,5 +1,5 @@
 //! Reading every record of a log once, without copies: the pass over the whole file that
-//! replay's checks make.
+//! replay's checks, export and resume make.
 //!
 //! `mcap`'s readers copy the file into their own buffer, zero and stream-decompress each
 //! chunk, and hand out owned records, so each byte of a log was moved four times before it was
@@ -9,9 +9,13 @@
 //! buffer, its CRC checked, and each record is parsed by `mcap::parse_record` borrowed from
 //! those buffers.
 
-use std::io::Read;
+use std::fs::File;
+use std::io::{BufReader, Read};
+use std::path::Path;
 
 use mcap::records::Record;
+
+use super::LogError;
 
 /// Bytes of a record's opcode and length.
 const RECORD_HEADER: usize = 9;
@@ -20,7 +24,32 @@ const RECORD_HEADER: usize = 9;
 /// writer makes chunks of about 1 MiB.
 const CHUNK_LIMIT: u64 = 1 << 32;
 
-/// Hand every record of the MCAP file `file` (read past its magic by the caller) to `visit` in
+/// Open the log at `path` for [`each_record`], past its magic; also returns its size in bytes.
+/// A file that cannot be opened, or does not start with the MCAP magic, is a
+/// [`LogError::Read`].
+pub(super) fn open(path: &Path) -> Result<(BufReader<File>, u64), LogError> {
+    let unreadable = |reason: String| LogError::Read {
+        path: path.display().to_string(),
+        reason,
+    };
+    let io = |e: std::io::Error| unreadable(e.to_string());
+    let file = File::open(path).map_err(io)?;
+    let bytes = file.metadata().map_err(io)?.len();
+    let mut file = BufReader::with_capacity(1 << 16, file);
+    let mut magic = Vec::with_capacity(mcap::MAGIC.len());
+    (&mut file)
+        .take(mcap::MAGIC.len() as u64)
+        .read_to_end(&mut magic)
+        .map_err(io)?;
+    if magic != mcap::MAGIC {
+        return Err(unreadable(
+            "not an MCAP file (no MCAP magic at the start)".into(),
+        ));
+    }
+    Ok((file, bytes))
+}
+
+/// Hand every record of the MCAP file `file` (read past its magic, as [`open`] leaves it) to `visit` in
 /// file order, chunks unpacked, up to and including the data-end record. Returns why reading
 /// stopped early (a record cut short or damaged, a chunk that does not decompress or fails its
 /// CRC, a read that fails), or `None` if it reached the data-end record; `visit`'s first error

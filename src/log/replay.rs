@@ -17,11 +17,9 @@
 //! A file cut short (a killed writer) is read up to its last complete chunk; the replay says so.
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::{BufReader, Read};
+use std::io::Read;
 use std::path::Path;
 
-use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
 
 use super::checks::{
@@ -98,42 +96,10 @@ pub struct Replay {
 /// Read and verify the log at `path`.
 pub fn replay(path: &Path, options: ReplayOptions) -> Result<Replay, LogError> {
     let shown = path.display().to_string();
-    let unreadable = |e: std::io::Error| LogError::Read {
-        path: shown.clone(),
-        reason: e.to_string(),
-    };
-    let file = File::open(path).map_err(unreadable)?;
-    let file_bytes = file.metadata().map_err(unreadable)?.len();
-    let mut file = BufReader::with_capacity(1 << 16, file);
-    let mut magic = Vec::with_capacity(mcap::MAGIC.len());
-    (&mut file)
-        .take(mcap::MAGIC.len() as u64)
-        .read_to_end(&mut magic)
-        .map_err(unreadable)?;
-    if magic != mcap::MAGIC {
-        return Err(LogError::Read {
-            path: shown,
-            reason: "not an MCAP file (no MCAP magic at the start)".into(),
-        });
-    }
+    let (mut file, file_bytes) = read::open(path)?;
     let mut found = pipeline::read_and_resimulate(options, |feed| scan(&mut file, &shown, feed))?;
     found.file_bytes = file_bytes;
     Ok(found)
-}
-
-/// Records of the file in order, chunks unpacked, stopping at the first unreadable record.
-pub(super) fn records(buf: &[u8]) -> impl Iterator<Item = Result<Record<'_>, String>> {
-    let options = Options::IgnoreEndMagic | Options::ValidateChunkCrcs;
-    let reader =
-        ChunkFlattener::new_with_options(buf, options).expect("the reader takes any buffer");
-    let mut failed = false;
-    reader.map_while(move |r| {
-        if failed {
-            return None;
-        }
-        failed = r.is_err();
-        Some(r.map_err(|e| e.to_string()))
-    })
 }
 
 /// The reading and the checks of the log against itself, handing its states and collisions on

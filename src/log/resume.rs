@@ -7,10 +7,12 @@
 //! (its wall-clock figures only the continuation). A log cut short by a killed writer is read
 //! up to its last complete chunk.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use super::replay::records;
-use super::{LogError, LogSpec, encode};
+use mcap::records::Record;
+
+use super::{LogError, LogSpec, encode, read};
 use crate::md::{Simulation, Snapshot};
 use crate::run::{self, Control, Outcome, Phased, Resumed, RunError};
 use crate::scenario::Scenario;
@@ -36,26 +38,19 @@ impl Checkpoint {
     /// Read the last state of the log at `path`, and the bins before it.
     pub fn read(path: &Path) -> Result<Self, LogError> {
         let shown = path.display().to_string();
-        let buf = std::fs::read(path).map_err(|e| LogError::Read {
-            path: shown.clone(),
-            reason: e.to_string(),
-        })?;
         let foreign = |reason: &str| LogError::Foreign {
             path: shown.clone(),
             reason: reason.into(),
         };
-        if !buf.starts_with(mcap::MAGIC) {
-            return Err(foreign("not an MCAP file (no MCAP magic at the start)"));
-        }
-        let (mut scenario, mut topics) = (None, std::collections::BTreeMap::new());
-        let (mut last, mut bins, mut truncated) = (None, Vec::new(), None);
-        for record in records(&buf) {
+        let (mut file, _) = read::open(path)?;
+        let (mut scenario, mut topics) = (None, BTreeMap::new());
+        let (mut last, mut bins) = (None::<Vec<u8>>, Vec::new());
+        let truncated = read::each_record(&mut file, |record| {
             match record {
-                Err(e) => truncated = Some(e),
-                Ok(mcap::records::Record::Channel(c)) => {
+                Record::Channel(c) => {
                     topics.insert(c.id, c.topic);
                 }
-                Ok(mcap::records::Record::Metadata(m)) if m.name == super::RUN_METADATA => {
+                Record::Metadata(m) if m.name == super::RUN_METADATA => {
                     let text = m.metadata.get("scenario").cloned().unwrap_or_default();
                     let sc = Scenario::from_ron_str(&text, "the log's metadata")
                         .and_then(|s| s.validate().map(|()| s))
@@ -65,16 +60,22 @@ impl Checkpoint {
                         })?;
                     scenario = Some(sc);
                 }
-                Ok(mcap::records::Record::Message { header, data }) => {
+                Record::Message { header, data } => {
                     match topics.get(&header.channel_id).map(String::as_str) {
-                        Some(super::STATE_TOPIC) => last = Some(data.into_owned()),
+                        // Only the last state is kept, in one buffer.
+                        Some(super::STATE_TOPIC) => {
+                            let kept = last.get_or_insert_with(Vec::new);
+                            kept.clear();
+                            kept.extend_from_slice(&data);
+                        }
                         Some(super::OBSERVABLES_TOPIC) => bins.push(exact_bin(&data)?),
                         _ => {}
                     }
                 }
-                Ok(_) => {}
+                _ => {}
             }
-        }
+            Ok::<_, LogError>(())
+        })?;
         let scenario = scenario.ok_or_else(|| foreign("no \"shearbox\" metadata record"))?;
         let last = last.ok_or_else(|| foreign("no complete /state message to resume from"))?;
         let (origin, snapshot) = encode::decode_snapshot(&last)?;
