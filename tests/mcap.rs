@@ -5,13 +5,12 @@
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::sync::Arc;
-use std::sync::atomic::Ordering;
 
 use shearbox::log::{self, FileSink, LogError, LogSpec, Schedule, Tap, writer};
 use shearbox::run::{self, Control};
 
 mod common;
-use common::logs::{SHEARED, messages, quick, refused, rewrite, spec, verify};
+use common::logs::{SHEARED, messages, quick, refused, rewrite, spec, stopped_log, verify};
 use common::{scenario, scratch_dir, shearbox, stderr};
 
 #[test]
@@ -155,15 +154,8 @@ fn a_log_claiming_another_scenario_fails_after_the_first_collision() {
 
 #[test]
 fn a_stopped_run_still_finishes_its_log() {
-    let dir = scratch_dir("mcap", "stopped");
-    // Bins long enough for the run to poll its stop flag (every 4096 events) inside one.
-    let mut sc = scenario(SHEARED);
-    sc.measure = 8.0;
-    sc.sample_interval = Some(8.0);
-    let path = dir.join("stopped.mcap");
-    let control = Control::default();
-    control.stop.store(true, Ordering::Relaxed);
-    let (outcome, _) = log::run_logged(&sc, &control, &spec(&path)).unwrap();
+    let path = scratch_dir("mcap", "stopped").join("stopped.mcap");
+    let outcome = stopped_log(&path, 100);
     assert_eq!(outcome.summary["partial"], true);
     let found = verify(&path).unwrap();
     let end = found.end.expect("an end record");

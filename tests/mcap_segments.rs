@@ -6,13 +6,12 @@
 //! stopping point re-simulated.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::Ordering;
 
 use shearbox::log::{self, LogError, LogSpec, Replay, ReplayOptions, Resimulate, segments};
 use shearbox::run::Control;
 
 mod common;
-use common::logs::{SHEARED, messages, rewrite};
+use common::logs::{SHEARED, messages, rewrite, stopped_log};
 use common::{scenario, scratch_dir, shearbox, stderr};
 
 /// A log of the sheared system with every collision and a state every 20 (about 30 states).
@@ -191,20 +190,8 @@ fn an_error_of_the_reading_comes_before_any_segment_whatever_the_threads() {
 
 #[test]
 fn a_stopped_run_re_simulates_its_segments_but_the_stopping_point() {
-    let dir = scratch_dir("segments", "stopped");
-    // Bins long enough for the run to poll its stop flag (every 4096 events) inside one.
-    let mut sc = scenario(SHEARED);
-    sc.measure = 8.0;
-    sc.sample_interval = Some(8.0);
-    let path = dir.join("stopped.mcap");
-    let control = Control::default();
-    control.stop.store(true, Ordering::Relaxed);
-    let spec = LogSpec {
-        state_every: 20,
-        collisions: true,
-        ..LogSpec::new(&path)
-    };
-    log::run_logged(&sc, &control, &spec).unwrap();
+    let path = scratch_dir("segments", "stopped").join("stopped.mcap");
+    stopped_log(&path, 20);
     for (resimulate, threads) in [(Resimulate::Sample, 1), (Resimulate::All, 2)] {
         let found = replay(&path, resimulate, Some(threads)).unwrap();
         assert_eq!(found.end.as_ref().unwrap()["partial"], "true");

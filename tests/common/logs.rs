@@ -6,9 +6,12 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Output;
 
-use shearbox::log::{self, LogError, LogSpec, ReplayOptions, Resimulate};
+use std::sync::atomic::Ordering;
 
-use super::stderr;
+use shearbox::log::{self, LogError, LogSpec, ReplayOptions, Resimulate};
+use shearbox::run::{Control, Outcome};
+
+use super::{scenario, stderr};
 
 /// A small sheared system under drag, 2.5 time units long.
 pub const SHEARED: &str = "(method: MD, particles: 200, volume_fraction: 0.05, shear_rate: 1.0,
@@ -21,6 +24,22 @@ pub fn spec(path: &Path) -> LogSpec {
         collisions: true,
         ..LogSpec::new(path)
     }
+}
+
+/// Log, at `path`, a run of [`SHEARED`] stopped at its first poll of the stop flag (every 4096
+/// events), inside its first bin, made long enough for that; a state every `state_every`
+/// collisions, and every collision.
+pub fn stopped_log(path: &Path, state_every: u64) -> Outcome {
+    let mut sc = scenario(SHEARED);
+    sc.measure = 8.0;
+    sc.sample_interval = Some(8.0);
+    let control = Control::default();
+    control.stop.store(true, Ordering::Relaxed);
+    let spec = LogSpec {
+        state_every,
+        ..spec(path)
+    };
+    log::run_logged(&sc, &control, &spec).unwrap().0
 }
 
 /// Replay with the re-simulation.
