@@ -1,30 +1,39 @@
 //! Hot paths of an MCAP log at N = 10^4 in the ignited state (St = 10, phi = 0.01): what the
 //! run's thread does per logged state and frame, what the writer thread does with them, and
-//! what replay and resume do per state read back.
+//! what replay and resume do per state read back; and `replay` of a whole log.
 //!
 //! Throughputs are particles per second for the run's copies, a frame's painting and the
-//! physical part of a state, and bytes of `/state` message per second for the whole snapshot's
-//! encoding and decoding; the bytes per particle of a `/state` message and of a
-//! `/scene` frame are printed.
+//! physical part of a state, bytes of `/state` message per second for the whole snapshot's
+//! encoding and decoding, and bytes of file per second for `replay`; the bytes per particle
+//! of a `/state` message and of a `/scene` frame are printed.
 
 use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use shearbox::log::encode;
 use shearbox::log::scene::Painter;
+use shearbox::log::{self, LogSpec, ReplayOptions, Resimulate, encode};
 use shearbox::md::Snapshot;
-use shearbox::run;
+use shearbox::run::{self, Control};
 use shearbox::scenario::Scenario;
 
-fn logging(c: &mut Criterion) {
+/// N = 10^4 at St = 10, phi = 0.01, started at the ignited temperature, `measure` long.
+fn ignited(measure: f64) -> Scenario {
     let sc = Scenario::from_ron_str(
-        "(method: MD, particles: 10000, volume_fraction: 0.01, shear_rate: 1.0,
-          drag_time: Some(10.0), initial_temperature: 2860.0, seed: 1, warmup: 0.0, measure: 1.0)",
+        &format!(
+            "(method: MD, particles: 10000, volume_fraction: 0.01, shear_rate: 1.0,
+              drag_time: Some(10.0), initial_temperature: 2860.0, seed: 1, warmup: 0.0,
+              measure: {measure:?})"
+        ),
         "bench",
     )
     .expect("valid bench scenario");
     sc.validate().expect("valid bench scenario");
+    sc
+}
+
+fn logging(c: &mut Criterion) {
+    let sc = ignited(1.0);
     let n = sc.particles;
     let mut sim = run::build(&sc).expect("bench system builds");
     // Melt the initial placement, so that cells and plans are those of a running system.
@@ -71,5 +80,41 @@ fn logging(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, logging);
+/// `replay` of the log of 0.5 time units of the same system, with a state every 1000
+/// collisions and 10 frames per time unit as in the issue's speed target: the reading, checks
+/// and audit alone (`--quick`), and with the default sample of segments re-simulated.
+fn replaying(c: &mut Criterion) {
+    let dir = std::env::temp_dir().join(format!("shearbox-bench-replay-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temporary folder");
+    let path = dir.join("bench.mcap");
+    let spec = LogSpec {
+        state_every: 1000,
+        scene_fps: 10.0,
+        ..LogSpec::new(&path)
+    };
+    log::run_logged(&ignited(0.5), &Control::default(), &spec).expect("bench run logs");
+    let bytes = std::fs::metadata(&path).expect("the log").len();
+    eprintln!("replayed log: {:.1} MB", bytes as f64 / 1e6);
+    let mut group = c.benchmark_group("replay");
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(8));
+    group.throughput(Throughput::Bytes(bytes));
+    for (name, resimulate) in [
+        ("quick N=1e4", Resimulate::None),
+        ("default N=1e4", Resimulate::Sample),
+    ] {
+        let options = ReplayOptions {
+            resimulate,
+            threads: None,
+        };
+        group.bench_function(name, |b| {
+            b.iter(|| log::replay(black_box(&path), options).expect("the log verifies"))
+        });
+    }
+    group.finish();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+criterion_group!(benches, logging, replaying);
 criterion_main!(benches);
