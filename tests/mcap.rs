@@ -451,7 +451,19 @@ fn the_cli_exports_frames_and_recomputes_observables_over_a_window() {
         &shearbox(&["replay", p, "--export", p]),
         "it is the log being read",
     );
+    let killed = writer::partial_name(&dir.join("again.mcap"));
+    std::fs::copy(&path, &killed).unwrap();
+    refused(
+        &shearbox(&[
+            "replay",
+            killed.to_str().unwrap(),
+            "--export",
+            dir.join("again.mcap").to_str().unwrap(),
+        ]),
+        "it is the log being read",
+    );
     assert_eq!(std::fs::read(&path).unwrap(), logged);
+    assert_eq!(std::fs::read(&killed).unwrap(), logged);
     let nowhere = dir.join("no/such/dir/frames.csv");
     refused(
         &shearbox(&["replay", p, "--export", nowhere.to_str().unwrap()]),

@@ -91,8 +91,12 @@ pub fn export_frames(
         path: out.display().to_string(),
         reason: e.to_string(),
     };
-    let same = |p: &Path| std::fs::canonicalize(p).ok();
-    if out.exists() && same(out) == same(path) {
+    // The export is written as `<out>.partial`, which may be the log too (a killed writer's).
+    let log = std::fs::canonicalize(path).ok();
+    if [out, &partial]
+        .iter()
+        .any(|p| p.exists() && std::fs::canonicalize(p).ok() == log)
+    {
         return Err(LogError::Export {
             path: out.display().to_string(),
             reason: "it is the log being read, which the export would replace".into(),
