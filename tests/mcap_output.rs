@@ -89,8 +89,20 @@ fn the_scenario_output_section_logs_the_run_and_flags_override_it() {
             "--resume",
             path.to_str().unwrap(),
         ]),
-        "is the log being continued",
+        "the log being continued",
     );
+    // So would resuming a killed writer's `X.partial` into `X`, which is written as `X.partial`.
+    let killed = log::writer::partial_name(&path);
+    std::fs::rename(&path, &killed).unwrap();
+    let logged = std::fs::read(&killed).unwrap();
+    let k = killed.to_str().unwrap();
+    let p = path.to_str().unwrap();
+    refused(
+        &shearbox(&["run", f, "--out", o, "--quiet", "--resume", k, "--mcap", p]),
+        "the log being continued",
+    );
+    assert_eq!(std::fs::read(&killed).unwrap(), logged);
+    std::fs::rename(&killed, &path).unwrap();
     // With `output: None` from the command line there is no log, and a log flag alone is refused.
     let bare = dir.join("bare");
     let none = shearbox(&[

@@ -115,12 +115,20 @@ pub fn resume_run(
     spec: Option<&LogSpec>,
 ) -> Result<(Outcome, Option<PathBuf>, Checkpoint), RunError> {
     if let Some(spec) = spec {
-        let same = |path: &Path| std::fs::canonicalize(path).ok();
-        if spec.path.exists() && same(&spec.path) == same(from) {
+        // The new log is written as `<path>.partial`, which may be the log too (a killed
+        // writer's).
+        let log = std::fs::canonicalize(from).ok();
+        let partial = super::writer::partial_name(&spec.path);
+        if [&spec.path, &partial]
+            .iter()
+            .any(|p| p.exists() && std::fs::canonicalize(p).ok() == log)
+        {
             return Err(LogError::Resume {
                 reason: format!(
-                    "the new log {} is the log being continued, which it would overwrite; give --mcap NEW.mcap (or another output.mcap)",
-                    spec.path.display()
+                    "the new log {} (written as {} until finished) would overwrite {}, the log being continued; give --mcap NEW.mcap (or another output.mcap)",
+                    spec.path.display(),
+                    partial.display(),
+                    from.display()
                 ),
             }
             .into());
