@@ -49,11 +49,11 @@ pub(super) fn open(path: &Path) -> Result<(BufReader<File>, u64), LogError> {
     Ok((file, bytes))
 }
 
-/// Hand every record of the MCAP file `file` (read past its magic, as [`open`] leaves it) to `visit` in
-/// file order, chunks unpacked, up to and including the data-end record. Returns why reading
-/// stopped early (a record cut short or damaged, a chunk that does not decompress or fails its
-/// CRC, a read that fails), or `None` if it reached the data-end record; `visit`'s first error
-/// ends the reading.
+/// Hand every record of the MCAP file `file` (read past its magic, as [`open`] leaves it) to
+/// `visit` in file order, chunks unpacked, up to and including the data-end record. Returns
+/// why reading stopped early (a record cut short or damaged, a chunk that does not decompress
+/// or fails its CRC, a read that fails), or `None` if it reached the data-end record;
+/// `visit`'s first error ends the reading.
 pub(super) fn each_record<E>(
     file: &mut impl Read,
     mut visit: impl FnMut(Record<'_>) -> Result<(), E>,

@@ -106,8 +106,9 @@ pub(super) fn exact_bin(data: &[u8]) -> Result<Phased, LogError> {
 }
 
 /// Continue the run logged in `from` (scenario `sc`, which must be the logged one up to its
-/// `max_events` and `output`) to the end of the scenario, logging the continuation as `spec` asks if given.
-/// Returns the whole run's outcome, the new log's path, and the checkpoint it resumed from.
+/// `max_events` and `output`) to the end of the scenario, logging the continuation as `spec`
+/// asks if given. Returns the whole run's outcome, the new log's path, and the checkpoint it
+/// resumed from.
 pub fn resume_run(
     sc: &Scenario,
     control: &Control,
