@@ -102,9 +102,8 @@ enum Command {
     },
     /// Print the paper's moment theory (Tsao & Koch 1995, sections 3-6) as a table.
     Theory {
-        /// Which table: ignited (St, Theta, T, N1, N2, stresses), quenched (stresses, tau_c), roots
-        /// (the quartic's positive roots), critical (St_c1, St_c2 over phi), nonlinear (drag (6.2)).
-        kind: Kind,
+        /// Which table.
+        kind: TableKind,
         /// Stokes numbers: VALUE, START:STOP:COUNT or START:STOP:logCOUNT.
         #[arg(long, value_name = "RANGE")]
         st: Option<String>,
@@ -194,28 +193,6 @@ enum Command {
 #[derive(Clone, Copy, ValueEnum)]
 enum Validation {
     Dsmc,
-}
-
-/// The tables of `shearbox theory`.
-#[derive(Clone, Copy, ValueEnum)]
-enum Kind {
-    Ignited,
-    Quenched,
-    Roots,
-    Critical,
-    Nonlinear,
-}
-
-impl From<Kind> for TableKind {
-    fn from(k: Kind) -> Self {
-        match k {
-            Kind::Ignited => TableKind::Ignited,
-            Kind::Quenched => TableKind::Quenched,
-            Kind::Roots => TableKind::Roots,
-            Kind::Critical => TableKind::Critical,
-            Kind::Nonlinear => TableKind::Nonlinear,
-        }
-    }
 }
 
 /// A failure and its exit code: 2 for the user's mistakes, 1 for the program's, 130 when
@@ -408,7 +385,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             } else {
                 Coefficients::Rederived
             };
-            let t = table::table(kind.into(), &axes, coeffs)?;
+            let t = table::table(kind, &axes, coeffs)?;
             print!("{}", if csv { t.to_csv() } else { t.to_text() });
             Ok(())
         }

@@ -9,18 +9,18 @@ use super::{
     Coefficients, TheoryError, check_phi, check_st, composite, ignited, nonlinear, quenched,
 };
 
-/// Which table.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which table (`shearbox theory KIND`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum TableKind {
-    /// Ignited state, linear drag (section 3).
+    /// Ignited state, linear drag (section 3): St, Theta, T, N1, N2, the stresses.
     Ignited,
-    /// Quenched state (section 4).
+    /// Quenched state (section 4): the stresses and tau_c.
     Quenched,
     /// Positive roots of the quartic (5.5).
     Roots,
-    /// Critical points of the quartic over `phi` (5.13).
+    /// Critical points of the quartic over `phi` (5.13): St_c1 and St_c2.
     Critical,
-    /// Ignited state with nonlinear drag (section 6).
+    /// Ignited state with nonlinear drag (6.2), section 6.
     Nonlinear,
 }
 
@@ -356,4 +356,19 @@ fn row(
             r
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::ValueEnum;
+
+    use super::TableKind;
+
+    #[test]
+    fn a_kind_is_named_in_errors_as_on_the_command_line() {
+        for kind in TableKind::value_variants() {
+            let value = kind.to_possible_value().expect("every kind is a value");
+            assert_eq!(value.get_name(), kind.name());
+        }
+    }
 }
