@@ -4,15 +4,16 @@
 //! Owns the reduction of observation bins to the numbers a user reads: stresses per unit mass
 //! density (paper units when `shear_rate = 1`), temperature, compressibility factor, collision
 //! rate, `mu_p / mu_p*`, normal stress differences, the energy balance and the residual of the
-//! exact energy identity. Standard errors are by the jackknife over contiguous blocks of bins
-//! (linear quantities reduce to plain block averaging; ratios such as `N1` get the right
-//! first-order error). Files are written to a temporary name and renamed, so a result file is
+//! exact energy identity. Standard errors come from the time series of each observable's
+//! jackknife pseudo-values, analysed for their autocorrelation by [`stats`], so ratios such as
+//! `N1` get the right first-order error and correlated bins do not shrink it. Files are written to a temporary name and renamed, so a result file is
 //! either complete or absent.
 
 use std::io::Write;
 use std::path::Path;
 
 use crate::observe::{Bin, Sym, XX, XY, XZ, YY, YZ, ZZ};
+use crate::stats;
 use crate::trajectory::Flow;
 
 /// Observables of an aggregate of bins.
@@ -31,26 +32,11 @@ pub struct Moments {
 impl Moments {
     /// Reduce bins of a system of `n` particles.
     pub fn of(bins: &[&Bin], n: usize, flow: &Flow) -> Self {
-        let mut kinetic = [0.0; 6];
-        let mut collisional = [0.0; 6];
-        let (mut time, mut collisions, mut loss, mut work) = (0.0, 0u64, 0.0, 0.0);
+        let mut sums = Sums::default();
         for b in bins {
-            for a in 0..6 {
-                kinetic[a] += b.kinetic[a];
-                collisional[a] += b.collisional[a];
-            }
-            time += b.duration();
-            collisions += b.collisions;
-            loss += b.dissipation(flow) + b.inelastic_loss;
-            work += b.shear_work(flow);
+            sums.add(&Sums::of(b, flow), 1.0);
         }
-        let norm = 1.0 / (n as f64 * time);
-        Moments {
-            kinetic: kinetic.map(|v| v * norm),
-            collisional: collisional.map(|v| v * norm),
-            collision_rate: 2.0 * collisions as f64 * norm,
-            energy_balance: if work != 0.0 { loss / work } else { f64::NAN },
-        }
+        sums.moments(n)
     }
 
     /// Total stress.
@@ -67,6 +53,57 @@ impl Moments {
     pub fn pressure(&self) -> f64 {
         let p = self.total();
         (p[XX] + p[YY] + p[ZZ]) / 3.0
+    }
+}
+
+/// The additive content of bins, from which every observable is a smooth function: what the
+/// error analysis removes one bin at a time.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Sums {
+    kinetic: Sym,
+    collisional: Sym,
+    time: f64,
+    collisions: f64,
+    loss: f64,
+    work: f64,
+}
+
+impl Sums {
+    fn of(b: &Bin, flow: &Flow) -> Self {
+        Sums {
+            kinetic: b.kinetic,
+            collisional: b.collisional,
+            time: b.duration(),
+            collisions: b.collisions as f64,
+            loss: b.dissipation(flow) + b.inelastic_loss,
+            work: b.shear_work(flow),
+        }
+    }
+
+    /// `self += sign * other`.
+    fn add(&mut self, other: &Sums, sign: f64) {
+        for a in 0..6 {
+            self.kinetic[a] += sign * other.kinetic[a];
+            self.collisional[a] += sign * other.collisional[a];
+        }
+        self.time += sign * other.time;
+        self.collisions += sign * other.collisions;
+        self.loss += sign * other.loss;
+        self.work += sign * other.work;
+    }
+
+    fn moments(&self, n: usize) -> Moments {
+        let norm = 1.0 / (n as f64 * self.time);
+        Moments {
+            kinetic: self.kinetic.map(|v| v * norm),
+            collisional: self.collisional.map(|v| v * norm),
+            collision_rate: 2.0 * self.collisions * norm,
+            energy_balance: if self.work != 0.0 {
+                self.loss / self.work
+            } else {
+                f64::NAN
+            },
+        }
     }
 }
 
@@ -103,13 +140,15 @@ fn scalars(m: &Moments, phi: f64, shear: f64) -> [f64; 8] {
     ]
 }
 
-/// Mean and jackknife standard error.
+/// A reduced observable: its value over all bins and the error analysis of its mean.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Value {
     /// Estimate over all bins.
     pub mean: f64,
-    /// Jackknife standard error over blocks.
+    /// Standard error of `mean`, accounting for the correlation of successive bins.
     pub stderr: f64,
+    /// The correlation analysis behind `stderr`, in bins.
+    pub analysis: stats::Estimate,
 }
 
 /// Reduced observables with errors.
@@ -119,61 +158,82 @@ pub struct Estimates {
     pub all: Moments,
     /// Scalars by name (see `SCALARS`).
     pub scalars: Vec<(&'static str, Value)>,
-    /// Standard errors of the total stress components.
-    pub stress_stderr: Sym,
-    /// Standard errors of the kinetic stress components.
-    pub kinetic_stderr: Sym,
-    /// Blocks used.
-    pub blocks: usize,
+    /// The total stress components.
+    pub stress: [Value; 6],
+    /// The kinetic stress components.
+    pub kinetic: [Value; 6],
+    /// Mean duration of a bin, converting the analyses' bins to time.
+    pub bin_duration: f64,
 }
 
-/// Scalars, total and kinetic stress of one jackknife replica (all blocks but one).
-type Replica = ([f64; 8], Sym, Sym);
+/// Every observable with an error: the scalars, then the total and the kinetic stress.
+const OUTPUTS: usize = SCALARS.len() + 12;
 
-/// Reduce measurement bins to estimates with jackknife errors over `blocks` contiguous blocks.
-pub fn estimate(bins: &[Bin], n: usize, flow: &Flow, phi: f64, blocks: usize) -> Estimates {
-    let refs: Vec<&Bin> = bins.iter().collect();
-    let all = Moments::of(&refs, n, flow);
-    let full = scalars(&all, phi, flow.shear);
-    let b = blocks.min(bins.len()).max(1);
-    let mut reps: Vec<Replica> = Vec::with_capacity(b);
-    if b >= 2 {
-        for g in 0..b {
-            let (lo, hi) = (g * bins.len() / b, (g + 1) * bins.len() / b);
-            let rest: Vec<&Bin> = bins[..lo].iter().chain(&bins[hi..]).collect();
-            let m = Moments::of(&rest, n, flow);
-            reps.push((scalars(&m, phi, flow.shear), m.total(), m.kinetic));
-        }
-    }
-    let jack = |f: &dyn Fn(&Replica) -> f64| -> f64 {
-        if reps.len() < 2 {
-            return f64::NAN;
-        }
-        let k = reps.len() as f64;
-        let mean = reps.iter().map(f).sum::<f64>() / k;
-        ((k - 1.0) / k * reps.iter().map(|r| (f(r) - mean).powi(2)).sum::<f64>()).sqrt()
-    };
-    let scalars = SCALARS
+fn outputs(sums: &Sums, n: usize, phi: f64, shear: f64) -> [f64; OUTPUTS] {
+    let m = sums.moments(n);
+    let (scalars, total) = (scalars(&m, phi, shear), m.total());
+    std::array::from_fn(|i| match i {
+        i if i < SCALARS.len() => scalars[i],
+        i if i < SCALARS.len() + 6 => total[i - SCALARS.len()],
+        i => m.kinetic[i - SCALARS.len() - 6],
+    })
+}
+
+/// Reduce the measurement bins of independent runs (`replicas`, each in time order) of one
+/// scenario to estimates with correlation-aware errors (docs/physics.md, "Error bars").
+///
+/// Every observable `f` is a smooth function of the bins' sums `S`. Removing bin `t` gives the
+/// jackknife pseudo-value `p_t = N f(S) - (N - 1) f(S - s_t)` (N bins in all), a series whose
+/// fluctuations are those of `N grad f . s_t`, the bin's first-order contribution to the error
+/// of `f` (ratios such as `N1` included). Independent bins would make the naive error of the
+/// pseudo-values' mean the jackknife error; here the pseudo-values of each replica form a time
+/// series whose error comes from [`stats::autocorrelated`], with the replicas independent.
+/// The quoted value is `f(S)` itself.
+pub fn estimate(replicas: &[&[Bin]], n: usize, flow: &Flow, phi: f64) -> Estimates {
+    let sums: Vec<Vec<Sums>> = replicas
         .iter()
-        .enumerate()
-        .map(|(i, name)| {
-            (
-                *name,
-                Value {
-                    mean: full[i],
-                    stderr: jack(&|r| r.0[i]),
-                },
-            )
+        .map(|bins| bins.iter().map(|b| Sums::of(b, flow)).collect())
+        .collect();
+    let mut total = Sums::default();
+    for s in sums.iter().flatten() {
+        total.add(s, 1.0);
+    }
+    let full = outputs(&total, n, phi, flow.shear);
+    let count: usize = sums.iter().map(Vec::len).sum();
+    let nf = count as f64;
+    let pseudo: Vec<Vec<[f64; OUTPUTS]>> = sums
+        .iter()
+        .map(|run| {
+            run.iter()
+                .map(|s| {
+                    let mut rest = total;
+                    rest.add(s, -1.0);
+                    let f = outputs(&rest, n, phi, flow.shear);
+                    std::array::from_fn(|i| nf * full[i] - (nf - 1.0) * f[i])
+                })
+                .collect()
         })
         .collect();
-    let stress_stderr = std::array::from_fn(|a| jack(&|r| r.1[a]));
-    let kinetic_stderr = std::array::from_fn(|a| jack(&|r| r.2[a]));
+    let value = |i: usize| {
+        let series: Vec<Vec<f64>> = pseudo
+            .iter()
+            .map(|run| run.iter().map(|p| p[i]).collect())
+            .collect();
+        let refs: Vec<&[f64]> = series.iter().map(Vec::as_slice).collect();
+        let analysis = stats::autocorrelated(&refs);
+        Value {
+            mean: full[i],
+            stderr: analysis.stderr,
+            analysis,
+        }
+    };
+    let values: Vec<Value> = (0..OUTPUTS).map(value).collect();
     Estimates {
-        all,
-        scalars,
-        stress_stderr,
-        kinetic_stderr,
-        blocks: reps.len(),
+        all: total.moments(n),
+        scalars: SCALARS.iter().copied().zip(values.iter().copied()).collect(),
+        stress: std::array::from_fn(|a| values[SCALARS.len() + a]),
+        kinetic: std::array::from_fn(|a| values[SCALARS.len() + 6 + a]),
+        bin_duration: total.time / nf,
     }
 }
 

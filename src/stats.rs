@@ -1,148 +1,307 @@
-//! Error analysis of time series of simulation observables.
+//! Error analysis of time series of simulation observables (docs/physics.md, "Error bars").
 //!
-//! This module owns the step from a recorded series to a quoted number: a mean with a
-//! standard error that accounts for time correlation, a steady-state test, and ratios of
-//! observables. The engine records each observable as bin means over equal, consecutive
-//! time bins. Nothing makes the bins longer than the correlation time, so neighbouring bins
-//! are correlated and the naive standard error is too small; every error here therefore
-//! comes from Flyvbjerg–Petersen blocking (H. Flyvbjerg and H. G. Petersen, J. Chem. Phys.
-//! 91, 461 (1989)).
+//! This module owns the step from recorded series to a quoted number: a mean with a standard
+//! error that accounts for time correlation, the correlation time behind it, a steady-state
+//! test, and the calibration statistics that check quoted errors against the scatter of
+//! independent runs.
+//!
+//! The engine records each observable as bin means over equal, consecutive time bins. Nothing
+//! makes a bin longer than the correlation time (the temperature of a sheared suspension
+//! relaxes over several drag times), so neighbouring bins are correlated and any error that
+//! treats a fixed number of blocks as independent is too small by a factor that grows with the
+//! correlation time. Every error here is instead the variance of the mean from the summed
+//! autocorrelation function, with the summation window chosen from the data by U. Wolff's
+//! rule ("Monte Carlo errors with less errors", Comput. Phys. Commun. 156, 143 (2004)).
 //!
 //! # Contract
 //!
-//! * Input series are equally weighted and in time order (blocking averages neighbours).
+//! * Input series are equally weighted and in time order; independent runs of the same
+//!   process (replicas) come as separate series and are combined as independent.
 //! * A series too short to estimate an error gives `stderr = NaN` rather than a made-up
 //!   number; non-finite inputs propagate as NaN.
+//! * Every estimate says whether it can be trusted ([`Estimate::trusted`]): an error from a
+//!   window rule that did not settle, or from runs shorter than [`MIN_CORRELATION_TIMES`]
+//!   correlation times, is a lower bound.
 
-/// A mean with its standard error.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct Estimate {
-    /// Mean of all points of the series (or the ratio, for [`ratio`]).
-    pub mean: f64,
-    /// Standard error of `mean`, from the blocking level chosen by [`blocked`].
-    pub stderr: f64,
-    /// Number of blocks at the chosen level: at least [`MIN_BLOCKS`] unless the series itself
-    /// is shorter. Without a plateau this is the coarsest level's count, so a value close to
-    /// [`MIN_BLOCKS`] warns of a series too short for its correlation time (the error is then
-    /// an underestimate).
-    pub blocks: usize,
-}
+use statrs::distribution::{ChiSquared, ContinuousCDF};
 
-/// Fewest blocks an error estimate is ever taken from: with fewer, the estimate of the
-/// error itself is uncertain by more than 40 %.
-pub const MIN_BLOCKS: usize = 4;
+/// Wolff's window parameter `S`: the guess `tau_W = S tau_exp` of the exponential
+/// autocorrelation time that balances the truncation bias of the window against its noise.
+/// 1.5 is the value Wolff recommends; results are insensitive to it between 1 and 2.
+pub const WINDOW_S: f64 = 1.5;
+
+/// Fewest integrated correlation times each run must hold for its error to be trusted: with
+/// fewer, the error of the error exceeds about 30 % and the window's truncation and the
+/// subtracted mean bias it low.
+pub const MIN_CORRELATION_TIMES: f64 = 20.0;
 
 /// Drift threshold of [`is_steady`], in standard errors of the difference of half means.
 pub const DRIFT_SIGMAS: f64 = 3.0;
 
-/// Mean and standard error of the mean of a correlated series by Flyvbjerg–Petersen
-/// blocking.
+/// Series longer than this are first averaged in neighbouring pairs, which keeps the cost of
+/// the autocorrelation sums bounded and changes the variance of the mean by nothing once a
+/// pair is much shorter than the correlation time (and by little otherwise).
+const MAX_POINTS: usize = 1 << 13;
+
+/// A mean with its standard error and the correlation analysis behind it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Estimate {
+    /// Mean of all points of all series.
+    pub mean: f64,
+    /// Standard error of `mean`.
+    pub stderr: f64,
+    /// Integrated autocorrelation time `tau_int = C / (2 Gamma(0))`, in points of the input
+    /// series: 1/2 for independent points, and the variance of the mean is `2 tau_int` times the
+    /// naive one.
+    pub tau: f64,
+    /// Standard error of `tau` (Wolff's eq. 42, `tau sqrt(4 (W + 1/2 - tau) / N)`).
+    pub tau_stderr: f64,
+    /// Summation window `W`, in points of the input series.
+    pub window: usize,
+    /// Points in all series.
+    pub points: usize,
+    /// Points of the shortest series.
+    pub shortest: usize,
+    /// Whether the window rule settled before half the shortest series.
+    pub settled: bool,
+}
+
+impl Estimate {
+    /// Effective number of independent points, `N / (2 tau_int)`.
+    pub fn independent_samples(&self) -> f64 {
+        self.points as f64 / (2.0 * self.tau)
+    }
+
+    /// Integrated correlation times the shortest series holds.
+    pub fn correlation_times(&self) -> f64 {
+        self.shortest as f64 / self.tau
+    }
+
+    /// Whether the error can be trusted: the window settled and every series holds at least
+    /// [`MIN_CORRELATION_TIMES`] correlation times. Otherwise it is a lower bound.
+    pub fn trusted(&self) -> bool {
+        self.settled && self.correlation_times() >= MIN_CORRELATION_TIMES && self.stderr.is_finite()
+    }
+
+    /// By how much every series should be lengthened for the error to be trusted (at least 1).
+    /// Without a settled window the correlation time is itself a lower bound, so this is too.
+    pub fn lengthen_by(&self) -> f64 {
+        let times = MIN_CORRELATION_TIMES / self.correlation_times();
+        if self.settled { times.max(1.0) } else { times.max(2.0) }
+    }
+}
+
+/// Mean and correlation-aware standard error of one or more independent series of one
+/// stationary process, by the autocorrelation ("Gamma") method with Wolff's window.
 ///
-/// Level 0 is the series itself; level `k + 1` averages neighbouring pairs of level `k`
-/// (an odd last element is dropped). At each level with `m` blocks the naive standard
-/// error `s_k = sqrt(sum (x - mean_k)^2 / (m (m - 1)))` is an estimate of the true one that
-/// rises with `k` until the blocks are longer than the correlation time, and its own
-/// uncertainty is `s_k / sqrt(2 (m - 1))`.
+/// With `delta` the deviations from the mean over all `N` points of the `R` series, the
+/// autocovariance at lag `t` is `Gamma(t) = sum over series of sum_i delta_i delta_{i+t} /
+/// (N - R t)` (pairs never span two series), `tau_int(W) = 1/2 + sum_{t=1}^{W}
+/// Gamma(t)/Gamma(0)` and `C(W) = 2 tau_int(W) Gamma(0)`.
 ///
-/// **Plateau rule:** the result is `s_k` at the first level `k >= 1` that has at least
-/// [`MIN_BLOCKS`] blocks and rose over the level below by no more than its own uncertainty,
-/// `s_k - s_{k-1} <= s_k / sqrt(2 (m - 1))`. Without such a level the coarsest level with
-/// at least [`MIN_BLOCKS`] blocks is used. Series of 4 to 7 points only have level 0, and
-/// shorter series give `stderr = NaN` (with `blocks` = their length).
+/// **Window rule:** `W` is the first lag with `exp(-W/tau_W) < tau_W / sqrt(W N)`, where
+/// `tau_W = S / ln((2 tau_int(W) + 1)/(2 tau_int(W) - 1))` with `S` = [`WINDOW_S`] (and
+/// `tau_W` = 0, so `W` stops, once `tau_int(W) <= 1/2`): the truncation bias `exp(-W/tau)`
+/// has fallen below the statistical error of the sum. Lags go no further than half the
+/// shortest series; if the rule has not settled by then, that lag is used and
+/// [`Estimate::settled`] is false.
 ///
-/// The mean is always that of all points, not of the truncated blocks.
-pub fn blocked(series: &[f64]) -> Estimate {
-    let mean = series.iter().sum::<f64>() / series.len() as f64;
-    if series.len() < MIN_BLOCKS {
+/// The mean's own subtraction biases `C` low by `C (2W + 1)/N`, which is added back (Wolff's
+/// bias correction). Then `stderr = sqrt(C / N)` and `tau = C / (2 Gamma(0))` with the
+/// corrected `Gamma(0)`.
+///
+/// Series longer than 8192 points are first averaged in neighbouring pairs (an odd last
+/// point is dropped from the correlation analysis, never from the mean); `tau` and `window`
+/// are still given in points of the input. All series must be coarsened alike, so the
+/// longest decides. Fewer than 4 points in all give `stderr = NaN`.
+pub fn autocorrelated(series: &[&[f64]]) -> Estimate {
+    let points: usize = series.iter().map(|s| s.len()).sum();
+    let shortest = series.iter().map(|s| s.len()).min().unwrap_or(0);
+    let mean = series.iter().flat_map(|s| s.iter()).sum::<f64>() / points as f64;
+    let unknown = Estimate {
+        mean,
+        stderr: f64::NAN,
+        tau: f64::NAN,
+        tau_stderr: f64::NAN,
+        window: 0,
+        points,
+        shortest,
+        settled: false,
+    };
+    if points < 4 || !mean.is_finite() {
+        return unknown;
+    }
+    let longest = series.iter().map(|s| s.len()).max().unwrap_or(0);
+    let mut factor = 1;
+    while longest / factor > MAX_POINTS {
+        factor *= 2;
+    }
+    let coarse: Vec<Vec<f64>> = series
+        .iter()
+        .map(|s| {
+            s.chunks_exact(factor)
+                .map(|c| c.iter().sum::<f64>() / factor as f64)
+                .collect()
+        })
+        .collect();
+    let n: usize = coarse.iter().map(Vec::len).sum();
+    let deviations: Vec<Vec<f64>> = coarse
+        .iter()
+        .map(|s| s.iter().map(|x| x - mean).collect())
+        .collect();
+    let gamma = |t: usize| -> f64 {
+        let sum: f64 = deviations
+            .iter()
+            .filter(|d| d.len() > t)
+            .map(|d| d.iter().zip(&d[t..]).map(|(a, b)| a * b).sum::<f64>())
+            .sum();
+        let pairs: usize = deviations.iter().map(|d| d.len().saturating_sub(t)).sum();
+        sum / pairs as f64
+    };
+    let gamma0 = gamma(0);
+    if gamma0 == 0.0 {
         return Estimate {
-            mean,
-            stderr: f64::NAN,
-            blocks: series.len(),
+            stderr: 0.0,
+            tau: 0.5,
+            tau_stderr: 0.0,
+            settled: true,
+            ..unknown
         };
     }
-    let mut level = series.to_vec();
-    let mut below = naive_stderr(&level);
-    while level.len() / 2 >= MIN_BLOCKS {
-        // In place: block k of the new level only reads blocks 2k and 2k + 1 of the old one.
-        let half = level.len() / 2;
-        for k in 0..half {
-            level[k] = 0.5 * (level[2 * k] + level[2 * k + 1]);
+    let max_window = coarse.iter().map(Vec::len).min().unwrap_or(0) / 2;
+    let (mut window, mut sum, mut settled) = (0, 0.0, false);
+    let nf = n as f64;
+    for w in 1..=max_window {
+        sum += gamma(w);
+        window = w;
+        let tau = 0.5 + sum / gamma0;
+        if tau <= 0.5 {
+            settled = true;
+            break;
         }
-        level.truncate(half);
-        let stderr = naive_stderr(&level);
-        let uncertainty = stderr / (2.0 * (level.len() - 1) as f64).sqrt();
-        if stderr - below <= uncertainty {
-            return Estimate {
-                mean,
-                stderr,
-                blocks: level.len(),
-            };
+        let tau_w = WINDOW_S / ((2.0 * tau + 1.0) / (2.0 * tau - 1.0)).ln();
+        if (-(w as f64) / tau_w).exp() < tau_w / (w as f64 * nf).sqrt() {
+            settled = true;
+            break;
         }
-        below = stderr;
     }
+    // Anticorrelated series can sum to a negative C; their error is then zero, not imaginary.
+    let c = ((gamma0 + 2.0 * sum) * (1.0 + (2 * window + 1) as f64 / nf)).max(0.0);
+    let variance = c / nf;
+    let coarse_tau = c / (2.0 * (gamma0 + variance));
+    let coarse_tau_stderr = coarse_tau * (4.0 * (window as f64 + 0.5 - coarse_tau).max(0.0) / nf).sqrt();
+    // In points of the input: the tau that gives the same variance of the mean from the
+    // input's own variance (the same as the coarse one's when nothing was coarsened).
+    let input_variance = series
+        .iter()
+        .flat_map(|s| s.iter())
+        .map(|x| (x - mean).powi(2))
+        .sum::<f64>()
+        / points as f64
+        + variance;
+    let tau = variance * points as f64 / (2.0 * input_variance);
     Estimate {
         mean,
-        stderr: below,
-        blocks: level.len(),
+        stderr: variance.sqrt(),
+        tau,
+        tau_stderr: coarse_tau_stderr * tau / coarse_tau,
+        window: window * factor,
+        points,
+        shortest,
+        settled,
     }
 }
 
 /// Steady-state test: `true` if the series shows no significant drift.
 ///
-/// **Rule:** split the series into equal first and second halves (an odd middle point
-/// belongs to neither), take the [`blocked`] estimate of each, and call the series steady
-/// iff `|mean_2 - mean_1| <= DRIFT_SIGMAS * sqrt(stderr_1^2 + stderr_2^2)` with
-/// [`DRIFT_SIGMAS`] = 3. The halves are treated as independent, which holds once each is
-/// much longer than the correlation time. A stationary series fails nominally 0.3 % of the
-/// time; because the errors are themselves estimated, about 1 % was measured on stationary
-/// AR(1) series of 2^14 points. A linear ramp of total rise `A` is caught once `A/2` exceeds
-/// about three combined errors.
+/// **Rule:** split the series into equal first and second halves (an odd middle point belongs
+/// to neither), take the [`autocorrelated`] estimate of each, and call the series steady iff
+/// `|mean_2 - mean_1| <= DRIFT_SIGMAS * sqrt(stderr_1^2 + stderr_2^2)` with [`DRIFT_SIGMAS`]
+/// = 3. The halves are treated as independent, which holds once each is much longer than the
+/// correlation time. A linear ramp of total rise `A` is caught once `A/2` exceeds about three
+/// combined errors.
 ///
-/// Series shorter than 8 points cannot be judged (the halves have no error estimate) and
-/// return `false`, as do series containing NaN.
+/// Series shorter than 8 points cannot be judged and return `false`, as do series containing
+/// NaN.
 pub fn is_steady(series: &[f64]) -> bool {
     let half = series.len() / 2;
-    let first = blocked(&series[..half]);
-    let second = blocked(&series[series.len() - half..]);
-    (second.mean - first.mean).abs() <= DRIFT_SIGMAS * first.stderr.hypot(second.stderr)
+    let first = autocorrelated(&[&series[..half]]);
+    let second = autocorrelated(&[&series[series.len() - half..]]);
+    half >= 4
+        && (second.mean - first.mean).abs() <= DRIFT_SIGMAS * first.stderr.hypot(second.stderr)
 }
 
-/// Ratio `sum(a) / sum(b)` of two paired series (e.g. stress over temperature, bin by bin)
-/// with its standard error.
+/// How the quoted errors of independent runs compare with their scatter.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Calibration {
+    /// Runs.
+    pub runs: usize,
+    /// Sample standard deviation of the runs' means.
+    pub spread: f64,
+    /// Root mean square of the quoted standard errors.
+    pub quoted: f64,
+    /// `spread / quoted`: 1 for honest errors.
+    pub ratio: f64,
+    /// 95 % confidence interval of `ratio` (from the chi-square law of the spread).
+    pub ratio_low: f64,
+    /// Upper end of the interval.
+    pub ratio_high: f64,
+    /// `sum z_i^2 W_{-i} / W` over the leave-one-out z-scores (see [`calibrate`]);
+    /// chi-square with `runs - 1` degrees of freedom for honest Gaussian errors.
+    pub chi2: f64,
+    /// Probability of a `chi2` at least this large for honest errors.
+    pub p_value: f64,
+    /// Largest `|z_i|`.
+    pub max_z: f64,
+}
+
+/// Compare runs' `means` with their quoted `errors` (standard errors of independent runs of
+/// one scenario).
 ///
-/// The error uses the delta method: to first order in the fluctuations of the means, the
-/// error of `R = mean(a) / mean(b)` is the mean of `z_t = (a_t - R b_t) / mean(b)`, so the
-/// standard error of `R` is the [`blocked`] standard error of the series `z`. Blocking `z`
-/// rather than `a` and `b` separately carries the time correlations of both observables
-/// and their cross-correlation. `blocks` is that of `z`. Valid while the relative error of
-/// `mean(b)` is small.
+/// Each run's z-score is its deviation from the weighted mean of the others, over the error of
+/// that difference: `z_i = (x_i - xbar_{-i}) / sqrt(s_i^2 + 1/W_{-i})`, with weights
+/// `w = 1/s^2`, `W_{-i}` the sum of the others' weights and `W` of all. Since
+/// `z_i^2 W_{-i}/W = (x_i - xbar)^2 / s_i^2`, the statistic `chi2 = sum z_i^2 W_{-i}/W` is
+/// exactly chi-square distributed with `runs - 1` degrees of freedom when the errors are right
+/// and the means Gaussian. The ratio's interval treats the spread's square as chi-square with
+/// `runs - 1` degrees of freedom and the quoted errors as exact.
 ///
 /// # Panics
 ///
-/// If `a` and `b` differ in length.
-pub fn ratio(a: &[f64], b: &[f64]) -> Estimate {
-    assert_eq!(
-        a.len(),
-        b.len(),
-        "ratio needs paired series of equal length"
-    );
-    let sum_b = b.iter().sum::<f64>();
-    let r = a.iter().sum::<f64>() / sum_b;
-    let mean_b = sum_b / b.len() as f64;
-    let z: Vec<f64> = a.iter().zip(b).map(|(a, b)| (a - r * b) / mean_b).collect();
-    let linearized = blocked(&z);
-    Estimate {
-        mean: r,
-        ..linearized
+/// If the slices differ in length or hold fewer than 3 runs.
+pub fn calibrate(means: &[f64], errors: &[f64]) -> Calibration {
+    assert_eq!(means.len(), errors.len(), "one error per mean");
+    let runs = means.len();
+    assert!(runs >= 3, "a calibration needs at least 3 runs");
+    let m = runs as f64;
+    let mean = means.iter().sum::<f64>() / m;
+    let spread = (means.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (m - 1.0)).sqrt();
+    let quoted = (errors.iter().map(|s| s * s).sum::<f64>() / m).sqrt();
+    let dof = m - 1.0;
+    let law = ChiSquared::new(dof).expect("positive degrees of freedom");
+    let ratio = spread / quoted;
+    let weights: Vec<f64> = errors.iter().map(|s| 1.0 / (s * s)).collect();
+    let total: f64 = weights.iter().sum();
+    let weighted: f64 = means.iter().zip(&weights).map(|(x, w)| x * w).sum();
+    let (mut chi2, mut max_z) = (0.0, 0.0f64);
+    for ((x, s), w) in means.iter().zip(errors).zip(&weights) {
+        let others = total - w;
+        let others_mean = (weighted - x * w) / others;
+        let z = (x - others_mean) / (s * s + 1.0 / others).sqrt();
+        chi2 += z * z * others / total;
+        max_z = max_z.max(z.abs());
     }
-}
-
-/// Standard error of the mean treating the points as independent (two-pass for accuracy).
-fn naive_stderr(x: &[f64]) -> f64 {
-    let m = x.len() as f64;
-    let mean = x.iter().sum::<f64>() / m;
-    let squares = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>();
-    (squares / (m * (m - 1.0))).sqrt()
+    Calibration {
+        runs,
+        spread,
+        quoted,
+        ratio,
+        ratio_low: ratio * (dof / law.inverse_cdf(0.975)).sqrt(),
+        ratio_high: ratio * (dof / law.inverse_cdf(0.025)).sqrt(),
+        chi2,
+        p_value: 1.0 - law.cdf(chi2),
+        max_z,
+    }
 }
 
 #[cfg(test)]
@@ -188,73 +347,122 @@ mod tests {
         (var_x * factor / n as f64).sqrt()
     }
 
+    /// Exact integrated autocorrelation time of the AR(1), `1/2 + rho/(1 - rho)`.
+    fn ar1_tau(rho: f64) -> f64 {
+        0.5 + rho / (1.0 - rho)
+    }
+
     #[test]
-    fn blocked_stderr_matches_exact_ar1() {
-        for rho in [0.0, 0.5, 0.9] {
+    fn stderr_and_tau_match_exact_ar1() {
+        for rho in [0.0, 0.5, 0.9, 0.98] {
             let exact = ar1_exact_stderr(rho, N);
-            let seeds = 0..8u64;
-            let mut ratio_sum = 0.0;
+            let seeds = 0..16u64;
+            let (mut ratio_sum, mut tau_sum) = (0.0, 0.0);
             for seed in seeds.clone() {
                 let series = ar1(rho, N, &mut rng(seed));
-                let estimate = blocked(&series);
-                assert!(estimate.blocks >= MIN_BLOCKS);
+                let estimate = autocorrelated(&[&series]);
+                assert!(estimate.settled && estimate.trusted(), "rho {rho}: {estimate:?}");
                 assert!(estimate.mean.abs() < 5.0 * exact, "rho {rho}: {estimate:?}");
-                ratio_sum += estimate.stderr / exact;
+                ratio_sum += (estimate.stderr / exact).powi(2);
+                tau_sum += estimate.tau;
             }
-            let mean_ratio = ratio_sum / seeds.count() as f64;
-            // Naive errors would give sqrt((1 - rho) / (1 + rho)), 0.23 at rho = 0.9.
+            let count = seeds.count() as f64;
+            // Variances, not errors, average without bias; a fixed block count would give
+            // ratios far below 1 at rho = 0.98 (blocks of 819 points against tau = 49.5).
+            let ratio = (ratio_sum / count).sqrt();
             assert!(
-                (mean_ratio - 1.0).abs() < 0.15,
-                "rho {rho}: blocked / exact stderr = {mean_ratio:.3}"
+                (ratio - 1.0).abs() < 0.1,
+                "rho {rho}: estimated / exact stderr = {ratio:.3}"
+            );
+            let tau = tau_sum / count;
+            assert!(
+                (tau / ar1_tau(rho) - 1.0).abs() < 0.1,
+                "rho {rho}: tau {tau:.2} against {:.2}",
+                ar1_tau(rho)
             );
         }
     }
 
     #[test]
-    fn iid_normal_series() {
-        // Not a power of two, so blocking drops odd tails along the way.
-        let n = 10_000;
-        let mut ratio_sum = 0.0;
-        for seed in 20..28 {
-            let mut rng = rng(seed);
-            let series: Vec<f64> = (0..n).map(|_| 5.0 + 2.0 * normal(&mut rng)).collect();
-            let estimate = blocked(&series);
-            let exact = 2.0 / (n as f64).sqrt();
-            assert!((estimate.mean - 5.0).abs() < 4.0 * exact, "{estimate:?}");
-            ratio_sum += estimate.stderr / exact;
+    fn replicas_combine_as_independent() {
+        // Eight short runs of the same process give the error of their grand mean, which is
+        // that of one run of eight times the length up to the junctions.
+        let rho = 0.9;
+        let (runs, len) = (8, 2000);
+        let mut z2 = 0.0;
+        let trials = 200;
+        for trial in 0..trials {
+            let mut rng = rng(500 + trial);
+            let series: Vec<Vec<f64>> = (0..runs).map(|_| ar1(rho, len, &mut rng)).collect();
+            let refs: Vec<&[f64]> = series.iter().map(Vec::as_slice).collect();
+            let estimate = autocorrelated(&refs);
+            assert_eq!((estimate.points, estimate.shortest), (runs * len, len));
+            z2 += (estimate.mean / estimate.stderr).powi(2);
         }
-        let mean_ratio = ratio_sum / 8.0;
-        assert!((mean_ratio - 1.0).abs() < 0.1, "ratio {mean_ratio:.3}");
+        // The grand means scatter as their quoted errors say (mean z^2 is 1 within 0.1, the
+        // noise of 200 trials being 0.1 at 1 sigma only for a much worse estimator).
+        let z2 = z2 / trials as f64;
+        assert!((z2 - 1.0).abs() < 0.2, "mean z^2 = {z2:.3}");
+        let exact = ar1_exact_stderr(rho, len) / (runs as f64).sqrt();
+        let series: Vec<Vec<f64>> = (0..runs).map(|_| ar1(rho, len, &mut rng(9))).collect();
+        let refs: Vec<&[f64]> = series.iter().map(Vec::as_slice).collect();
+        let estimate = autocorrelated(&refs);
+        assert!((estimate.stderr / exact - 1.0).abs() < 0.3, "{estimate:?}");
+    }
+
+    #[test]
+    fn long_series_are_coarsened_alike() {
+        let rho = 0.95;
+        let n = 5 * MAX_POINTS + 3;
+        let series = ar1(rho, n, &mut rng(7));
+        let estimate = autocorrelated(&[&series]);
+        let exact = ar1_exact_stderr(rho, n);
+        assert_eq!(estimate.points, n);
+        assert!((estimate.stderr / exact - 1.0).abs() < 0.2, "{estimate:?}");
+        assert!((estimate.tau / ar1_tau(rho) - 1.0).abs() < 0.25, "{estimate:?}");
+    }
+
+    #[test]
+    fn short_runs_are_lower_bounds() {
+        // 200 points of tau = 49.5: four correlation times, far too few.
+        let series = ar1(0.98, 200, &mut rng(11));
+        let estimate = autocorrelated(&[&series]);
+        assert!(!estimate.trusted(), "{estimate:?}");
+        assert!(estimate.lengthen_by() > 1.0, "{estimate:?}");
+        // A random walk has no plateau at any length.
+        let mut walk = 0.0;
+        let mut rng = rng(12);
+        let series: Vec<f64> = (0..4000)
+            .map(|_| {
+                walk += normal(&mut rng);
+                walk
+            })
+            .collect();
+        let estimate = autocorrelated(&[&series]);
+        assert!(!estimate.trusted(), "{estimate:?}");
+        assert!(estimate.lengthen_by() > 1.0);
     }
 
     #[test]
     fn short_and_degenerate_series() {
-        let short = blocked(&[1.0, 2.0, 6.0]);
-        assert_eq!((short.mean, short.blocks), (3.0, 3));
-        assert!(short.stderr.is_nan());
+        let short = autocorrelated(&[&[1.0, 2.0, 6.0]]);
+        assert_eq!((short.mean, short.points), (3.0, 3));
+        assert!(short.stderr.is_nan() && !short.trusted());
 
-        // Level 0 only: the naive error of four points.
-        let four = blocked(&[1.0, 2.0, 3.0, 4.0]);
-        assert_eq!(four.blocks, 4);
-        assert!((four.stderr - (5.0f64 / 12.0).sqrt()).abs() < 1e-15);
-
-        let constant = blocked(&[2.5; 100]);
+        let constant = autocorrelated(&[&[2.5; 100]]);
         assert_eq!((constant.mean, constant.stderr), (2.5, 0.0));
 
-        // A random walk never plateaus; blocking must still stop at MIN_BLOCKS.
-        let mut rng = rng(30);
-        for len in MIN_BLOCKS..200 {
-            let mut walk = 0.0;
-            let series: Vec<f64> = (0..len)
-                .map(|_| {
-                    walk += normal(&mut rng);
-                    walk
-                })
-                .collect();
-            let estimate = blocked(&series);
-            assert!(estimate.blocks >= MIN_BLOCKS, "len {len}: {estimate:?}");
-            assert!(estimate.stderr.is_finite() && estimate.stderr > 0.0);
-        }
+        let nan = autocorrelated(&[&[1.0, f64::NAN, 2.0, 3.0, 4.0]]);
+        assert!(nan.mean.is_nan() && nan.stderr.is_nan());
+
+        // Independent points: the naive error, up to the bias correction of a window of 1.
+        let mut rng = rng(13);
+        let n = 10_000;
+        let series: Vec<f64> = (0..n).map(|_| 5.0 + 2.0 * normal(&mut rng)).collect();
+        let estimate = autocorrelated(&[&series]);
+        let naive = 2.0 / (n as f64).sqrt();
+        assert!((estimate.stderr / naive - 1.0).abs() < 0.05, "{estimate:?}");
+        assert!(estimate.window <= 3 && (estimate.tau - 0.5).abs() < 0.05);
     }
 
     #[test]
@@ -289,56 +497,38 @@ mod tests {
     }
 
     #[test]
-    fn ratio_with_constant_denominator_is_a_scaled_mean() {
-        let a = ar1(0.7, 5000, &mut rng(80));
-        let b = vec![2.5; a.len()];
-        let direct = blocked(&a);
-        let r = ratio(&a, &b);
-        assert!((r.mean - direct.mean / 2.5).abs() < 1e-15);
-        assert!((r.stderr / (direct.stderr / 2.5) - 1.0).abs() < 1e-9);
-        assert_eq!(r.blocks, direct.blocks);
-
-        let proportional: Vec<f64> = b.iter().zip(&a).map(|(b, a)| 3.0 * (b + a)).collect();
-        let denominator: Vec<f64> = b.iter().zip(&a).map(|(b, a)| b + a).collect();
-        let exact = ratio(&proportional, &denominator);
-        assert!((exact.mean - 3.0).abs() < 1e-12 && exact.stderr < 1e-12);
+    fn calibration_of_honest_and_dishonest_errors() {
+        // 64 Gaussian means with their true errors: chi2 ~ chi2(63), ratio ~ 1.
+        let mut rng = rng(14);
+        let errors: Vec<f64> = (0..64).map(|i| 1.0 + 0.5 * (i % 3) as f64).collect();
+        let means: Vec<f64> = errors.iter().map(|s| 10.0 + s * normal(&mut rng)).collect();
+        let honest = calibrate(&means, &errors);
+        assert!(honest.p_value > 0.01, "{honest:?}");
+        assert!(honest.ratio_low < 1.0 * 1.2 && honest.ratio_high > 1.0 / 1.2);
+        let halved: Vec<f64> = errors.iter().map(|s| s / 2.0).collect();
+        let dishonest = calibrate(&means, &halved);
+        assert!(dishonest.p_value < 1e-6, "{dishonest:?}");
+        assert!((dishonest.ratio / honest.ratio - 2.0).abs() < 1e-12);
+        assert!((dishonest.chi2 / honest.chi2 - 4.0).abs() < 1e-9);
     }
 
     #[test]
-    fn ratio_stderr_matches_ensemble_spread() {
-        // Correlated numerator and denominator sharing one AR(1) component.
-        let (n, runs, rho) = (1 << 12, 300, 0.8);
-        let mut ratios = Vec::with_capacity(runs);
-        let mut squared_errors = 0.0;
-        for seed in 0..runs as u64 {
-            let mut rng = rng(1000 + seed);
-            let u = ar1(rho, n, &mut rng);
-            let v = ar1(rho, n, &mut rng);
-            let b: Vec<f64> = u.iter().map(|u| 2.0 + 0.3 * u).collect();
-            let a: Vec<f64> = u
-                .iter()
-                .zip(&v)
-                .map(|(u, v)| 1.0 + 0.4 * u + 0.3 * v)
-                .collect();
-            let estimate = ratio(&a, &b);
-            ratios.push(estimate.mean);
-            squared_errors += estimate.stderr.powi(2);
-        }
-        let mean = ratios.iter().sum::<f64>() / runs as f64;
-        let spread =
-            (ratios.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (runs - 1) as f64).sqrt();
-        let typical_error = (squared_errors / runs as f64).sqrt();
-        assert!((mean - 0.5).abs() < 4.0 * spread / (runs as f64).sqrt());
-        // The spread itself is known to about 4 % with 300 runs.
-        assert!(
-            (typical_error / spread - 1.0).abs() < 0.15,
-            "delta-method error {typical_error:.3e} vs ensemble spread {spread:.3e}"
-        );
-    }
-
-    #[test]
-    #[should_panic(expected = "equal length")]
-    fn ratio_rejects_unpaired_series() {
-        ratio(&[1.0, 2.0], &[1.0]);
+    fn calibration_chi2_is_the_weighted_spread() {
+        let means = [1.0, 2.0, 4.0, 3.0];
+        let errors = [1.0, 0.5, 2.0, 1.0];
+        let w: Vec<f64> = errors.iter().map(|s: &f64| 1.0 / (s * s)).collect();
+        let xbar = means.iter().zip(&w).map(|(x, w)| x * w).sum::<f64>() / w.iter().sum::<f64>();
+        let direct: f64 = means
+            .iter()
+            .zip(&errors)
+            .map(|(x, s)| ((x - xbar) / s).powi(2))
+            .sum();
+        let c = calibrate(&means, &errors);
+        assert!((c.chi2 - direct).abs() < 1e-12, "{} against {direct}", c.chi2);
+        // chi2(3) exceeds 7.815 with probability 0.05.
+        let at = calibrate(&[0.0, 0.0, 0.0, 1.0], &[1.0; 4]);
+        assert!((at.chi2 - 0.75).abs() < 1e-12);
+        let law = ChiSquared::new(3.0).unwrap();
+        assert!((1.0 - law.cdf(7.815) - 0.05).abs() < 1e-4);
     }
 }

@@ -67,7 +67,7 @@ fn kolafa(phi: f64) -> f64 {
 fn equilibrium(phi: f64) {
     let sc = scenario(&format!(
         "(method: MD, particles: 2000, volume_fraction: {phi}, shear_rate: 0.0, drag_time: None,
-          initial_temperature: 1.0, seed: 7, warmup: 20.0, measure: 200.0, blocks: 20)"
+          initial_temperature: 1.0, seed: 7, warmup: 20.0, measure: 200.0)"
     ));
     let out = run::execute(&sc, &Control::default()).unwrap();
     let s = &out.summary;

@@ -136,7 +136,7 @@ fn scan(file: &mut impl Read, shown: &str, feed: &mut Feed) -> Result<Replay, Lo
             }
             Record::Metadata(m) if m.name == super::RUN_METADATA => {
                 let text = m.metadata.get("scenario").cloned().unwrap_or_default();
-                let sc = Scenario::from_ron_str(&text, "the log's metadata")
+                let sc = Scenario::from_recorded(&text, "the log's metadata")
                     .and_then(|s| s.validate().map(|()| s))
                     .map_err(|e| foreign(format!("its scenario does not read back: {e}")))?;
                 scenario = Some(sc);

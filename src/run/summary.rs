@@ -1,9 +1,9 @@
 //! Reducing measured runs to `summary.json` and `timeseries.csv` (PHYSICS.md §5).
 //!
 //! Owns the one place where bins become the numbers a user reads. Several independent runs of
-//! the same scenario (replicas with different seeds) reduce together: their measurement bins are
-//! concatenated, so each jackknife block lies within one replica and the blocks stay
-//! independent, and their counters add.
+//! the same scenario (replicas with different seeds) reduce together: each replica's bins are one
+//! time series of the error analysis, the replicas independent of each other, and their counters
+//! add.
 
 use serde_json::json;
 
@@ -62,6 +62,85 @@ impl Outcome {
     }
 }
 
+/// Names of the stress components in `errors`, in [`crate::observe::Sym`] order.
+const COMPONENTS: [&str; 6] = ["xx", "xy", "xz", "yy", "yz", "zz"];
+
+/// The `errors` object of a summary (each observable's correlation time, independent samples,
+/// summation window and whether its error is only a lower bound), and the warning that names
+/// the lower bounds and how long to measure instead.
+fn error_analysis(est: &report::Estimates, replicas: &[Vec<Bin>]) -> (serde_json::Value, Option<String>) {
+    let bin = est.bin_duration;
+    let shortest = replicas
+        .iter()
+        .map(|r| r.iter().map(Bin::duration).sum::<f64>())
+        .fold(f64::INFINITY, f64::min);
+    let named = est
+        .scalars
+        .iter()
+        .map(|(name, v)| ((*name).to_string(), *v))
+        .chain(COMPONENTS.iter().zip(&est.stress).map(|(c, v)| (format!("stress_{c}"), *v)));
+    let mut errors = serde_json::Map::new();
+    let mut untrusted: Vec<(String, stats::Estimate)> = Vec::new();
+    for (name, v) in named {
+        let a = v.analysis;
+        if !v.mean.is_finite() {
+            continue;
+        }
+        let lower_bound = !a.trusted();
+        errors.insert(
+            name.clone(),
+            json!({
+                "correlation_time": finite_or_null(a.tau * bin),
+                "independent_samples": finite_or_null(a.independent_samples()),
+                "window": a.window as f64 * bin,
+                "correlation_times_per_run": finite_or_null(a.correlation_times()),
+                "lower_bound": lower_bound,
+            }),
+        );
+        if lower_bound {
+            untrusted.push((name, a));
+        }
+    }
+    let worst = untrusted
+        .iter()
+        .map(|(_, a)| a)
+        .max_by(|a, b| a.lengthen_by().total_cmp(&b.lengthen_by()));
+    let warning = worst.map(|a| {
+        let names: Vec<&str> = untrusted.iter().map(|(n, _)| n.as_str()).collect();
+        let why = if a.stderr.is_nan() {
+            "too few bins to estimate an error".to_string()
+        } else if a.settled {
+            format!(
+                "a run holds {:.1} correlation times (tau = {} time units) where {} are needed",
+                a.correlation_times(),
+                significant(a.tau * bin),
+                stats::MIN_CORRELATION_TIMES
+            )
+        } else {
+            "the autocorrelation sum did not settle within half a run".to_string()
+        };
+        format!(
+            "the errors of {} are lower bounds: {why}; measure at least {} time units per run (now {})",
+            names.join(", "),
+            significant(round_up(shortest * a.lengthen_by())),
+            significant(shortest)
+        )
+    });
+    (serde_json::Value::Object(errors), warning)
+}
+
+/// `x` to three significant figures, without an exponent for everyday magnitudes.
+fn significant(x: f64) -> String {
+    let digits = (2 - x.abs().log10().floor() as i32).clamp(0, 12) as usize;
+    format!("{x:.digits$}")
+}
+
+/// `x` rounded up to two significant figures (a measurement time to suggest).
+fn round_up(x: f64) -> f64 {
+    let unit = 10f64.powi(x.abs().log10().floor() as i32 - 1);
+    (x / unit).ceil() * unit
+}
+
 fn finite_or_null(x: f64) -> serde_json::Value {
     if x.is_finite() {
         json!(x)
@@ -99,10 +178,11 @@ pub(super) fn summarize_dsmc(sc: &Scenario, runs: &[Measurement]) -> Outcome {
 fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurement]) -> Outcome {
     let n = sc.particles;
     let flow = *flow;
-    let measured: Vec<Bin> = runs
+    let replicas: Vec<Vec<Bin>> = runs
         .iter()
-        .flat_map(|r| r.bins.iter().filter(|b| !b.warmup).map(|b| b.bin))
+        .map(|r| r.bins.iter().filter(|b| !b.warmup).map(|b| b.bin).collect())
         .collect();
+    let measured: Vec<Bin> = replicas.iter().flatten().copied().collect();
     let mut counters = Counters::default();
     for r in runs {
         counters.add(&r.counters);
@@ -129,9 +209,8 @@ fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurem
         "state_bytes_per_particle": state_bytes as f64 / n as f64,
         "peak_memory_per_particle": peak.map(|m| m as f64 / n as f64),
     });
-    let mut warnings: Vec<&String> = runs.iter().flat_map(|r| &r.warnings).collect();
+    let mut warnings: Vec<String> = runs.iter().flat_map(|r| r.warnings.clone()).collect();
     warnings.dedup();
-    summary["warnings"] = json!(warnings);
     if let (Some(a), Some(b)) = (summary.as_object_mut(), extra.as_object()) {
         a.extend(b.clone());
     }
@@ -140,7 +219,8 @@ fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurem
         summary["seeds"] = json!(runs.iter().map(|r| r.seed).collect::<Vec<_>>());
     }
     if !measured.is_empty() {
-        let est = estimate(&measured, n, &flow, sc.volume_fraction, sc.blocks);
+        let refs: Vec<&[Bin]> = replicas.iter().map(Vec::as_slice).collect();
+        let est = estimate(&refs, n, &flow, sc.volume_fraction);
         let get = |name: &str| {
             est.scalars
                 .iter()
@@ -179,8 +259,8 @@ fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurem
             "stress": matrix(&est.all.total()),
             "stress_kinetic": matrix(&est.all.kinetic),
             "stress_collisional": matrix(&est.all.collisional),
-            "stress_stderr": matrix(&est.stress_stderr).map(|r| r.map(finite_or_null)),
-            "stress_kinetic_stderr": matrix(&est.kinetic_stderr).map(|r| r.map(finite_or_null)),
+            "stress_stderr": matrix(&est.stress.map(|v| v.stderr)).map(|r| r.map(finite_or_null)),
+            "stress_kinetic_stderr": matrix(&est.kinetic.map(|v| v.stderr)).map(|r| r.map(finite_or_null)),
             "pressure": get("pressure").mean,
             "compressibility": get("compressibility").mean,
             "compressibility_stderr": get("compressibility").stderr,
@@ -197,12 +277,15 @@ fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurem
             "energy_identity_residual": if scale > 0.0 { residual / scale } else { 0.0 },
             "steady": steady,
             "state": state,
-            "blocks": est.blocks,
         });
+        let (errors, lower_bounds) = error_analysis(&est, &replicas);
+        summary["errors"] = errors;
+        warnings.extend(lower_bounds);
         if let (Some(a), Some(b)) = (summary.as_object_mut(), extra.as_object()) {
             a.extend(b.clone());
         }
     }
+    summary["warnings"] = json!(warnings);
     let mut timeseries = String::from(TIMESERIES_HEADER);
     for b in runs.iter().flat_map(|r| &r.bins) {
         timeseries.push_str(&report::timeseries_row(

@@ -55,6 +55,13 @@ pub enum ScenarioError {
         /// The closest field name by edit distance, if any is close.
         suggestion: Option<&'static str>,
     },
+    /// A field that scenarios no longer have, in the file or an override.
+    #[error("{at}: field `{field}` was retired: {why}; delete it")]
+    RetiredField {
+        at: Location,
+        field: &'static str,
+        why: &'static str,
+    },
     /// The file gives the same field twice.
     #[error("{at}: field `{field}` is given more than once; keep only one")]
     DuplicateField { at: Location, field: &'static str },
@@ -155,6 +162,13 @@ pub(super) fn assignment(at: &Location, field: &str, example: &str) -> String {
     }
 }
 
+/// Fields that scenarios once had, with why they went. Scenario files and overrides that still
+/// give one are refused with the reason; recorded scenarios (logs, result files) drop them.
+pub const RETIRED: [(&str, &str); 1] = [(
+    "blocks",
+    "error bars choose their own correlation window from the data (docs/physics.md, \"Error bars\")",
+)];
+
 pub(super) fn field_list() -> String {
     let names: Vec<&str> = FIELDS.iter().map(|spec| spec.name).collect();
     names.join(", ")
@@ -178,7 +192,7 @@ pub(super) struct FieldSpec {
     pub(super) example: &'static str,
 }
 
-pub(super) const FIELDS: [FieldSpec; 17] = [
+pub(super) const FIELDS: [FieldSpec; 16] = [
     FieldSpec {
         name: "method",
         expects: "the method MD or DSMC",
@@ -233,11 +247,6 @@ pub(super) const FIELDS: [FieldSpec; 17] = [
         name: "sample_interval",
         expects: "a number > 0, Some(number) or None",
         example: "None",
-    },
-    FieldSpec {
-        name: "blocks",
-        expects: "a whole number in 4..=10000",
-        example: "20",
     },
     FieldSpec {
         name: "max_events",

@@ -70,9 +70,6 @@ pub struct Scenario {
     /// (see [`Scenario::effective_sample_interval`]).
     #[serde(default)]
     pub sample_interval: Option<f64>,
-    /// Number of blocks for block-averaged error estimates, in 4..=10000.
-    #[serde(default = "default_blocks")]
-    pub blocks: usize,
     /// Stop after this many events even if `measure` is not reached; `None`
     /// means no limit, and `Some(0)` is rejected.
     #[serde(default)]
@@ -102,10 +99,6 @@ fn default_restitution() -> f64 {
     1.0
 }
 
-fn default_blocks() -> usize {
-    20
-}
-
 mod error;
 mod output;
 mod parse;
@@ -113,7 +106,7 @@ mod parse;
 mod tests;
 
 use error::*;
-pub use error::{Location, ScenarioError};
+pub use error::{Location, RETIRED, ScenarioError};
 pub use output::Output;
 use parse::*;
 
@@ -126,7 +119,14 @@ impl Scenario {
     /// validate, so it reads back any [`Scenario::to_ron_string`] output; call
     /// [`Scenario::validate`] before simulating. Never panics.
     pub fn from_ron_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
-        parse(text, origin, &[])
+        parse(text, origin, &[], Retired::Reject)
+    }
+
+    /// Like [`Scenario::from_ron_str`] for the scenario a log or result file recorded, which
+    /// may be older than this build: fields that were retired since ([`RETIRED`]) are dropped
+    /// instead of rejected, so old logs still replay.
+    pub fn from_recorded(text: &str, origin: &str) -> Result<Self, ScenarioError> {
+        parse(text, origin, &[], Retired::Drop)
     }
 
     /// Reads the scenario file at `path`, applies `overrides`, deserializes
@@ -147,7 +147,7 @@ impl Scenario {
             path: one_line(&shown),
             reason,
         })?;
-        let scenario = parse(&text, &shown, &checked)?;
+        let scenario = parse(&text, &shown, &checked, Retired::Reject)?;
         scenario.validate()?;
         Ok(scenario)
     }
@@ -163,7 +163,7 @@ impl Scenario {
             .iter()
             .map(|text| parse_override(text))
             .collect::<Result<Vec<_>, _>>()?;
-        let scenario = parse(text, origin, &checked)?;
+        let scenario = parse(text, origin, &checked, Retired::Reject)?;
         scenario.validate()?;
         Ok(scenario)
     }
@@ -228,13 +228,6 @@ impl Scenario {
                 interval > 0.0 && interval <= measure,
                 format!("in (0, measure] = (0, {measure:?}], or None for measure/200"),
             )?;
-        }
-        if !(4..=10000).contains(&self.blocks) {
-            return Err(ScenarioError::OutOfRange {
-                field: "blocks",
-                value: self.blocks.to_string(),
-                allowed: "in 4..=10000".to_owned(),
-            });
         }
         if self.max_events == Some(0) {
             return Err(ScenarioError::OutOfRange {

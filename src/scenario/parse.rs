@@ -54,6 +54,19 @@ pub(super) fn raw_pairs<'a>(
     Ok(pairs)
 }
 
+/// What the reader does with a [`RETIRED`] field.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(super) enum Retired {
+    /// Refuse it, saying why it went (what the user wrote).
+    Reject,
+    /// Drop it (what an older build recorded).
+    Drop,
+}
+
+fn retired(name: &str) -> Option<(&'static str, &'static str)> {
+    RETIRED.iter().copied().find(|(field, _)| *field == name)
+}
+
 /// A checked `field=value` override.
 pub(super) struct Override<'a> {
     pub(super) field: &'static FieldSpec,
@@ -71,6 +84,13 @@ pub(super) fn parse_override(text: &str) -> Result<Override<'_>, ScenarioError> 
         return Err(malformed());
     }
     let at = || Location::Override(one_line(text));
+    if let Some((field, why)) = retired(name) {
+        return Err(ScenarioError::RetiredField {
+            at: at(),
+            field,
+            why,
+        });
+    }
     let field = field_spec(name).ok_or_else(|| ScenarioError::UnknownField {
         at: at(),
         found: one_line(name),
@@ -99,6 +119,7 @@ pub(super) fn parse(
     text: &str,
     path: &str,
     overrides: &[Override<'_>],
+    retired_fields: Retired,
 ) -> Result<Scenario, ScenarioError> {
     let path = one_line(path);
     let RawScenario(pairs) =
@@ -116,6 +137,12 @@ pub(super) fn parse(
     let mut entries: Vec<Entry<'_>> = Vec::with_capacity(FIELDS.len());
     for (key, value) in pairs {
         let at = file_location(&path, text, key);
+        if let Some((field, why)) = retired(key) {
+            if retired_fields == Retired::Drop {
+                continue;
+            }
+            return Err(ScenarioError::RetiredField { at, field, why });
+        }
         let Some(field) = field_spec(key) else {
             return Err(ScenarioError::UnknownField {
                 at,

@@ -29,7 +29,6 @@ pub(super) fn quickstart() -> Scenario {
         measure: 60.0,
         restitution: 1.0,
         sample_interval: None,
-        blocks: 20,
         max_events: None,
         time_step: None,
         enskog: false,
@@ -51,7 +50,7 @@ pub(super) fn parse_with(text: &str, overrides: &[&str]) -> Result<Scenario, Sce
         .iter()
         .map(|text| parse_override(text))
         .collect::<Result<Vec<_>, _>>()?;
-    parse(text, "x.ron", &overrides)
+    parse(text, "x.ron", &overrides, Retired::Reject)
 }
 
 /// `QUICKSTART` without the line that sets `field`.
@@ -101,7 +100,7 @@ fn documented_defaults_are_the_defaults() {
             }
         })
         .collect();
-    assert_eq!(uncommented, 4);
+    assert_eq!(uncommented, 3);
     let parsed = Scenario::from_ron_str(&text.join("\n"), "q").unwrap();
     assert_eq!(parsed, quickstart());
 }
@@ -135,7 +134,6 @@ fn round_trip_through_ron() {
     let full = Scenario {
         restitution: 0.9,
         sample_interval: Some(0.25),
-        blocks: 40,
         max_events: Some(1_000_000),
         output: Some(Output {
             collisions: true,
@@ -157,7 +155,6 @@ fn omitted_optional_fields_take_defaults() {
     let scenario = Scenario::from_ron_str(text, "t").unwrap();
     assert_eq!(scenario.restitution, 1.0);
     assert_eq!(scenario.sample_interval, None);
-    assert_eq!(scenario.blocks, 20);
     assert_eq!(scenario.max_events, None);
     assert_eq!(scenario.effective_sample_interval(), 1.0 / 200.0);
     let named = format!("Scenario{text}");
@@ -203,7 +200,7 @@ fn unknown_field_suggests_the_closest() {
         "{msg}"
     );
     assert!(
-        msg.ends_with("blocks, max_events, time_step, enskog, nonlinear_drag, output"),
+        msg.ends_with("sample_interval, max_events, time_step, enskog, nonlinear_drag, output"),
         "{msg}"
     );
 }
@@ -359,5 +356,29 @@ fn load_validates() {
     assert_eq!(
         msg,
         "volume_fraction = 0.7 is out of range: it must be in (0, 0.6)"
+    );
+}
+
+#[test]
+fn retired_blocks_is_refused_with_its_reason_but_dropped_from_records() {
+    let text = QUICKSTART.replace("seed: 1,", "seed: 1,\n    blocks: 20,");
+    let msg = message(
+        Scenario::from_ron_str(&text, "scenarios/x.ron"),
+        "field `blocks` was retired: error bars choose their own correlation window",
+    );
+    assert!(msg.starts_with("scenarios/x.ron:") && msg.ends_with("; delete it"), "{msg}");
+    let dir = std::env::temp_dir().join(format!("shearbox-retired-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("q.ron");
+    std::fs::write(&path, QUICKSTART).unwrap();
+    message(
+        Scenario::load(&path, &["blocks=40".to_string()]),
+        "override `blocks=40`: field `blocks` was retired",
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+    // A log written by an older build recorded `blocks`; it still reads, as the same scenario.
+    assert_eq!(
+        Scenario::from_recorded(&text, "the log's metadata").unwrap(),
+        Scenario::from_ron_str(QUICKSTART, "q").unwrap()
     );
 }

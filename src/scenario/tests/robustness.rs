@@ -34,7 +34,7 @@ fn any_scenario() -> impl Strategy<Value = Scenario> {
             f(),
         ),
         (proptest::option::of(f()), f(), any::<u64>(), f(), f()),
-        (f(), proptest::option::of(f()), any::<usize>()),
+        (f(), proptest::option::of(f())),
         (
             proptest::option::of(any::<u64>()),
             proptest::option::of(f()),
@@ -55,7 +55,6 @@ fn any_scenario() -> impl Strategy<Value = Scenario> {
             measure: b.4,
             restitution: c.0,
             sample_interval: c.1,
-            blocks: c.2,
             max_events: d.0,
             time_step: d.1,
             enskog: d.2,

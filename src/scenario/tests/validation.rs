@@ -146,20 +146,6 @@ fn validation_messages() {
         ),
         (
             Scenario {
-                blocks: 3,
-                ..base.clone()
-            },
-            "blocks = 3",
-        ),
-        (
-            Scenario {
-                blocks: 10_001,
-                ..base.clone()
-            },
-            "blocks = 10001",
-        ),
-        (
-            Scenario {
                 max_events: Some(0),
                 ..base.clone()
             },
@@ -203,11 +189,6 @@ fn validation_accepts_the_edges() {
             ..base.clone()
         },
         Scenario {
-            blocks: 4,
-            ..base.clone()
-        },
-        Scenario {
-            blocks: 10_000,
             max_events: Some(1),
             ..base.clone()
         },
