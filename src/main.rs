@@ -144,10 +144,9 @@ enum Command {
     },
     /// Run a long validation (minutes, not part of `cargo test`) and write its report.
     Validate {
-        /// Which validation: dsmc (MD against DSMC at St = 7, 10, 20; DSMC convergence in the
-        /// time step and the number of particles).
+        /// Which validation.
         what: Validation,
-        /// Output folder (one sub-folder per sweep; the report is DIR/dsmc.md).
+        /// Output folder (one sub-folder per sweep; the report is DIR/dsmc.md or DIR/errors.md).
         #[arg(long, default_value = "out/validate")]
         out: PathBuf,
         /// Also copy the report into this folder (e.g. docs/validation).
@@ -192,7 +191,10 @@ enum Command {
 /// The long validations.
 #[derive(Clone, Copy, ValueEnum)]
 enum Validation {
+    /// MD against DSMC at St = 7, 10, 20; DSMC's convergence in the time step and N.
     Dsmc,
+    /// The quoted standard errors against the scatter between seeds at three points.
+    Errors,
 }
 
 /// A failure and its exit code: 2 for the user's mistakes, 1 for the program's, 130 when
@@ -445,7 +447,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             Ok(())
         }
         Command::Validate {
-            what: Validation::Dsmc,
+            what,
             out,
             report,
             threads,
@@ -458,10 +460,21 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 ..SweepControl::default()
             };
             stop_on_ctrl_c(&control.stop);
-            let mut found = shearbox::validate::dsmc(&out, &control)?;
+            let (mut found, name, failed) = match what {
+                Validation::Dsmc => (
+                    shearbox::validate::dsmc(&out, &control)?,
+                    "dsmc.md",
+                    "MD and DSMC disagree beyond the criterion (see the table)",
+                ),
+                Validation::Errors => (
+                    shearbox::validate::errors::errors(&out, &control)?,
+                    "errors.md",
+                    "the quoted errors do not match the scatter between seeds (see the tables)",
+                ),
+            };
             if let Some(dir) = report {
                 run::prepare_output(&dir)?;
-                let copy = dir.join("dsmc.md");
+                let copy = dir.join(name);
                 shearbox::report::write_atomic(&copy, found.markdown.as_bytes()).map_err(
                     |reason| RunError::Output {
                         path: copy.display().to_string(),
@@ -481,9 +494,9 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                     code: 130,
                 });
             }
-            if !found.agreed {
+            if !found.passed {
                 return Err(Failure {
-                    message: "MD and DSMC disagree beyond the criterion (see the table)".into(),
+                    message: failed.into(),
                     code: 1,
                 });
             }

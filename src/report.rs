@@ -180,7 +180,7 @@ fn outputs(sums: &Sums, n: usize, phi: f64, shear: f64) -> [f64; OUTPUTS] {
 }
 
 /// Reduce the measurement bins of independent runs (`replicas`, each in time order) of one
-/// scenario to estimates with correlation-aware errors (docs/physics.md, "Error bars").
+/// scenario to estimates with correlation-aware errors (docs/errors.md).
 ///
 /// Every observable `f` is a smooth function of the bins' sums `S`. Removing bin `t` gives the
 /// jackknife pseudo-value `p_t = N f(S) - (N - 1) f(S - s_t)` (N bins in all), a series whose
@@ -230,11 +230,59 @@ pub fn estimate(replicas: &[&[Bin]], n: usize, flow: &Flow, phi: f64) -> Estimat
     let values: Vec<Value> = (0..OUTPUTS).map(value).collect();
     Estimates {
         all: total.moments(n),
-        scalars: SCALARS.iter().copied().zip(values.iter().copied()).collect(),
+        scalars: SCALARS
+            .iter()
+            .copied()
+            .zip(values.iter().copied())
+            .collect(),
         stress: std::array::from_fn(|a| values[SCALARS.len() + a]),
         kinetic: std::array::from_fn(|a| values[SCALARS.len() + 6 + a]),
         bin_duration: total.time / nf,
     }
+}
+
+/// Standard errors of the scalars (by name, as in [`Estimates::scalars`]) by the jackknife over
+/// `blocks` contiguous blocks of one run's bins, treated as independent: the estimator that a
+/// fixed block count gives, kept as the contrast of the error calibration
+/// ([`crate::validate::errors`]). It is too small whenever a block is not much longer than the
+/// correlation time.
+pub fn block_jackknife(
+    bins: &[Bin],
+    n: usize,
+    flow: &Flow,
+    phi: f64,
+    blocks: usize,
+) -> Vec<(&'static str, f64)> {
+    let sums: Vec<Sums> = bins.iter().map(|b| Sums::of(b, flow)).collect();
+    let mut total = Sums::default();
+    for s in &sums {
+        total.add(s, 1.0);
+    }
+    let b = blocks.min(bins.len());
+    let replicas: Vec<[f64; OUTPUTS]> = (0..b)
+        .map(|g| {
+            let mut rest = total;
+            for s in &sums[g * bins.len() / b..(g + 1) * bins.len() / b] {
+                rest.add(s, -1.0);
+            }
+            outputs(&rest, n, phi, flow.shear)
+        })
+        .collect();
+    let k = b as f64;
+    SCALARS
+        .iter()
+        .enumerate()
+        .map(|(i, name)| {
+            let mean = replicas.iter().map(|r| r[i]).sum::<f64>() / k;
+            let squares: f64 = replicas.iter().map(|r| (r[i] - mean).powi(2)).sum();
+            let stderr = if b >= 2 {
+                ((k - 1.0) / k * squares).sqrt()
+            } else {
+                f64::NAN
+            };
+            (*name, stderr)
+        })
+        .collect()
 }
 
 /// A symmetric tensor as a 3x3 array, for JSON.

@@ -1,4 +1,4 @@
-//! Error analysis of time series of simulation observables (docs/physics.md, "Error bars").
+//! Error analysis of time series of simulation observables (docs/errors.md).
 //!
 //! This module owns the step from recorded series to a quoted number: a mean with a standard
 //! error that accounts for time correlation, the correlation time behind it, a steady-state
@@ -87,7 +87,11 @@ impl Estimate {
     /// Without a settled window the correlation time is itself a lower bound, so this is too.
     pub fn lengthen_by(&self) -> f64 {
         let times = MIN_CORRELATION_TIMES / self.correlation_times();
-        if self.settled { times.max(1.0) } else { times.max(2.0) }
+        if self.settled {
+            times.max(1.0)
+        } else {
+            times.max(2.0)
+        }
     }
 }
 
@@ -189,7 +193,8 @@ pub fn autocorrelated(series: &[&[f64]]) -> Estimate {
     let c = ((gamma0 + 2.0 * sum) * (1.0 + (2 * window + 1) as f64 / nf)).max(0.0);
     let variance = c / nf;
     let coarse_tau = c / (2.0 * (gamma0 + variance));
-    let coarse_tau_stderr = coarse_tau * (4.0 * (window as f64 + 0.5 - coarse_tau).max(0.0) / nf).sqrt();
+    let coarse_tau_stderr =
+        coarse_tau * (4.0 * (window as f64 + 0.5 - coarse_tau).max(0.0) / nf).sqrt();
     // In points of the input: the tau that gives the same variance of the mean from the
     // input's own variance (the same as the coarse one's when nothing was coarsened).
     let input_variance = series
@@ -361,7 +366,10 @@ mod tests {
             for seed in seeds.clone() {
                 let series = ar1(rho, N, &mut rng(seed));
                 let estimate = autocorrelated(&[&series]);
-                assert!(estimate.settled && estimate.trusted(), "rho {rho}: {estimate:?}");
+                assert!(
+                    estimate.settled && estimate.trusted(),
+                    "rho {rho}: {estimate:?}"
+                );
                 assert!(estimate.mean.abs() < 5.0 * exact, "rho {rho}: {estimate:?}");
                 ratio_sum += (estimate.stderr / exact).powi(2);
                 tau_sum += estimate.tau;
@@ -419,7 +427,10 @@ mod tests {
         let exact = ar1_exact_stderr(rho, n);
         assert_eq!(estimate.points, n);
         assert!((estimate.stderr / exact - 1.0).abs() < 0.2, "{estimate:?}");
-        assert!((estimate.tau / ar1_tau(rho) - 1.0).abs() < 0.25, "{estimate:?}");
+        assert!(
+            (estimate.tau / ar1_tau(rho) - 1.0).abs() < 0.25,
+            "{estimate:?}"
+        );
     }
 
     #[test]
@@ -524,7 +535,11 @@ mod tests {
             .map(|(x, s)| ((x - xbar) / s).powi(2))
             .sum();
         let c = calibrate(&means, &errors);
-        assert!((c.chi2 - direct).abs() < 1e-12, "{} against {direct}", c.chi2);
+        assert!(
+            (c.chi2 - direct).abs() < 1e-12,
+            "{} against {direct}",
+            c.chi2
+        );
         // chi2(3) exceeds 7.815 with probability 0.05.
         let at = calibrate(&[0.0, 0.0, 0.0, 1.0], &[1.0; 4]);
         assert!((at.chi2 - 0.75).abs() < 1e-12);

@@ -68,7 +68,10 @@ const COMPONENTS: [&str; 6] = ["xx", "xy", "xz", "yy", "yz", "zz"];
 /// The `errors` object of a summary (each observable's correlation time, independent samples,
 /// summation window and whether its error is only a lower bound), and the warning that names
 /// the lower bounds and how long to measure instead.
-fn error_analysis(est: &report::Estimates, replicas: &[Vec<Bin>]) -> (serde_json::Value, Option<String>) {
+fn error_analysis(
+    est: &report::Estimates,
+    replicas: &[Vec<Bin>],
+) -> (serde_json::Value, Option<String>) {
     let bin = est.bin_duration;
     let shortest = replicas
         .iter()
@@ -78,7 +81,12 @@ fn error_analysis(est: &report::Estimates, replicas: &[Vec<Bin>]) -> (serde_json
         .scalars
         .iter()
         .map(|(name, v)| ((*name).to_string(), *v))
-        .chain(COMPONENTS.iter().zip(&est.stress).map(|(c, v)| (format!("stress_{c}"), *v)));
+        .chain(
+            COMPONENTS
+                .iter()
+                .zip(&est.stress)
+                .map(|(c, v)| (format!("stress_{c}"), *v)),
+        );
     let mut errors = serde_json::Map::new();
     let mut untrusted: Vec<(String, stats::Estimate)> = Vec::new();
     for (name, v) in named {

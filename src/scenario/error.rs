@@ -166,7 +166,7 @@ pub(super) fn assignment(at: &Location, field: &str, example: &str) -> String {
 /// give one are refused with the reason; recorded scenarios (logs, result files) drop them.
 pub const RETIRED: [(&str, &str); 1] = [(
     "blocks",
-    "error bars choose their own correlation window from the data (docs/physics.md, \"Error bars\")",
+    "error bars choose their own correlation window from the data (docs/errors.md)",
 )];
 
 pub(super) fn field_list() -> String {

@@ -366,7 +366,10 @@ fn retired_blocks_is_refused_with_its_reason_but_dropped_from_records() {
         Scenario::from_ron_str(&text, "scenarios/x.ron"),
         "field `blocks` was retired: error bars choose their own correlation window",
     );
-    assert!(msg.starts_with("scenarios/x.ron:") && msg.ends_with("; delete it"), "{msg}");
+    assert!(
+        msg.starts_with("scenarios/x.ron:") && msg.ends_with("; delete it"),
+        "{msg}"
+    );
     let dir = std::env::temp_dir().join(format!("shearbox-retired-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("q.ron");

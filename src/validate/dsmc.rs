@@ -1,13 +1,12 @@
-//! Long validations behind an explicit command (`shearbox validate dsmc`), too slow for every
-//! test run: MD against DSMC in the ignited state, and DSMC's convergence in the time step and
-//! in the number of particles (issue 5, item 2; PHYSICS.md §6).
+//! `shearbox validate dsmc`: MD against DSMC in the ignited state, and DSMC's convergence in the
+//! time step and in the number of particles (PHYSICS.md §6).
 //!
 //! Owns the three validation sweeps (shipped in `scenarios/validate/` and compiled in, so the
 //! command runs the same thing from any folder) and the tables they reduce to. Each sweep runs
 //! through [`crate::sweep`], so an interrupted validation resumes where it stopped.
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde_json::Value;
 
@@ -16,19 +15,21 @@ use crate::report::write_atomic;
 use crate::run::RunError;
 use crate::sweep::{self, Sweep, SweepControl};
 
+use super::Validation;
+
 /// The validation sweeps: name and file text.
 pub const SWEEPS: [(&str, &str); 3] = [
     (
         "dsmc-vs-md",
-        include_str!("../scenarios/validate/dsmc-vs-md.ron"),
+        include_str!("../../scenarios/validate/dsmc-vs-md.ron"),
     ),
     (
         "dsmc-step",
-        include_str!("../scenarios/validate/dsmc-step.ron"),
+        include_str!("../../scenarios/validate/dsmc-step.ron"),
     ),
     (
         "dsmc-particles",
-        include_str!("../scenarios/validate/dsmc-particles.ron"),
+        include_str!("../../scenarios/validate/dsmc-particles.ron"),
     ),
 ];
 
@@ -36,19 +37,6 @@ pub const SWEEPS: [(&str, &str); 3] = [
 pub const AGREE_SIGMAS: f64 = 3.0;
 /// … or within this relative difference, whichever is larger.
 pub const AGREE_RELATIVE: f64 = 0.02;
-
-/// What a validation produced.
-#[derive(Debug, Clone)]
-pub struct Validation {
-    /// The Markdown report.
-    pub markdown: String,
-    /// Whether every MD–DSMC (Enskog) comparison agreed.
-    pub agreed: bool,
-    /// Whether every sweep finished (false after Ctrl-C).
-    pub complete: bool,
-    /// Files written.
-    pub files: Vec<PathBuf>,
-}
 
 /// Run the DSMC validation into `out` (one sub-folder per sweep) and write `dsmc.md` there.
 pub fn dsmc(out: &Path, control: &SweepControl) -> Result<Validation, RunError> {
@@ -102,7 +90,7 @@ pub fn dsmc(out: &Path, control: &SweepControl) -> Result<Validation, RunError> 
     })?;
     Ok(Validation {
         markdown,
-        agreed,
+        passed: agreed,
         complete,
         files: vec![path],
     })
