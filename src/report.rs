@@ -187,8 +187,10 @@ fn outputs(sums: &Sums, n: usize, phi: f64, shear: f64) -> [f64; OUTPUTS] {
 /// fluctuations are those of `N grad f . s_t`, the bin's first-order contribution to the error
 /// of `f` (ratios such as `N1` included). Independent bins would make the naive error of the
 /// pseudo-values' mean the jackknife error; here the pseudo-values of each replica form a time
-/// series whose error comes from [`stats::autocorrelated`], with the replicas independent.
-/// The quoted value is `f(S)` itself.
+/// series whose error comes from [`stats::windowed`], with the replicas independent and a
+/// window no shorter than the longest that any observable's own rule settled on (the slowest
+/// relaxation, usually the temperature's, reaches every observable). The quoted value is `f(S)`
+/// itself.
 pub fn estimate(replicas: &[&[Bin]], n: usize, flow: &Flow, phi: f64) -> Estimates {
     let sums: Vec<Vec<Sums>> = replicas
         .iter()
@@ -214,20 +216,38 @@ pub fn estimate(replicas: &[&[Bin]], n: usize, flow: &Flow, phi: f64) -> Estimat
                 .collect()
         })
         .collect();
-    let value = |i: usize| {
-        let series: Vec<Vec<f64>> = pseudo
-            .iter()
-            .map(|run| run.iter().map(|p| p[i]).collect())
-            .collect();
-        let refs: Vec<&[f64]> = series.iter().map(Vec::as_slice).collect();
-        let analysis = stats::autocorrelated(&refs);
-        Value {
-            mean: full[i],
-            stderr: analysis.stderr,
-            analysis,
-        }
-    };
-    let values: Vec<Value> = (0..OUTPUTS).map(value).collect();
+    let series: Vec<Vec<Vec<f64>>> = (0..OUTPUTS)
+        .map(|i| {
+            pseudo
+                .iter()
+                .map(|run| run.iter().map(|p| p[i]).collect())
+                .collect()
+        })
+        .collect();
+    let refs: Vec<Vec<&[f64]>> = series
+        .iter()
+        .map(|runs| runs.iter().map(Vec::as_slice).collect())
+        .collect();
+    // Every observable is a function of one state and carries some of its slowest relaxation
+    // (a ratio such as N1 cancels most of the temperature's, not all), so no window is shorter
+    // than the longest settled one.
+    let common = refs
+        .iter()
+        .map(|r| stats::autocorrelated(r))
+        .filter(|a| a.settled && a.stderr.is_finite())
+        .map(|a| a.window)
+        .max()
+        .unwrap_or(0);
+    let values: Vec<Value> = (0..OUTPUTS)
+        .map(|i| {
+            let analysis = stats::windowed(&refs[i], common);
+            Value {
+                mean: full[i],
+                stderr: analysis.stderr,
+                analysis,
+            }
+        })
+        .collect();
     Estimates {
         all: total.moments(n),
         scalars: SCALARS

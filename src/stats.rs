@@ -119,6 +119,14 @@ impl Estimate {
 /// are still given in points of the input. All series must be coarsened alike, so the
 /// longest decides. Fewer than 4 points in all give `stderr = NaN`.
 pub fn autocorrelated(series: &[&[f64]]) -> Estimate {
+    windowed(series, 0)
+}
+
+/// [`autocorrelated`] with a window of at least `min_window` points (still no more than half
+/// the shortest series): for an observable that carries a small share of a slower process's
+/// fluctuations, whose long tail its own window rule would stop before (see
+/// [`crate::report::estimate`]). [`Estimate::settled`] still says whether its own rule settled.
+pub fn windowed(series: &[&[f64]], min_window: usize) -> Estimate {
     let points: usize = series.iter().map(|s| s.len()).sum();
     let shortest = series.iter().map(|s| s.len()).min().unwrap_or(0);
     let mean = series.iter().flat_map(|s| s.iter()).sum::<f64>() / points as f64;
@@ -188,6 +196,11 @@ pub fn autocorrelated(series: &[&[f64]]) -> Estimate {
             settled = true;
             break;
         }
+    }
+    let at_least = min_window.div_ceil(factor).min(max_window);
+    while window < at_least {
+        window += 1;
+        sum += gamma(window);
     }
     // Anticorrelated series can sum to a negative C; their error is then zero, not imaginary.
     let c = ((gamma0 + 2.0 * sum) * (1.0 + (2 * window + 1) as f64 / nf)).max(0.0);
@@ -452,6 +465,35 @@ mod tests {
         let estimate = autocorrelated(&[&series]);
         assert!(!estimate.trusted(), "{estimate:?}");
         assert!(estimate.lengthen_by() > 1.0);
+    }
+
+    #[test]
+    fn a_minimum_window_catches_a_slow_tail() {
+        // White noise plus a slow AR(1) carrying a tenth of the variance: the own window stops
+        // on the white part and misses most of the tail, a window set by the slow process does
+        // not. Exact: var of the mean = (0.9 + 0.1 (2 tau_slow)) / n for n >> tau_slow.
+        let (n, rho) = (1 << 14, 0.98);
+        let tau_slow = ar1_tau(rho);
+        let exact = ((0.9 + 0.1 * 2.0 * tau_slow) / n as f64).sqrt();
+        let (mut own, mut forced) = (0.0, 0.0);
+        for seed in 0..16 {
+            let mut rng = rng(300 + seed);
+            let slow = ar1(rho, n, &mut rng);
+            let scale = (0.1 * (1.0 - rho * rho)).sqrt();
+            let series: Vec<f64> = slow
+                .iter()
+                .map(|s| 0.9f64.sqrt() * normal(&mut rng) + scale * s)
+                .collect();
+            own += autocorrelated(&[&series]).stderr.powi(2);
+            let w = autocorrelated(&[&slow]).window;
+            forced += windowed(&[&series], w).stderr.powi(2);
+        }
+        let (own, forced) = ((own / 16.0).sqrt() / exact, (forced / 16.0).sqrt() / exact);
+        assert!(own < 0.85, "own window {own:.3} of the exact error");
+        assert!(
+            (forced - 1.0).abs() < 0.1,
+            "slow window {forced:.3} of the exact error"
+        );
     }
 
     #[test]

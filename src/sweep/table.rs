@@ -4,7 +4,8 @@
 //! `volume_fraction`, `particles`, `state`, `steady`, `ignited_at` (the times runs ended by their
 //! ignition were ended, `;`-separated), then every scalar of `summary.json` with its
 //! standard error (`COLUMNS`), the total and the kinetic stress components with theirs, the
-//! energy-identity residual, the cost (`collisions`, `wall_seconds`), and the ignited moment theory at the point
+//! temperature's correlation time and the observables whose errors are only lower bounds
+//! (`lower_bounds`, `;`-separated, see docs/errors.md), the energy-identity residual, the cost (`collisions`, `wall_seconds`), and the ignited moment theory at the point
 //! (`theory_*`, re-derived coefficients, PHYSICS.md §8; empty where that state does not exist).
 
 use serde_json::Value;
@@ -66,7 +67,13 @@ fn header(sweep: &Sweep) -> Vec<String> {
         h.push(format!("{c}_kinetic"));
         h.push(format!("{c}_kinetic_stderr"));
     }
-    for c in ["energy_identity_residual", "collisions", "wall_seconds"] {
+    for c in [
+        "temperature_correlation_time",
+        "lower_bounds",
+        "energy_identity_residual",
+        "collisions",
+        "wall_seconds",
+    ] {
         h.push(c.to_owned());
     }
     for c in THEORY {
@@ -115,6 +122,15 @@ pub fn row(sweep: &Sweep, point: usize, summary: &Value) -> Vec<String> {
         r.push(cell(&summary["stress_kinetic"][i][j]));
         r.push(cell(&summary["stress_kinetic_stderr"][i][j]));
     }
+    r.push(cell(&summary["errors"]["temperature"]["correlation_time"]));
+    let lower: Vec<&str> = summary["errors"]
+        .as_object()
+        .into_iter()
+        .flatten()
+        .filter(|(_, e)| e["lower_bound"] == true)
+        .map(|(name, _)| name.as_str())
+        .collect();
+    r.push(lower.join(";"));
     for c in ["energy_identity_residual", "collisions", "wall_seconds"] {
         r.push(cell(&summary[c]));
     }

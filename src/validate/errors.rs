@@ -164,10 +164,16 @@ pub fn check_point(
                 })
                 .sum::<f64>()
                 / runs.len() as f64;
+            let window = runs
+                .iter()
+                .map(|r| analysis(&r.summary, "window").as_f64().unwrap_or(0.0))
+                .sum::<f64>()
+                / runs.len() as f64;
             let design = Design {
                 runs: runs.len(),
                 bins,
                 tau: correlation_time / bin,
+                window: (window / bin).round() as usize,
             };
             let null = Null::of(&design, NULL_TRIALS, rng);
             let quoted = stats::calibrate(&means, &errors);
@@ -218,7 +224,8 @@ pub fn passes(checks: &[Check]) -> bool {
 }
 
 /// What a calibration of one quantity at one point looks like to the statistics: the runs,
-/// the bins per run and the quantity's integrated correlation time in bins.
+/// the bins per run, the quantity's integrated correlation time in bins and the summation window
+/// the runs used.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Design {
     /// Runs.
@@ -227,6 +234,9 @@ pub struct Design {
     pub bins: usize,
     /// Integrated correlation time, in bins.
     pub tau: f64,
+    /// The window the runs' errors were summed over, in bins (the common window of
+    /// [`report::estimate`]); the synthetic errors use at least this.
+    pub window: usize,
 }
 
 impl Design {
@@ -237,7 +247,7 @@ impl Design {
         let (means, errors): (Vec<f64>, Vec<f64>) = (0..self.runs)
             .map(|_| {
                 let series = ar1(rho, self.bins, rng);
-                let e = stats::autocorrelated(&[&series]);
+                let e = stats::windowed(&[&series], self.window);
                 (e.mean, e.stderr)
             })
             .unzip();
@@ -523,6 +533,7 @@ mod tests {
                     runs: 32,
                     bins: 200,
                     tau,
+                    window: 0,
                 };
                 let null = Null::of(&design, 400, rng);
                 let mut quoted = design.synthetic(rng);
@@ -570,6 +581,7 @@ mod tests {
             runs: 32,
             bins: 200,
             tau: 10.0,
+            window: 0,
         };
         let null = Null::of(&design, 1000, &mut rng);
         let textbook = 52.19; // chi-square(31) at 0.99
