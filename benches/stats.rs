@@ -64,7 +64,7 @@ fn estimate(c: &mut Criterion) {
         let data = bins(count, &mut Xoshiro256PlusPlus::seed_from_u64(1));
         group.throughput(Throughput::Elements(count as u64));
         group.bench_with_input(BenchmarkId::new("estimate", count), &data, |b, data| {
-            b.iter(|| report::estimate(&[data], 1000, &flow, 0.01))
+            b.iter(|| report::estimate(&[data], 1000, &flow, 0.01, 5.0))
         });
     }
     group.finish();

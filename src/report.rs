@@ -166,6 +166,9 @@ pub struct Estimates {
     pub bin_duration: f64,
 }
 
+/// Index of the temperature in `SCALARS` (and the outputs).
+const TEMPERATURE: usize = 0;
+
 /// Every observable with an error: the scalars, then the total and the kinetic stress.
 const OUTPUTS: usize = SCALARS.len() + 12;
 
@@ -187,11 +190,18 @@ fn outputs(sums: &Sums, n: usize, phi: f64, shear: f64) -> [f64; OUTPUTS] {
 /// fluctuations are those of `N grad f . s_t`, the bin's first-order contribution to the error
 /// of `f` (ratios such as `N1` included). Independent bins would make the naive error of the
 /// pseudo-values' mean the jackknife error; here the pseudo-values of each replica form a time
-/// series whose error comes from [`stats::windowed`], with the replicas independent and a
-/// window no shorter than the longest that any observable's own rule settled on (the slowest
-/// relaxation, usually the temperature's, reaches every observable). The quoted value is `f(S)`
-/// itself.
-pub fn estimate(replicas: &[&[Bin]], n: usize, flow: &Flow, phi: f64) -> Estimates {
+/// series whose error comes from [`stats::windowed`], with the replicas independent. The
+/// quoted value is `f(S)` itself.
+///
+/// `floor` is a correlation time, in time units, known to bound the slowest relaxation from
+/// below (half the drag time under linear drag: drag is the only thing that removes kinetic
+/// energy, collisions conserve it and the shear heating grows with the temperature, so the
+/// temperature cannot relax faster than `tau_v/2`); 0 when none is known. The temperature's
+/// window is at least four floors, and every analysis carries the floor
+/// ([`stats::Estimate::with_floor`]): every observable is a function of one state and carries
+/// some of the temperature's relaxation, so a run too short to show that slow decay does not
+/// pass for a long one.
+pub fn estimate(replicas: &[&[Bin]], n: usize, flow: &Flow, phi: f64, floor: f64) -> Estimates {
     let sums: Vec<Vec<Sums>> = replicas
         .iter()
         .map(|bins| bins.iter().map(|b| Sums::of(b, flow)).collect())
@@ -231,16 +241,16 @@ pub fn estimate(replicas: &[&[Bin]], n: usize, flow: &Flow, phi: f64) -> Estimat
     // Every observable is a function of one state and carries some of its slowest relaxation
     // (a ratio such as N1 cancels most of the temperature's, not all), so no window is shorter
     // than the longest settled one.
-    let common = refs
-        .iter()
-        .map(|r| stats::autocorrelated(r))
-        .filter(|a| a.settled && a.stderr.is_finite())
-        .map(|a| a.window)
-        .max()
-        .unwrap_or(0);
+    let bin = total.time / nf;
+    let floor_bins = floor / bin;
     let values: Vec<Value> = (0..OUTPUTS)
         .map(|i| {
-            let analysis = stats::windowed(&refs[i], common);
+            let window = if i == TEMPERATURE {
+                (4.0 * floor_bins).ceil() as usize
+            } else {
+                0
+            };
+            let analysis = stats::windowed(&refs[i], window).with_floor(floor_bins);
             Value {
                 mean: full[i],
                 stderr: analysis.stderr,
@@ -257,7 +267,7 @@ pub fn estimate(replicas: &[&[Bin]], n: usize, flow: &Flow, phi: f64) -> Estimat
             .collect(),
         stress: std::array::from_fn(|a| values[SCALARS.len() + a]),
         kinetic: std::array::from_fn(|a| values[SCALARS.len() + 6 + a]),
-        bin_duration: total.time / nf,
+        bin_duration: bin,
     }
 }
 

@@ -64,6 +64,9 @@ pub struct Estimate {
     pub shortest: usize,
     /// Whether the window rule settled before half the shortest series.
     pub settled: bool,
+    /// A correlation time known from outside the data to be a lower bound on the true one, in
+    /// points (0 when none is known; see [`Estimate::with_floor`]).
+    pub floor: f64,
 }
 
 impl Estimate {
@@ -72,9 +75,18 @@ impl Estimate {
         self.points as f64 / (2.0 * self.tau)
     }
 
-    /// Integrated correlation times the shortest series holds.
+    /// Integrated correlation times the shortest series holds, counted in the larger of `tau`
+    /// and the [`Estimate::floor`].
     pub fn correlation_times(&self) -> f64 {
-        self.shortest as f64 / self.tau
+        self.shortest as f64 / self.tau.max(self.floor)
+    }
+
+    /// This estimate, knowing that the true correlation time is at least `floor` points. A
+    /// series only a few true correlation times long hides its slow decay (the subtracted mean
+    /// takes it out, and the window rule settles early on a `tau` far too small), so the floor,
+    /// not the estimate, then says whether the series is long enough.
+    pub fn with_floor(self, floor: f64) -> Self {
+        Estimate { floor, ..self }
     }
 
     /// Whether the error can be trusted: the window settled and every series holds at least
@@ -123,9 +135,9 @@ pub fn autocorrelated(series: &[&[f64]]) -> Estimate {
 }
 
 /// [`autocorrelated`] with a window of at least `min_window` points (still no more than half
-/// the shortest series): for an observable that carries a small share of a slower process's
-/// fluctuations, whose long tail its own window rule would stop before (see
-/// [`crate::report::estimate`]). [`Estimate::settled`] still says whether its own rule settled.
+/// the shortest series), for a series whose slowest decay is known to be longer than the data
+/// alone may show (see [`crate::report::estimate`]). [`Estimate::settled`] still says whether
+/// its own rule settled.
 pub fn windowed(series: &[&[f64]], min_window: usize) -> Estimate {
     let points: usize = series.iter().map(|s| s.len()).sum();
     let shortest = series.iter().map(|s| s.len()).min().unwrap_or(0);
@@ -139,6 +151,7 @@ pub fn windowed(series: &[&[f64]], min_window: usize) -> Estimate {
         points,
         shortest,
         settled: false,
+        floor: 0.0,
     };
     if points < 4 || !mean.is_finite() {
         return unknown;
@@ -227,6 +240,7 @@ pub fn windowed(series: &[&[f64]], min_window: usize) -> Estimate {
         points,
         shortest,
         settled,
+        floor: 0.0,
     }
 }
 
@@ -494,6 +508,22 @@ mod tests {
             (forced - 1.0).abs() < 0.1,
             "slow window {forced:.3} of the exact error"
         );
+    }
+
+    #[test]
+    fn a_floor_unmasks_a_run_too_short_for_its_slow_decay() {
+        // 200 points of tau = 49.5 (four of them) can look like 14 correlation times or more;
+        // knowing tau >= 25 says it is too short.
+        let series = ar1(0.98, 200, &mut rng(15));
+        let estimate = autocorrelated(&[&series]);
+        let floored = estimate.with_floor(25.0);
+        assert!(
+            floored.correlation_times() <= 8.0 && !floored.trusted(),
+            "{floored:?}"
+        );
+        assert!(floored.lengthen_by() >= 2.5);
+        // A floor below the estimate changes nothing.
+        assert_eq!(estimate.with_floor(0.1).trusted(), estimate.trusted());
     }
 
     #[test]

@@ -5,6 +5,7 @@
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
+use serde_json::Value;
 use shearbox::report;
 use shearbox::run::{self, Control, System};
 use shearbox::validate::errors::{CONTRAST_BLOCKS, Check, Run, check_point};
@@ -92,5 +93,59 @@ fn quoted_errors_match_the_scatter_between_seeds_and_fixed_blocks_do_not() {
     assert!(
         checks.iter().all(|c| c.lower_bounds as u64 <= SEEDS / 10),
         "{table:#?}"
+    );
+}
+
+#[test]
+fn a_run_shorter_than_its_correlation_times_says_its_errors_are_lower_bounds() {
+    // 40 time units against the temperature's correlation time of about 14.
+    let short = scenario(
+        "(method: DSMC, particles: 200, volume_fraction: 0.01, shear_rate: 1.0,
+          drag_time: Some(10.0), initial_temperature: 3000.0, seed: 3, warmup: 50.0,
+          measure: 40.0)",
+    );
+    let s = run::execute(&short, &Control::default()).unwrap().summary;
+    assert_eq!(
+        s["errors"]["temperature"]["lower_bound"], true,
+        "{}",
+        s["errors"]
+    );
+    let warning = s["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(Value::as_str)
+        .find(|w| w.contains("lower bounds"))
+        .unwrap_or_else(|| panic!("no lower-bound warning: {}", s["warnings"]));
+    assert!(
+        warning.contains("temperature") && warning.contains("measure at least"),
+        "{warning}"
+    );
+    let suggested: f64 = warning
+        .split("measure at least ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap();
+    let tau = s["errors"]["temperature"]["correlation_time"]
+        .as_f64()
+        .unwrap();
+    assert!(suggested >= 20.0 * tau && suggested > 40.0, "{warning}");
+    // Long enough: no lower bound, no warning.
+    let long = scenario(
+        "(method: DSMC, particles: 200, volume_fraction: 0.01, shear_rate: 1.0,
+          drag_time: Some(10.0), initial_temperature: 3000.0, seed: 3, warmup: 50.0,
+          measure: 800.0)",
+    );
+    let s = run::execute(&long, &Control::default()).unwrap().summary;
+    assert_eq!(
+        s["errors"]["temperature"]["lower_bound"], false,
+        "{}",
+        s["errors"]
+    );
+    assert!(
+        !s["warnings"].to_string().contains("lower bounds"),
+        "{}",
+        s["warnings"]
     );
 }

@@ -62,6 +62,16 @@ impl Outcome {
     }
 }
 
+/// The shortest time over which a steady state's temperature can decorrelate: half the drag
+/// time under linear drag (see [`report::estimate`]); none is known otherwise (no drag, or the
+/// nonlinear law, whose drag is faster for fast particles).
+fn correlation_floor(sc: &Scenario) -> f64 {
+    match (sc.drag_time, sc.nonlinear_drag) {
+        (Some(tau), None) => tau / 2.0,
+        _ => 0.0,
+    }
+}
+
 /// Names of the stress components in `errors`, in [`crate::observe::Sym`] order.
 const COMPONENTS: [&str; 6] = ["xx", "xy", "xz", "yy", "yz", "zz"];
 
@@ -117,6 +127,13 @@ fn error_analysis(
         let names: Vec<&str> = untrusted.iter().map(|(n, _)| n.as_str()).collect();
         let why = if a.stderr.is_nan() {
             "too few bins to estimate an error".to_string()
+        } else if a.settled && a.floor > a.tau {
+            format!(
+                "a run holds {:.1} times the drag's energy relaxation time tau_v/2 = {}, the least its correlation time can be, where {} are needed",
+                a.correlation_times(),
+                significant(a.floor * bin),
+                stats::MIN_CORRELATION_TIMES
+            )
         } else if a.settled {
             format!(
                 "a run holds {:.1} correlation times (tau = {} time units) where {} are needed",
@@ -186,9 +203,11 @@ pub(super) fn summarize_dsmc(sc: &Scenario, runs: &[Measurement]) -> Outcome {
 fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurement]) -> Outcome {
     let n = sc.particles;
     let flow = *flow;
+    // A replica stopped before its measurement began has nothing to add to the error analysis.
     let replicas: Vec<Vec<Bin>> = runs
         .iter()
         .map(|r| r.bins.iter().filter(|b| !b.warmup).map(|b| b.bin).collect())
+        .filter(|bins: &Vec<Bin>| !bins.is_empty())
         .collect();
     let measured: Vec<Bin> = replicas.iter().flatten().copied().collect();
     let mut counters = Counters::default();
@@ -228,7 +247,7 @@ fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurem
     }
     if !measured.is_empty() {
         let refs: Vec<&[Bin]> = replicas.iter().map(Vec::as_slice).collect();
-        let est = estimate(&refs, n, &flow, sc.volume_fraction);
+        let est = estimate(&refs, n, &flow, sc.volume_fraction, correlation_floor(sc));
         let get = |name: &str| {
             est.scalars
                 .iter()

@@ -164,16 +164,21 @@ pub fn check_point(
                 })
                 .sum::<f64>()
                 / runs.len() as f64;
-            let window = runs
-                .iter()
-                .map(|r| analysis(&r.summary, "window").as_f64().unwrap_or(0.0))
-                .sum::<f64>()
-                / runs.len() as f64;
+            // The runs' temperature was summed over at least four floors of half the drag time,
+            // the others by their own rule.
+            let floor = runs[0].summary["scenario"]["drag_time"]
+                .as_f64()
+                .map_or(0.0, |tau| tau / 2.0);
+            let window = if quantity == "temperature" {
+                (4.0 * floor / bin).ceil() as usize
+            } else {
+                0
+            };
             let design = Design {
                 runs: runs.len(),
                 bins,
                 tau: correlation_time / bin,
-                window: (window / bin).round() as usize,
+                window,
             };
             let null = Null::of(&design, NULL_TRIALS, rng);
             let quoted = stats::calibrate(&means, &errors);
@@ -234,8 +239,8 @@ pub struct Design {
     pub bins: usize,
     /// Integrated correlation time, in bins.
     pub tau: f64,
-    /// The window the runs' errors were summed over, in bins (the common window of
-    /// [`report::estimate`]); the synthetic errors use at least this.
+    /// The least window the runs' errors were summed over, in bins (four floors for the
+    /// temperature in [`report::estimate`]); the synthetic errors use at least this.
     pub window: usize,
 }
 

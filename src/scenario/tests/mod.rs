@@ -26,7 +26,7 @@ pub(super) fn quickstart() -> Scenario {
         initial_temperature: 3000.0,
         seed: 1,
         warmup: 20.0,
-        measure: 60.0,
+        measure: 300.0,
         restitution: 1.0,
         sample_interval: None,
         max_events: None,

@@ -139,10 +139,10 @@ fn validation_messages() {
         ),
         (
             Scenario {
-                sample_interval: Some(60.5),
+                sample_interval: Some(300.5),
                 ..base.clone()
             },
-            "sample_interval = 60.5",
+            "sample_interval = 300.5",
         ),
         (
             Scenario {
@@ -185,7 +185,7 @@ fn validation_accepts_the_edges() {
             ..base.clone()
         },
         Scenario {
-            sample_interval: Some(60.0),
+            sample_interval: Some(300.0),
             ..base.clone()
         },
         Scenario {
