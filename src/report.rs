@@ -141,7 +141,7 @@ fn scalars(m: &Moments, phi: f64, shear: f64) -> [f64; 8] {
 }
 
 /// A reduced observable: its value over all bins and the error analysis of its mean.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Value {
     /// Estimate over all bins.
     pub mean: f64,
@@ -196,8 +196,9 @@ fn outputs(sums: &Sums, n: usize, phi: f64, shear: f64) -> [f64; OUTPUTS] {
 /// `floor` is a correlation time, in time units, known to bound the slowest relaxation from
 /// below (half the drag time under linear drag: drag is the only thing that removes kinetic
 /// energy, collisions conserve it and the shear heating grows with the temperature, so the
-/// temperature cannot relax faster than `tau_v/2`); 0 when none is known. The temperature's
-/// window is at least four floors, and every analysis carries the floor
+/// temperature cannot relax faster than `tau_v/2`); 0 when none is known. The window of the
+/// temperature, and of any observable whose own correlation time is at least half the floor,
+/// is at least four floors, and every analysis carries the floor
 /// ([`stats::Estimate::with_floor`]): every observable is a function of one state and carries
 /// some of the temperature's relaxation, so a run too short to show that slow decay does not
 /// pass for a long one.
@@ -238,19 +239,20 @@ pub fn estimate(replicas: &[&[Bin]], n: usize, flow: &Flow, phi: f64, floor: f64
         .iter()
         .map(|runs| runs.iter().map(Vec::as_slice).collect())
         .collect();
-    // Every observable is a function of one state and carries some of its slowest relaxation
-    // (a ratio such as N1 cancels most of the temperature's, not all), so no window is shorter
-    // than the longest settled one.
     let bin = total.time / nf;
     let floor_bins = floor / bin;
     let values: Vec<Value> = (0..OUTPUTS)
         .map(|i| {
-            let window = if i == TEMPERATURE {
-                (4.0 * floor_bins).ceil() as usize
+            let own = stats::autocorrelated(&refs[i]);
+            // The temperature, and what follows it as slowly (pressure, normal stresses), is
+            // summed over at least four floors; a fast observable keeps its own window.
+            let slow = i == TEMPERATURE || own.tau >= 0.5 * floor_bins;
+            let analysis = if slow && floor_bins > 0.0 {
+                stats::windowed(&refs[i], (4.0 * floor_bins).ceil() as usize)
             } else {
-                0
-            };
-            let analysis = stats::windowed(&refs[i], window).with_floor(floor_bins);
+                own
+            }
+            .with_floor(floor_bins);
             Value {
                 mean: full[i],
                 stderr: analysis.stderr,

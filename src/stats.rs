@@ -38,13 +38,13 @@ pub const MIN_CORRELATION_TIMES: f64 = 20.0;
 /// Drift threshold of [`is_steady`], in standard errors of the difference of half means.
 pub const DRIFT_SIGMAS: f64 = 3.0;
 
-/// Series longer than this are first averaged in neighbouring pairs, which keeps the cost of
+/// Series longer than this are first averaged in blocks of a power of two, which keeps the cost of
 /// the autocorrelation sums bounded and changes the variance of the mean by nothing once a
 /// pair is much shorter than the correlation time (and by little otherwise).
 const MAX_POINTS: usize = 1 << 13;
 
 /// A mean with its standard error and the correlation analysis behind it.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {
     /// Mean of all points of all series.
     pub mean: f64,
@@ -54,8 +54,6 @@ pub struct Estimate {
     /// series: 1/2 for independent points, and the variance of the mean is `2 tau_int` times the
     /// naive one.
     pub tau: f64,
-    /// Standard error of `tau` (Wolff's eq. 42, `tau sqrt(4 (W + 1/2 - tau) / N)`).
-    pub tau_stderr: f64,
     /// Summation window `W`, in points of the input series.
     pub window: usize,
     /// Points in all series.
@@ -122,20 +120,23 @@ impl Estimate {
 /// shortest series; if the rule has not settled by then, that lag is used and
 /// [`Estimate::settled`] is false.
 ///
-/// The mean's own subtraction biases `C` low by `C (2W + 1)/N`, which is added back (Wolff's
-/// bias correction). Then `stderr = sqrt(C / N)` and `tau = C / (2 Gamma(0))` with the
-/// corrected `Gamma(0)`.
+/// The mean's own subtraction takes about `C/N` off every lag, so the raw sum is
+/// `C (1 - (2W + 1)/N)` and is divided by that factor (Wolff's bias correction, to all orders
+/// in `(2W + 1)/N`). Then `stderr = sqrt(C / N)`, and `tau` is the `tau_int` that gives this
+/// variance of the mean from the input's own variance. A window that sums to `C <= 0` (noise
+/// in an anticorrelated or far too short series) gives `stderr = NaN`, not settled.
 ///
-/// Series longer than 8192 points are first averaged in neighbouring pairs (an odd last
-/// point is dropped from the correlation analysis, never from the mean); `tau` and `window`
-/// are still given in points of the input. All series must be coarsened alike, so the
-/// longest decides. Fewer than 4 points in all give `stderr = NaN`.
+/// Series longer than 8192 points are first averaged in blocks of `2^k` points, the least
+/// `k` that brings the longest within 8192 (the up to `2^k - 1` points after a series' last
+/// block are left out of the correlation analysis, never out of the mean); `tau` and `window`
+/// are still given in points of the input. All series are coarsened alike, so the longest
+/// decides. Fewer than 4 points in all give `stderr = NaN`.
 pub fn autocorrelated(series: &[&[f64]]) -> Estimate {
     windowed(series, 0)
 }
 
-/// [`autocorrelated`] with a window of at least `min_window` points (still no more than half
-/// the shortest series), for a series whose slowest decay is known to be longer than the data
+/// [`autocorrelated`] with a window of at least `min_window` points (but no more than a
+/// quarter of the shortest series), for a series whose slowest decay is known to be longer than the data
 /// alone may show (see [`crate::report::estimate`]). [`Estimate::settled`] still says whether
 /// its own rule settled.
 pub fn windowed(series: &[&[f64]], min_window: usize) -> Estimate {
@@ -146,7 +147,6 @@ pub fn windowed(series: &[&[f64]], min_window: usize) -> Estimate {
         mean,
         stderr: f64::NAN,
         tau: f64::NAN,
-        tau_stderr: f64::NAN,
         window: 0,
         points,
         shortest,
@@ -188,7 +188,6 @@ pub fn windowed(series: &[&[f64]], min_window: usize) -> Estimate {
         return Estimate {
             stderr: 0.0,
             tau: 0.5,
-            tau_stderr: 0.0,
             settled: true,
             ..unknown
         };
@@ -210,17 +209,23 @@ pub fn windowed(series: &[&[f64]], min_window: usize) -> Estimate {
             break;
         }
     }
-    let at_least = min_window.div_ceil(factor).min(max_window);
+    // A forced window stays within a quarter of the shortest series, where the mean's bias
+    // correction below is still small.
+    let at_least = min_window.div_ceil(factor).min(max_window / 2);
     while window < at_least {
         window += 1;
         sum += gamma(window);
     }
-    // Anticorrelated series can sum to a negative C; their error is then zero, not imaginary.
-    let c = ((gamma0 + 2.0 * sum) * (1.0 + (2 * window + 1) as f64 / nf)).max(0.0);
+    // Subtracting the mean takes about C/N off every lag, so the raw sum is C (1 - (2W + 1)/N).
+    let c = (gamma0 + 2.0 * sum) / (1.0 - (2 * window + 1) as f64 / nf);
+    if c.is_nan() || c <= 0.0 {
+        // Noise, not a variance: the window sums to nothing.
+        return Estimate {
+            window: window * factor,
+            ..unknown
+        };
+    }
     let variance = c / nf;
-    let coarse_tau = c / (2.0 * (gamma0 + variance));
-    let coarse_tau_stderr =
-        coarse_tau * (4.0 * (window as f64 + 0.5 - coarse_tau).max(0.0) / nf).sqrt();
     // In points of the input: the tau that gives the same variance of the mean from the
     // input's own variance (the same as the coarse one's when nothing was coarsened).
     let input_variance = series
@@ -235,7 +240,6 @@ pub fn windowed(series: &[&[f64]], min_window: usize) -> Estimate {
         mean,
         stderr: variance.sqrt(),
         tau,
-        tau_stderr: coarse_tau_stderr * tau / coarse_tau,
         window: window * factor,
         points,
         shortest,
@@ -264,7 +268,7 @@ pub fn is_steady(series: &[f64]) -> bool {
 }
 
 /// How the quoted errors of independent runs compare with their scatter.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Calibration {
     /// Runs.
     pub runs: usize,
@@ -298,6 +302,9 @@ pub struct Calibration {
 /// and the means Gaussian. The ratio's interval treats the spread's square as chi-square with
 /// `runs - 1` degrees of freedom and the quoted errors as exact.
 ///
+/// A run whose mean or error is not finite, or whose error is not positive, has no place in
+/// the comparison; if there is one, every statistic is NaN (and so fails any test).
+///
 /// # Panics
 ///
 /// If the slices differ in length or hold fewer than 3 runs.
@@ -305,6 +312,23 @@ pub fn calibrate(means: &[f64], errors: &[f64]) -> Calibration {
     assert_eq!(means.len(), errors.len(), "one error per mean");
     let runs = means.len();
     assert!(runs >= 3, "a calibration needs at least 3 runs");
+    if means
+        .iter()
+        .zip(errors)
+        .any(|(x, s)| !(x.is_finite() && s.is_finite() && *s > 0.0))
+    {
+        return Calibration {
+            runs,
+            spread: f64::NAN,
+            quoted: f64::NAN,
+            ratio: f64::NAN,
+            ratio_low: f64::NAN,
+            ratio_high: f64::NAN,
+            chi2: f64::NAN,
+            p_value: f64::NAN,
+            max_z: f64::NAN,
+        };
+    }
     let m = runs as f64;
     let mean = means.iter().sum::<f64>() / m;
     let spread = (means.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (m - 1.0)).sqrt();
@@ -331,7 +355,7 @@ pub fn calibrate(means: &[f64], errors: &[f64]) -> Calibration {
         ratio_low: ratio * (dof / law.inverse_cdf(0.975)).sqrt(),
         ratio_high: ratio * (dof / law.inverse_cdf(0.025)).sqrt(),
         chi2,
-        p_value: 1.0 - law.cdf(chi2),
+        p_value: law.sf(chi2),
         max_z,
     }
 }

@@ -18,24 +18,27 @@ const SEEDS: u64 = 128;
 
 /// The short calibration's criteria, wider than `validate errors`'s: the temperature's ratio of
 /// spread to quoted error in this band, and no chi-square p-value of the temperature,
-/// `mu_p/mu_p*` or `N1` below this level.
+/// `mu_p/mu_p*` or `N1` (under the design-matched null) below this level. The fixed 20-block
+/// jackknife must fail the band.
 const BAND: (f64, f64) = (0.8, 1.25);
 const LEVEL: f64 = 1e-3;
 
 /// Each run's measurement, in the default 200 bins.
 const MEASURE: f64 = 400.0;
 
-fn passes(checks: &[Check], contrast: bool) -> bool {
+fn passes(checks: &[Check]) -> bool {
     checks.iter().all(|c| {
-        let (quoted, p) = if contrast {
-            let k = c.contrast.expect("bins at hand");
-            (k, c.null.p_value(k.chi2))
-        } else {
-            (c.quoted, c.p_design)
-        };
-        let ratio_ok = c.quantity != "temperature" || (BAND.0..=BAND.1).contains(&quoted.ratio);
-        ratio_ok && (c.quantity == "n2" || p >= LEVEL)
+        let ratio_ok = c.quantity != "temperature" || (BAND.0..=BAND.1).contains(&c.quoted.ratio);
+        ratio_ok && (c.quantity == "n2" || c.p_design >= LEVEL)
     })
+}
+
+/// Whether the fixed-block jackknife's temperature error passes the same ratio band.
+fn contrast_passes(checks: &[Check]) -> bool {
+    checks
+        .iter()
+        .filter(|c| c.quantity == "temperature")
+        .all(|c| (BAND.0..=BAND.1).contains(&c.contrast.expect("bins at hand").ratio))
 }
 
 #[test]
@@ -70,22 +73,21 @@ fn quoted_errors_match_the_scatter_between_seeds_and_fixed_blocks_do_not() {
     let checks = check_point("dsmc-200", &runs, 200, MEASURE / 200.0, &mut rng);
     let show = |c: &Check| {
         format!(
-            "{}: ratio {:.3} [{:.3}, {:.3}], p {:.2e}; 20 blocks: ratio {:.3}, p {:.2e}; tau {:.1}; {} lower bounds",
+            "{}: ratio {:.3} [{:.3}, {:.3}], p {:.2e}; 20 blocks: ratio {:.3}; tau {:.1}; {} lower bounds",
             c.quantity,
             c.quoted.ratio,
             c.quoted.ratio_low,
             c.quoted.ratio_high,
             c.p_design,
             c.contrast.unwrap().ratio,
-            c.null.p_value(c.contrast.unwrap().chi2),
             c.correlation_time,
             c.lower_bounds
         )
     };
     let table: Vec<String> = checks.iter().map(show).collect();
-    assert!(passes(&checks, false), "{table:#?}");
+    assert!(passes(&checks), "{table:#?}");
     assert!(
-        !passes(&checks, true),
+        !contrast_passes(&checks),
         "the fixed blocks passed too: {table:#?}"
     );
     // Nearly every run holds enough correlation times for its error to be an estimate (a run

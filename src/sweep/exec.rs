@@ -76,20 +76,29 @@ struct Task {
 impl Task {
     /// The stored record, if it is a finished run of this very scenario.
     fn finished(&self) -> Option<ReplicaFile> {
-        let text = std::fs::read_to_string(&self.path).ok()?;
-        let file: ReplicaFile = serde_json::from_str(&text).ok()?;
+        let file = read_replica(&self.path)?;
         (file.scenario == self.scenario && !file.measurement.partial).then_some(file)
     }
+}
+
+/// A replica file, if it reads; one written by an older build may record scenario fields that
+/// were retired since ([`crate::scenario::RETIRED`]), which are dropped.
+fn read_replica(path: &Path) -> Option<ReplicaFile> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let mut value: serde_json::Value = serde_json::from_str(&text).ok()?;
+    if let Some(scenario) = value["scenario"].as_object_mut() {
+        for (field, _) in crate::scenario::RETIRED {
+            scenario.remove(field);
+        }
+    }
+    serde_json::from_value(value).ok()
 }
 
 /// The measurements of a finished point's replicas, from its folder `points/<label>`, in replica
 /// order (a missing or unreadable replica file ends the list).
 pub fn replica_measurements(point_dir: &Path) -> Vec<Measurement> {
     (0..)
-        .map_while(|k| {
-            let text = std::fs::read_to_string(point_dir.join(format!("replica-{k}.json"))).ok()?;
-            serde_json::from_str::<ReplicaFile>(&text).ok()
-        })
+        .map_while(|k| read_replica(&point_dir.join(format!("replica-{k}.json"))))
         .map(|f| f.measurement)
         .collect()
 }

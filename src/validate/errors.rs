@@ -10,7 +10,8 @@
 //! **Rule.** The calibration fails when, at any point, the chi-square test of the z-scores of
 //! `temperature`, `viscosity_ratio` or `n1` rejects at [`CHI2_LEVEL`], or when, for any of the
 //! four quantities, the ratio of spread to quoted error pooled over the points
-//! (`sqrt(mean of the squared ratios)`) leaves [`RATIO_BAND`].
+//! (`sqrt` of the mean of the squared ratios, weighted by degrees of freedom) leaves
+//! [`RATIO_BAND`].
 //!
 //! **The test's null.** Each run's error is itself estimated, from a few dozen independent
 //! samples, so even a perfect estimator gives z-scores with heavier tails than a normal law, and
@@ -105,7 +106,7 @@ pub struct Check {
 impl Check {
     /// Whether this check fails the calibration (only [`JUDGED`] quantities can).
     pub fn rejects(&self) -> bool {
-        JUDGED.contains(&self.quantity) && self.p_design < CHI2_LEVEL
+        JUDGED.contains(&self.quantity) && (self.p_design.is_nan() || self.p_design < CHI2_LEVEL)
     }
 }
 
@@ -164,16 +165,13 @@ pub fn check_point(
                 })
                 .sum::<f64>()
                 / runs.len() as f64;
-            // The runs' temperature was summed over at least four floors of half the drag time,
-            // the others by their own rule.
-            let floor = runs[0].summary["scenario"]["drag_time"]
-                .as_f64()
-                .map_or(0.0, |tau| tau / 2.0);
-            let window = if quantity == "temperature" {
-                (4.0 * floor / bin).ceil() as usize
-            } else {
-                0
-            };
+            // The null sums over the least window the runs' own errors did (see
+            // `report::estimate`: at least four floors for the slow observables).
+            let window = runs
+                .iter()
+                .map(|r| analysis(&r.summary, "window").as_f64().unwrap_or(0.0) / bin)
+                .fold(f64::INFINITY, f64::min)
+                .round() as usize;
             let design = Design {
                 runs: runs.len(),
                 bins,
@@ -201,23 +199,29 @@ pub fn check_point(
         .collect()
 }
 
-/// Each quantity's ratio pooled over the points of `checks`.
+/// Each quantity's ratio pooled over the points of `checks`: the root of the mean of the squared
+/// ratios weighted by their degrees of freedom, with the interval of a chi-square with their sum
+/// (none for a quantity with no check).
 pub fn pooled(checks: &[Check]) -> Vec<Pooled> {
     QUANTITIES
         .iter()
-        .map(|&quantity| {
+        .filter_map(|&quantity| {
             let of: Vec<&Check> = checks.iter().filter(|c| c.quantity == quantity).collect();
-            let squares = of.iter().map(|c| c.quoted.ratio.powi(2)).sum::<f64>() / of.len() as f64;
             let dof: f64 = of.iter().map(|c| (c.quoted.runs - 1) as f64).sum();
-            let law = statrs::distribution::ChiSquared::new(dof).expect("runs > 1");
+            let law = statrs::distribution::ChiSquared::new(dof).ok()?;
             use statrs::distribution::ContinuousCDF;
+            let squares = of
+                .iter()
+                .map(|c| (c.quoted.runs - 1) as f64 * c.quoted.ratio.powi(2))
+                .sum::<f64>()
+                / dof;
             let ratio = squares.sqrt();
-            Pooled {
+            Some(Pooled {
                 quantity,
                 ratio,
                 low: ratio * (dof / law.inverse_cdf(0.975)).sqrt(),
                 high: ratio * (dof / law.inverse_cdf(0.025)).sqrt(),
-            }
+            })
         })
         .collect()
 }
@@ -225,7 +229,9 @@ pub fn pooled(checks: &[Check]) -> Vec<Pooled> {
 /// Whether the calibration passes: no judged chi-square test rejects and every pooled ratio
 /// is in the band.
 pub fn passes(checks: &[Check]) -> bool {
-    !checks.iter().any(Check::rejects) && pooled(checks).iter().all(Pooled::within)
+    !checks.is_empty()
+        && !checks.iter().any(Check::rejects)
+        && pooled(checks).iter().all(Pooled::within)
 }
 
 /// What a calibration of one quantity at one point looks like to the statistics: the runs,
@@ -239,8 +245,8 @@ pub struct Design {
     pub bins: usize,
     /// Integrated correlation time, in bins.
     pub tau: f64,
-    /// The least window the runs' errors were summed over, in bins (four floors for the
-    /// temperature in [`report::estimate`]); the synthetic errors use at least this.
+    /// The least window the runs' errors were summed over, in bins; the synthetic errors use at
+    /// least this.
     pub window: usize,
 }
 
@@ -272,14 +278,20 @@ pub struct Null {
 impl Null {
     /// `trials` synthetic calibrations of `design`.
     pub fn of(design: &Design, trials: usize, rng: &mut Xoshiro256PlusPlus) -> Self {
-        let mut sorted: Vec<f64> = (0..trials).map(|_| design.synthetic(rng).chi2).collect();
+        let mut sorted: Vec<f64> = (0..trials)
+            .map(|_| design.synthetic(rng).chi2)
+            .filter(|c| c.is_finite())
+            .collect();
         sorted.sort_by(f64::total_cmp);
         Null { sorted }
     }
 
     /// Probability of a `chi2` at least this large, `(k + 1)/(trials + 1)` with `k` the
-    /// synthetic ones that are.
+    /// synthetic ones that are; NaN for a NaN `chi2`.
     pub fn p_value(&self, chi2: f64) -> f64 {
+        if chi2.is_nan() {
+            return f64::NAN;
+        }
         let below = self.sorted.partition_point(|&x| x < chi2);
         (self.sorted.len() - below + 1) as f64 / (self.sorted.len() + 1) as f64
     }
@@ -394,14 +406,19 @@ fn markdown(
     complete: bool,
 ) -> String {
     let mut text = String::from(
-        "# Error calibration\n\nProduced by `shearbox validate errors`. Each point is run once per seed; \
+        "# Error calibration\n\nProduced by `shearbox validate errors` (shearbox VERSION). Each point is run once per seed; \
          the spread (sample standard deviation) of the runs' means is compared with the root mean \
          square of the standard errors the runs quote. `ratio` is spread over quoted error (1 when \
          the errors are right) with its 95% interval; `chi2` is the sum of the squared leave-one-out \
          z-scores, weighted to be chi-square with runs − 1 degrees of freedom for honest errors, \
-         `p` its probability under the design-matched null (the errors are themselves estimated;          see the module documentation of `validate::errors`) and `p (chi2 law)` under the textbook          chi-square law. `tau` is the mean correlation time the runs report. `20 blocks` is the same comparison for errors from a jackknife \
-         over 20 fixed blocks of the same runs.\n\n",
-    );
+         `p` its probability under the design-matched null (each run's error is itself \
+         estimated, which fattens the tails of the z-scores; see docs/errors.md) and \
+         `p (chi2 law)` under the textbook chi-square law. `tau` is the mean correlation time \
+         the runs report, `lower bounds` the runs that marked their error as one. `20 blocks` \
+         is the same comparison for errors from a jackknife over 20 fixed blocks of the same \
+         runs (its p under the chi-square law).\n\n",
+    )
+    .replace("VERSION", env!("CARGO_PKG_VERSION"));
     let _ = writeln!(
         text,
         "Fails when a chi-square test of {} rejects at p < {CHI2_LEVEL} at any point, or when a \
@@ -435,7 +452,7 @@ fn markdown(
     for c in checks {
         let q = &c.quoted;
         let contrast = c.contrast.map_or("–".to_string(), |k| {
-            format!("{:.2}, {}", k.ratio, p_value(c.null.p_value(k.chi2)))
+            format!("{:.2}, {}", k.ratio, p_value(k.p_value))
         });
         let _ = writeln!(
             text,
