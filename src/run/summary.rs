@@ -130,14 +130,14 @@ fn error_analysis(
         } else if a.settled && a.floor > a.tau {
             format!(
                 "a run holds {:.1} times the drag's energy relaxation time tau_v/2 = {}, the least its correlation time can be, where {} are needed",
-                a.correlation_times(),
+                (a.correlation_times() * 10.0).floor() / 10.0,
                 significant(a.floor * bin),
                 stats::MIN_CORRELATION_TIMES
             )
         } else if a.settled {
             format!(
                 "a run holds {:.1} correlation times (tau = {} time units) where {} are needed",
-                a.correlation_times(),
+                (a.correlation_times() * 10.0).floor() / 10.0,
                 significant(a.tau * bin),
                 stats::MIN_CORRELATION_TIMES
             )

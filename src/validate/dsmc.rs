@@ -68,7 +68,8 @@ pub fn dsmc(out: &Path, control: &SweepControl) -> Result<Validation, RunError> 
             "time_step",
             step,
             "`auto` is the automatic step; the last column is each row's distance from the \
-             shortest step's, in combined standard errors.",
+             shortest step's, in combined standard errors (`*`: an error that is only a lower \
+             bound).",
         ));
     }
     if let Some(n) = summaries.get(2) {
@@ -77,7 +78,8 @@ pub fn dsmc(out: &Path, control: &SweepControl) -> Result<Validation, RunError> 
             "particles",
             n,
             "Each row has about the same particle-time, so similar error bars; the last column is \
-             each row's distance from the largest N's, in combined standard errors.",
+             each row's distance from the largest N's, in combined standard errors (`*`: an error \
+             that is only a lower bound).",
         ));
     }
     if !complete {
@@ -100,8 +102,17 @@ fn num(s: &Value, key: &str) -> f64 {
     s[key].as_f64().unwrap_or(f64::NAN)
 }
 
+/// `mean ± error`, marked `*` where the run says its error is only a lower bound.
 fn cell(s: &Value, key: &str) -> String {
-    pm((num(s, key), num(s, &format!("{key}_stderr"))))
+    let lower = if s["errors"][key]["lower_bound"] == true {
+        "*"
+    } else {
+        ""
+    };
+    format!(
+        "{}{lower}",
+        pm((num(s, key), num(s, &format!("{key}_stderr"))))
+    )
 }
 
 /// Four significant digits.
@@ -128,7 +139,9 @@ fn label(s: &Value) -> &'static str {
 fn comparison(summaries: &[Value]) -> (String, bool) {
     let mut text = String::from(
         "## MD against DSMC, ignited state, phi = 0.01\n\n\
-         Agreement: within 3 combined standard errors or 2%, whichever is larger.\n\n\
+         Agreement: within 3 combined standard errors or 2%, whichever is larger. An error \
+         marked `*` is only a lower bound: the run holds fewer than 20 of its correlation times \
+         (docs/errors.md), so the distance in σ beside it is an upper bound.\n\n\
          | St | quantity | MD | DSMC Enskog | DSMC Boltzmann | MD − Enskog (σ) | agree |\n\
          |---|---|---|---|---|---|---|\n",
     );
@@ -230,7 +243,14 @@ fn convergence(title: &str, field: &str, summaries: &[Value], note: &str) -> Str
             "---|".repeat(keys.len())
         );
         for s in &rows {
-            let cells: Vec<String> = keys.iter().map(|k| pm(value(s, k))).collect();
+            let cells: Vec<String> = keys
+                .iter()
+                .map(|k| {
+                    let name = k.replace("p_", "stress_");
+                    let lower = s["errors"][name.as_str()]["lower_bound"] == true;
+                    format!("{}{}", pm(value(s, k)), if lower { "*" } else { "" })
+                })
+                .collect();
             let distance = reference.map_or(String::from("–"), |r| {
                 keys.iter()
                     .map(|k| {
