@@ -96,6 +96,18 @@ fn a_sweep_reduces_replicas_writes_csv_and_figures_and_resumes() {
     );
     assert_eq!(std::fs::read_to_string(out.join("sweep.csv")).unwrap(), csv);
 
+    // A replica file of an older build records the retired `blocks`: it still counts as done.
+    let replica = point.join("replica-0.json");
+    let mut old = json(&replica);
+    old["scenario"]["blocks"] = serde_json::json!(20);
+    std::fs::write(&replica, old.to_string()).unwrap();
+    let older = run(&file, &out);
+    assert!(
+        stderr(&older).contains("(0 runs now, 4 found done)"),
+        "{}",
+        stderr(&older)
+    );
+
     // Changing a point's scenario reruns that point only.
     let file = sweep_file(
         &dir,
