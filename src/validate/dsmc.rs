@@ -15,7 +15,7 @@ use crate::report::write_atomic;
 use crate::run::RunError;
 use crate::sweep::{self, Sweep, SweepControl};
 
-use super::Validation;
+use super::{Validation, sig};
 
 /// The validation sweeps: name and file text.
 pub const SWEEPS: [(&str, &str); 3] = [
@@ -113,15 +113,6 @@ fn cell(s: &Value, key: &str) -> String {
         "{}{lower}",
         pm((num(s, key), num(s, &format!("{key}_stderr"))))
     )
-}
-
-/// Four significant digits.
-fn sig(x: f64) -> String {
-    if !x.is_finite() {
-        return "–".into();
-    }
-    let digits = (3 - x.abs().log10().floor() as i32).max(0) as usize;
-    format!("{x:.digits$}")
 }
 
 fn label(s: &Value) -> &'static str {

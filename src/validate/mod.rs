@@ -28,3 +28,15 @@ pub struct Validation {
     /// Files written.
     pub files: Vec<PathBuf>,
 }
+
+/// Four significant digits ("–" for a value that is not finite).
+fn sig(x: f64) -> String {
+    if !x.is_finite() {
+        return "–".into();
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let digits = (3 - x.abs().log10().floor() as i32).max(0) as usize;
+    format!("{x:.digits$}")
+}
