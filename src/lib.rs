@@ -29,6 +29,7 @@ pub mod log;
 pub mod marginal;
 pub mod md;
 pub mod observe;
+pub mod output;
 pub mod plot;
 pub mod predict;
 pub mod report;

@@ -2,13 +2,15 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use clap::{Parser, Subcommand, ValueEnum};
 use shearbox::figures;
 use shearbox::ignition::protocol::{self, ProtocolError};
 use shearbox::ignition::spec::Spec;
 use shearbox::log::{self, Compress, LogError, LogFlags, ReplayOptions, Resimulate};
+use shearbox::output::OutputError;
 use shearbox::run::{self, Control, Progress, RunError};
 use shearbox::scenario::{Method, Scenario};
 use shearbox::sweep::{Sweep, SweepControl};
@@ -218,7 +220,7 @@ macro_rules! failure_from {
     )*};
 }
 
-failure_from!(RunError, TheoryError, ProtocolError, LogError);
+failure_from!(RunError, TheoryError, ProtocolError, LogError, OutputError);
 
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
@@ -255,18 +257,6 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             resume,
         } => {
             let sc = Scenario::load(&scenario, &set).map_err(user_error)?;
-            run::prepare_output(&out)?;
-            let control = Control {
-                check,
-                progress: if !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
-                    Progress::Bar
-                } else {
-                    Progress::Hidden
-                },
-                ..Control::default()
-            };
-            let stop = control.stop.clone();
-            stop_on_ctrl_c(&stop);
             if sc.method == Method::DSMC && (mcap.is_some() || resume.is_some()) {
                 return Err(user_error(
                     "--mcap and --resume work on MD trajectories, and DSMC has no positions; drop them or use method: MD",
@@ -281,6 +271,18 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 compression: mcap_compression,
             };
             let spec = flags.spec(&sc, &out).map_err(user_error)?;
+            let mut folder = run::prepare_output(&out)?;
+            let control = Control {
+                check,
+                progress: if !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+                    Progress::Bar
+                } else {
+                    Progress::Hidden
+                },
+                ..Control::default()
+            };
+            let signal = stop_on_signals(&control.stop);
+            announce(&sc);
             let (outcome, log_file) = match (&resume, spec) {
                 (Some(from), spec) => {
                     let (outcome, path, cp) = log::resume_run(&sc, &control, from, spec.as_ref())?;
@@ -302,19 +304,24 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 }
                 (None, None) => (run::execute(&sc, &control)?, None),
             };
-            let mut files = run::write_outcome(&out, &outcome)?;
+            let mut files = run::write_outcome(&mut folder, &outcome)?;
             files.extend(log_file);
             let mut lines = outcome.report_lines();
             let result = lines.pop().unwrap_or_default();
             lines.iter().for_each(|w| eprintln!("{w}"));
             eprintln!("{result}; wrote {}", shown(&files));
-            if stop.load(Ordering::Relaxed) {
-                return Err(Failure {
-                    message: "interrupted: the files above hold what was measured so far".into(),
-                    code: 130,
-                });
+            match interrupted(&signal) {
+                Some((name, code)) if outcome.partial() => Err(Failure {
+                    message: format!(
+                        "stopped by {name}: the files above hold what was measured so far (\"partial\": true)"
+                    ),
+                    code,
+                }),
+                _ if outcome.stopped_by_itself() => Err(user_error(
+                    "the run could not reach its end (see the warning above); its files hold what was measured (\"partial\": true)",
+                )),
+                _ => Ok(()),
             }
-            Ok(())
         }
         Command::Replay {
             file,
@@ -407,7 +414,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 check,
                 ..SweepControl::default()
             };
-            stop_on_ctrl_c(&control.stop);
+            let signal = stop_on_signals(&control.stop);
             let report = shearbox::sweep::run(&spec, &out, &control)?;
             eprintln!(
                 "{} of {} points finished ({} runs now, {} found done) in {:.1} s; wrote {}",
@@ -431,17 +438,31 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             });
             if let Some(figure) = figure.filter(|_| !report.finished.is_empty()) {
                 let dir = figures.unwrap_or_else(|| out.clone());
-                run::prepare_output(&dir)?;
+                shearbox::output::writable(&dir)?;
                 let files = figure.draw(&out, &dir).map_err(user_error)?;
                 eprintln!("figures: {}", shown(&files));
             }
-            if control.stop.load(Ordering::Relaxed) {
+            if report.finished.len() < report.points {
+                let (why, code, fix) = match interrupted(&signal) {
+                    Some((name, code)) => (
+                        format!("stopped by {name}"),
+                        code,
+                        "rerun the same command to finish the rest",
+                    ),
+                    None => (
+                        report.unfinished.clone(),
+                        1,
+                        "change what stopped that run, then rerun the same command",
+                    ),
+                };
                 return Err(Failure {
                     message: format!(
-                        "interrupted: finished points are kept in {}; rerun the same command to finish the rest",
+                        "{why}: {} of {} points are finished and kept in {}; {fix}",
+                        report.finished.len(),
+                        report.points,
                         out.display()
                     ),
-                    code: 130,
+                    code,
                 });
             }
             Ok(())
@@ -459,7 +480,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 progress: !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()),
                 ..SweepControl::default()
             };
-            stop_on_ctrl_c(&control.stop);
+            let signal = stop_on_signals(&control.stop);
             let (mut found, name, failed) = match what {
                 Validation::Dsmc => (
                     shearbox::validate::dsmc(&out, &control)?,
@@ -473,9 +494,9 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 ),
             };
             if let Some(dir) = report {
-                run::prepare_output(&dir)?;
+                shearbox::output::writable(&dir)?;
                 let copy = dir.join(name);
-                shearbox::report::write_atomic(&copy, found.markdown.as_bytes()).map_err(
+                shearbox::output::write_atomic(&copy, found.markdown.as_bytes()).map_err(
                     |reason| RunError::Output {
                         path: copy.display().to_string(),
                         reason,
@@ -486,12 +507,13 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             print!("{}", found.markdown);
             eprintln!("wrote {}", shown(&found.files));
             if !found.complete {
+                let (why, code) = stop_cause(&signal);
                 return Err(Failure {
                     message: format!(
-                        "interrupted: finished runs are kept in {}; rerun the same command to finish",
+                        "{why}: finished runs are kept in {}; rerun the same command to finish",
                         out.display()
                     ),
-                    code: 130,
+                    code,
                 });
             }
             if !found.passed {
@@ -516,25 +538,23 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 progress: !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()),
                 ..Default::default()
             };
-            stop_on_ctrl_c(&control.stop);
+            let signal = stop_on_signals(&control.stop);
             let (found, mut files) = protocol::run(&spec, &out, &control)?;
             let dir = figures.unwrap_or_else(|| out.clone());
-            run::prepare_output(&dir)?;
+            shearbox::output::writable(&dir)?;
             files.extend(figures::critical::draw(&out, &dir).map_err(user_error)?);
             let (n, wall) = (found.ensembles.len(), found.wall_seconds);
             eprintln!("{n} ensembles in {wall:.1} s; wrote {}", shown(&files));
             if found.partial {
-                let message = format!(
-                    "interrupted: {} holds the finished ensembles",
-                    out.display()
-                );
-                return Err(Failure { message, code: 130 });
+                let (why, code) = stop_cause(&signal);
+                let message = format!("{why}: {} holds the finished ensembles", out.display());
+                return Err(Failure { message, code });
             }
             Ok(())
         }
         Command::Plot { dir, out } => {
             let target = out.unwrap_or_else(|| dir.clone());
-            run::prepare_output(&target)?;
+            shearbox::output::writable(&target)?;
             if dir.join("critical.json").exists() {
                 let files = figures::critical::draw(&dir, &target).map_err(user_error)?;
                 eprintln!("wrote {}", shown(&files));
@@ -560,6 +580,20 @@ fn cut_short(why: Option<String>) -> String {
     why.map(note).unwrap_or_default()
 }
 
+/// Print the expected cost of a large run before it starts.
+fn announce(sc: &Scenario) {
+    let collisions = sc.expected_collisions();
+    if collisions > shearbox::scenario::ANNOUNCE_COLLISIONS {
+        let hours = collisions / ASSUMED_RATE / 3600.0;
+        eprintln!(
+            "expected about {collisions:.1e} collisions: about {hours:.1} h at {ASSUMED_RATE:e} collisions/s (set max_events to cap it)"
+        );
+    }
+}
+
+/// Collisions per second assumed for [`announce`]'s estimate (MD at N = 10^4, phi = 0.01).
+const ASSUMED_RATE: f64 = 1e5;
+
 /// `--threads 0` is a mistake.
 fn at_least_one(threads: Option<usize>) -> Result<(), Failure> {
     match threads {
@@ -568,10 +602,48 @@ fn at_least_one(threads: Option<usize>) -> Result<(), Failure> {
     }
 }
 
-/// Ctrl-C sets `stop`; if the handler cannot be installed, Ctrl-C simply ends the process.
-fn stop_on_ctrl_c(stop: &std::sync::Arc<std::sync::atomic::AtomicBool>) {
-    let flag = stop.clone();
-    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+/// The signals that ask a run to stop cleanly: Ctrl-C, `kill` and batch schedulers' time
+/// limits (SIGTERM, then SIGKILL after a grace period), a closed terminal, a CPU-time limit.
+const STOP_SIGNALS: [(i32, &str); 4] = [
+    (signal_hook::consts::SIGINT, "SIGINT (Ctrl-C)"),
+    (signal_hook::consts::SIGTERM, "SIGTERM"),
+    (signal_hook::consts::SIGHUP, "SIGHUP"),
+    (signal_hook::consts::SIGXCPU, "SIGXCPU"),
+];
+
+/// The first of [`STOP_SIGNALS`] sets `stop` (the run finishes its event and writes its partial
+/// results) and is recorded in the returned cell; a second one ends the process at once with
+/// 128 + its number. If a handler cannot be installed the signal keeps its default action.
+fn stop_on_signals(stop: &Arc<AtomicBool>) -> Arc<AtomicUsize> {
+    let which = Arc::new(AtomicUsize::new(0));
+    for (signal, _) in STOP_SIGNALS {
+        let _ =
+            signal_hook::flag::register_conditional_shutdown(signal, 128 + signal, stop.clone());
+        let _ = signal_hook::flag::register_usize(signal, which.clone(), signal as usize);
+        let _ = signal_hook::flag::register(signal, stop.clone());
+    }
+    which
+}
+
+/// Why work ended unfinished: a stop signal (exit 128 + its number) or, without one, runs that
+/// stopped early by their own limits (exit 1).
+fn stop_cause(which: &AtomicUsize) -> (String, u8) {
+    match interrupted(which) {
+        Some((name, code)) => (format!("stopped by {name}"), code),
+        None => (
+            "some runs stopped before their end (see max_events)".into(),
+            1,
+        ),
+    }
+}
+
+/// The name and exit code (128 + its number) of the stop signal received, if any.
+fn interrupted(which: &AtomicUsize) -> Option<(&'static str, u8)> {
+    let got = which.load(Ordering::Relaxed) as i32;
+    STOP_SIGNALS
+        .iter()
+        .find(|(s, _)| *s == got)
+        .map(|&(s, name)| (name, (128 + s) as u8))
 }
 
 /// A mistake the user can fix: exit code 2.

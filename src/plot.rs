@@ -12,7 +12,7 @@ use plotters::coord::Shift;
 use plotters::element::ErrorBar;
 use plotters::prelude::*;
 
-use crate::report::write_atomic;
+use crate::output::write_atomic;
 
 /// A line: a theory curve.
 #[derive(Debug, Clone)]
@@ -145,6 +145,11 @@ fn draw_all<DB: DrawingBackend>(
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let areas = root.split_evenly((1, panels.len()));
     for (area, panel) in areas.iter().zip(panels) {
+        let panel = &Panel {
+            x: drawable(panel.x, panel.log_x),
+            y: drawable(panel.y, panel.log_y),
+            ..panel.clone()
+        };
         match (panel.log_x, panel.log_y) {
             (true, true) => draw_panel(
                 area,
@@ -169,6 +174,40 @@ fn draw_all<DB: DrawingBackend>(
         .map_err(|e| e.to_string())?;
     }
     Ok(())
+}
+
+/// Most decades a log axis spans: plotters makes key points for every decade, and an axis
+/// over the whole range of `f64` (or down to zero) exhausts memory.
+const MAX_DECADES: f64 = 30.0;
+
+/// An axis range plotters can draw: finite, increasing, positive on a log axis and at most
+/// [`MAX_DECADES`] wide there (the low end is raised). Data outside the range is clipped.
+fn drawable((lo, hi): (f64, f64), log: bool) -> (f64, f64) {
+    if log {
+        let hi = if hi.is_finite() && hi > 0.0 { hi } else { 10.0 };
+        let floor = hi / 10f64.powf(MAX_DECADES);
+        let lo = if lo.is_finite() && lo > floor {
+            lo
+        } else {
+            floor
+        };
+        if lo < hi {
+            (lo, hi)
+        } else {
+            (hi / 10.0, hi * 10.0)
+        }
+    } else {
+        let (lo, hi) = (
+            if lo.is_finite() { lo } else { 0.0 },
+            if hi.is_finite() { hi } else { 1.0 },
+        );
+        if lo < hi {
+            (lo, hi)
+        } else {
+            let pad = if lo == 0.0 { 1.0 } else { lo.abs() * 0.1 };
+            (lo - pad, lo + pad)
+        }
+    }
 }
 
 /// An axis label: at most three significant digits, in exponent form for very small or large
@@ -289,5 +328,37 @@ mod tests {
         assert_eq!(tick(&12.0), "12");
         assert_eq!(tick(&0.001), "0.001");
         assert_eq!(tick(&-0.02), "-0.02");
+    }
+
+    #[test]
+    fn degenerate_ranges_are_drawn() {
+        let dir = std::env::temp_dir().join(format!("shearbox-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let ranges = [
+            ((0.0, 1e300), (f64::MIN_POSITIVE, 1.0)),
+            ((f64::NAN, f64::INFINITY), (2.0, 2.0)),
+            ((1e-5, 1e-5), (-1.0, -2.0)),
+            // The time axis of a critical-point search that found nothing.
+            ((f64::INFINITY, 0.0), (0.2, 10.0)),
+        ];
+        for (k, (x, y)) in ranges.into_iter().enumerate() {
+            for (log_x, log_y) in [(true, true), (false, false)] {
+                let panel = Panel {
+                    title: "t".into(),
+                    x_label: "x".into(),
+                    y_label: "y".into(),
+                    x,
+                    y,
+                    log_x,
+                    log_y,
+                    curves: Vec::new(),
+                    marks: Vec::new(),
+                    legend: SeriesLabelPosition::UpperRight,
+                };
+                let files = render(&[panel], &dir.join(format!("p{k}"))).unwrap();
+                assert!(files.iter().all(|f| f.exists()));
+            }
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -9,9 +9,6 @@
 //! `N1` get the right first-order error and correlated bins do not shrink it. Files are written to a temporary name and renamed, so a result file is
 //! either complete or absent.
 
-use std::io::Write;
-use std::path::Path;
-
 use crate::observe::{Bin, Sym, XX, XY, XZ, YY, YZ, ZZ};
 use crate::stats;
 use crate::trajectory::Flow;
@@ -324,18 +321,6 @@ pub fn matrix(s: &Sym) -> [[f64; 3]; 3] {
         [s[XY], s[YY], s[YZ]],
         [s[XZ], s[YZ], s[ZZ]],
     ]
-}
-
-/// Write `bytes` to `path` atomically: a temporary sibling, flushed, then renamed over `path`.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = path.with_extension(format!(
-        "{}.partial",
-        path.extension().and_then(|e| e.to_str()).unwrap_or("out")
-    ));
-    let mut f = std::fs::File::create(&tmp)?;
-    f.write_all(bytes)?;
-    f.sync_all()?;
-    std::fs::rename(&tmp, path)
 }
 
 /// One CSV line of per-bin observables (header: [`TIMESERIES_HEADER`]).

@@ -189,7 +189,7 @@ impl Stamps {
     /// and whether the counter wrapped.
     #[inline]
     fn renew(&mut self, slot: usize) -> (u32, bool) {
-        let step = if self.of[slot] % 2 == 0 {
+        let step = if self.of[slot].is_multiple_of(2) {
             self.pending += 1;
             1
         } else {

@@ -289,10 +289,10 @@ fn image_range(d: f64, len: f64, reach: f64) -> std::ops::RangeInclusive<i32> {
 /// Replaces `deepest` by `found` if `found` is an overlap strictly deeper (ties keep the
 /// first found, which keeps reports deterministic).
 fn keep_deeper(deepest: &mut Option<Overlap>, found: Option<Overlap>) {
-    if let Some(found) = found {
-        if deepest.as_ref().is_none_or(|d| found.depth > d.depth) {
-            *deepest = Some(found);
-        }
+    if let Some(found) = found
+        && deepest.as_ref().is_none_or(|d| found.depth > d.depth)
+    {
+        *deepest = Some(found);
     }
 }
 

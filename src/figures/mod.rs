@@ -13,8 +13,8 @@ use std::path::{Path, PathBuf};
 use plotters::chart::SeriesLabelPosition;
 use plotters::style::RGBColor;
 
+use crate::output::write_atomic;
 use crate::plot::{self, Curve, Marks, Panel, PlotError};
-use crate::report::write_atomic;
 use crate::theory::{Coefficients, ignited};
 
 pub mod critical;

@@ -29,7 +29,7 @@ use serde_json::json;
 
 use super::spec::{Spec, SpecError};
 use super::{Direction, Passage, first_passage, scenario_threshold};
-use crate::report::write_atomic;
+use crate::output::write_atomic;
 use crate::run::RunError;
 
 /// How the protocol is driven.

@@ -406,7 +406,7 @@ impl<S: Sink> Recorder for Tap<S> {
                 self.sink.collision(t, &encode::encode_collision(&frame))?;
             }
             let every = self.schedule.state_every;
-            if every > 0 && sim.counters().collisions % every == 0 {
+            if every > 0 && sim.counters().collisions.is_multiple_of(every) {
                 self.take_state(sim)?;
             }
         }

@@ -110,7 +110,7 @@ pub(super) fn takes(selection: Resimulate, of: usize, k: usize) -> bool {
     k < of
         && match selection {
             Resimulate::All => true,
-            Resimulate::Sample => k % SAMPLE_EVERY == 0 || k + 1 == of,
+            Resimulate::Sample => k.is_multiple_of(SAMPLE_EVERY) || k + 1 == of,
             Resimulate::None => false,
         }
 }

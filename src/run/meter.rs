@@ -1,12 +1,51 @@
 //! A run's window, progress and stop rules, shared by the MD and DSMC drivers: the bin edges
-//! (which fall on the warm-up end exactly), the progress bar or shared counter, and the
-//! `max_events` and Ctrl-C stops.
+//! (which fall on the warm-up end exactly), the progress bar or shared counter, the
+//! `max_events` and stop-signal stops, and the watchdog that ends a run whose events pile up.
+//!
+//! The watchdog looks at windows of at least [`WINDOW_EVENTS`] events. A window in which the
+//! clock did not move at all is a stall; one whose collisions per particle per unit time exceed
+//! [`PILE_UP`] times the larger of the Enskog rate (at the higher of the initial and the last
+//! bin's temperature) and the shear-induced rate `(8/pi) phi gamma` is a pile-up: inelastic
+//! collapse, or spheres held in contact by a drag much faster than the shear. Neither can end,
+//! and neither is a state the engine measures, so the run stops, partial, and says why.
 
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
+use serde::{Deserialize, Serialize};
+
 use super::{Control, Progress};
 use crate::scenario::Scenario;
+
+/// Events in a watchdog window.
+const WINDOW_EVENTS: u64 = 4096;
+/// Fewest collisions in a window for its rate to be judged.
+const WINDOW_COLLISIONS: u64 = 1024;
+/// How many times the expected collision rate a window may reach before it is a pile-up.
+pub const PILE_UP: f64 = 1000.0;
+
+/// What makes events pile up, as told to the user.
+const PILE_UP_CAUSES: &str = "inelastic collapse if restitution < 1, or spheres kept in contact by a drag_time much shorter than 1/shear_rate, whose flights lose their rebound to drag";
+
+/// Why a run stopped by itself before the scenario's end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Halt {
+    /// It reached `max_events`.
+    MaxEvents,
+    /// Its clock stopped advancing.
+    Stalled,
+    /// Its collision rate ran away ([`PILE_UP`]).
+    PileUp,
+}
+
+/// The events, collisions and time at the start of the watchdog's window.
+#[derive(Clone, Copy)]
+struct Window {
+    t: f64,
+    collisions: u64,
+    events: u64,
+}
 
 /// The measurement window of one run and how it is shown and stopped.
 pub(super) struct Meter<'a> {
@@ -20,6 +59,11 @@ pub(super) struct Meter<'a> {
     bar: Option<indicatif::ProgressBar>,
     /// Collisions already added to a shared counter.
     reported: u64,
+    /// Why the run stopped by itself, and what to tell the user.
+    halt: Option<(Halt, String)>,
+    window: Window,
+    /// Highest temperature seen (initial, or a closed bin's), for the expected collision rate.
+    temperature: f64,
 }
 
 impl<'a> Meter<'a> {
@@ -37,6 +81,13 @@ impl<'a> Meter<'a> {
             interval: sc.effective_sample_interval(),
             bar: matches!(control.progress, Progress::Bar).then(|| progress_bar(end - t_start)),
             reported,
+            halt: None,
+            window: Window {
+                t: t_start,
+                collisions: reported,
+                events: 0,
+            },
+            temperature: sc.initial_temperature,
         }
     }
 
@@ -71,17 +122,90 @@ impl<'a> Meter<'a> {
             }
             Progress::Hidden => {}
         }
-        let under_limit = self.sc.max_events.is_none_or(|m| events < m);
-        under_limit && !self.control.stop.load(Ordering::Relaxed)
+        if self.sc.max_events.is_some_and(|m| events >= m) {
+            self.halt_with(
+                Halt::MaxEvents,
+                format!(
+                    "stopped by max_events = {} after {events} events, before the scenario's end: the results are partial",
+                    self.sc.max_events.unwrap_or_default()
+                ),
+            );
+            return false;
+        }
+        if self.watch(now, collisions, events) {
+            return false;
+        }
+        !self.control.stop.load(Ordering::Relaxed)
     }
 
-    /// Clear the bar and count the last collisions.
-    pub(super) fn finish(mut self, collisions: u64) {
+    /// A closed bin's temperature, which raises the expected collision rate if it is the
+    /// highest seen.
+    pub(super) fn observe_temperature(&mut self, t: f64) {
+        if t > self.temperature {
+            self.temperature = t;
+        }
+    }
+
+    /// Judge the watchdog's window once it holds enough events; whether the run must stop.
+    fn watch(&mut self, now: f64, collisions: u64, events: u64) -> bool {
+        let w = self.window;
+        if events < w.events + WINDOW_EVENTS {
+            return false;
+        }
+        self.window = Window {
+            t: now,
+            collisions,
+            events,
+        };
+        let (de, dc, dt) = (events - w.events, collisions - w.collisions, now - w.t);
+        if dt <= 0.0 {
+            let why = if dc > 0 {
+                format!(
+                    "{de} events ({dc} collisions) at t = {now} without the clock advancing: an event pile-up ({PILE_UP_CAUSES})"
+                )
+            } else {
+                format!(
+                    "{de} events at t = {now} without the clock advancing (the run's time scales are beyond f64's resolution)"
+                )
+            };
+            let halt = if dc > 0 { Halt::PileUp } else { Halt::Stalled };
+            self.halt_with(halt, format!("stopped: {why}; the results are partial"));
+            return true;
+        }
+        if dc < WINDOW_COLLISIONS {
+            return false;
+        }
+        let rate = 2.0 * dc as f64 / (self.sc.particles as f64 * dt);
+        let expected = self.sc.expected_collision_rate(self.temperature);
+        if rate > PILE_UP * expected {
+            self.halt_with(
+                Halt::PileUp,
+                format!(
+                    "stopped: {dc} collisions between t = {} and {now}, {rate:.3e} per particle per unit time, over {PILE_UP} times the expected {expected:.3e}: an event pile-up ({PILE_UP_CAUSES}); the results are partial",
+                    w.t
+                ),
+            );
+            return true;
+        }
+        false
+    }
+
+    fn halt_with(&mut self, halt: Halt, why: String) {
+        self.halt.get_or_insert((halt, why));
+    }
+
+    /// Clear the bar and count the last collisions; why the run stopped by itself, if it did,
+    /// and the warnings to pass on.
+    pub(super) fn finish(mut self, collisions: u64) -> (Option<Halt>, Vec<String>) {
         if let Progress::Shared(counter) = &self.control.progress {
             counter.fetch_add(collisions - self.reported, Ordering::Relaxed);
         }
         if let Some(b) = self.bar.take() {
             b.finish_and_clear();
+        }
+        match self.halt {
+            Some((halt, why)) => (Some(halt), vec![why]),
+            None => (None, Vec::new()),
         }
     }
 }

@@ -22,13 +22,15 @@ use crate::init::{self, InitError};
 use crate::marginal::Marginals;
 use crate::md::{Counters, Record, Setup, Simulation};
 use crate::observe::Bin;
-use crate::report;
+use crate::output::Folder;
+use crate::report::Moments;
 use crate::scenario::{Method, Scenario};
 use crate::trajectory::{Drag, Flow};
 
 mod meter;
 mod summary;
 mod system;
+pub use meter::Halt;
 use meter::Meter;
 pub use summary::{Outcome, summarize};
 pub use system::{System, dsmc_params, fresh_dsmc, summarize_any};
@@ -50,8 +52,11 @@ pub enum RunError {
     /// The initial state cannot be made.
     #[error(transparent)]
     Init(#[from] InitError),
-    /// The output folder cannot be written.
-    #[error("cannot write to output folder {path}: {reason}; choose another --out")]
+    /// The output folder cannot be used.
+    #[error(transparent)]
+    Folder(#[from] crate::output::OutputError),
+    /// A file cannot be written.
+    #[error("cannot write to output folder {path}: {}; choose another --out", crate::output::describe(.reason))]
     Output {
         /// Folder.
         path: String,
@@ -319,6 +324,10 @@ pub struct Measurement {
     /// When a run under [`Control::stop_on_ignition`] ignited and was ended.
     #[serde(default)]
     pub ignited_at: Option<f64>,
+    /// Why the run stopped by itself before the scenario's end (`None`: it reached the end, or
+    /// was stopped from outside).
+    #[serde(default)]
+    pub stopped_by: Option<Halt>,
 }
 
 impl Measurement {
@@ -338,41 +347,34 @@ impl Measurement {
             warnings: Vec::new(),
             marginals: None,
             ignited_at: None,
+            stopped_by: None,
         }
     }
 }
 
-/// Check that `dir` can take the result files before any work is done.
-pub fn prepare_output(dir: &Path) -> Result<(), RunError> {
-    let fail = |reason| RunError::Output {
-        path: dir.display().to_string(),
-        reason,
-    };
-    std::fs::create_dir_all(dir).map_err(fail)?;
-    let probe = dir.join(".shearbox-write-test");
-    std::fs::write(&probe, b"").map_err(fail)?;
-    std::fs::remove_file(&probe).map_err(fail)
+/// The result files a run writes into its folder; a commit removes those of an earlier run
+/// that this one does not write.
+pub const RESULT_FILES: [&str; 3] = ["summary.json", "timeseries.csv", "distribution.csv"];
+
+/// Open (create and lock) the folder that will take a run's result files, before any work is
+/// done.
+pub fn prepare_output(dir: &Path) -> Result<Folder, RunError> {
+    Ok(Folder::open(dir)?)
 }
 
-/// Write an outcome's files into `dir` (each atomically): `summary.json`, `timeseries.csv` and,
-/// where velocities were sampled, `distribution.csv`.
-pub fn write_outcome(dir: &Path, out: &Outcome) -> Result<Vec<PathBuf>, RunError> {
-    let fail = |reason| RunError::Output {
-        path: dir.display().to_string(),
-        reason,
-    };
-    let summary = dir.join("summary.json");
-    let series = dir.join("timeseries.csv");
+/// Write an outcome's files into `folder` as one set: `summary.json`, `timeseries.csv` and,
+/// where velocities were sampled, `distribution.csv`; the folder then holds no other
+/// [`RESULT_FILES`].
+pub fn write_outcome(folder: &mut Folder, out: &Outcome) -> Result<Vec<PathBuf>, RunError> {
     let text = serde_json::to_string_pretty(&out.summary).expect("summary is plain JSON");
-    report::write_atomic(&summary, text.as_bytes()).map_err(fail)?;
-    report::write_atomic(&series, out.timeseries.as_bytes()).map_err(fail)?;
-    let mut files = vec![summary, series];
+    let mut files = vec![
+        (RESULT_FILES[0], text.as_bytes()),
+        (RESULT_FILES[1], out.timeseries.as_bytes()),
+    ];
     if let Some(csv) = &out.distribution {
-        let path = dir.join("distribution.csv");
-        report::write_atomic(&path, csv.as_bytes()).map_err(fail)?;
-        files.push(path);
+        files.push((RESULT_FILES[2], csv.as_bytes()));
     }
-    Ok(files)
+    Ok(folder.commit(&files, &RESULT_FILES)?)
 }
 
 /// Run a scenario of either method from its initial state to completion (or until
@@ -468,6 +470,9 @@ pub fn measure_resumed(
             sim.peek_bin()
         };
         if bin.duration() > 0.0 {
+            meter.observe_temperature(
+                Moments::of(&[&bin], sim.particles().len(), &flow(sc)).temperature(),
+            );
             let phased = Phased { warmup, bin };
             if let Some(r) = recorder.as_deref_mut() {
                 r.bin(sim, &phased)?;
@@ -475,12 +480,15 @@ pub fn measure_resumed(
             bins.push(phased);
         }
         t = sim.now();
+        // Bins shorter than the polling period are polled at their end.
+        let c = sim.counters();
+        partial |= t < meter.end && !meter.keep_going(t, c.collisions, c.events);
     }
     if control.check {
         audit_all(sim)?;
     }
     let started = meter.started;
-    meter.finish(sim.counters().collisions);
+    let (stopped_by, warnings) = meter.finish(sim.counters().collisions);
     Ok(Measurement {
         seed: sc.seed,
         start: t_start,
@@ -491,9 +499,10 @@ pub fn measure_resumed(
         wall_seconds: started.elapsed().as_secs_f64(),
         state_bytes: sim.state_bytes(),
         dsmc: None,
-        warnings: Vec::new(),
+        warnings,
         marginals: None,
         ignited_at: None,
+        stopped_by,
     })
 }
 
@@ -551,7 +560,7 @@ fn run_stepwise(
         }
         if check {
             *audited += 1;
-            if *audited % AUDIT_EVERY == 0 {
+            if (*audited).is_multiple_of(AUDIT_EVERY) {
                 audit_all(sim)?;
             }
         }

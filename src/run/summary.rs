@@ -29,6 +29,20 @@ pub struct Outcome {
 }
 
 impl Outcome {
+    /// Whether a run stopped by itself because it could not go on (a stall or a pile-up; not
+    /// `max_events`, which the user asked for).
+    pub fn stopped_by_itself(&self) -> bool {
+        matches!(
+            self.summary["stopped_by"].as_str(),
+            Some("stalled" | "pile_up")
+        )
+    }
+
+    /// Whether the run stopped before the scenario's end.
+    pub fn partial(&self) -> bool {
+        self.summary["partial"] == true
+    }
+
     /// What a run tells its user: each warning (a long DSMC step, a majorant violation, a drift
     /// between the halves of the measurement) as `warning: ...`, then, always last, the result
     /// line: the temperature, the collisions and the rate.
@@ -166,6 +180,31 @@ fn round_up(x: f64) -> f64 {
     (x / unit).ceil() * unit
 }
 
+/// Largest departure of the energy balance (dissipation over shear work) from 1 that a steady
+/// sheared state is taken to show when it is also beyond three standard errors, and the
+/// departure that no state near a steady one shows whatever its error.
+const BALANCE_TOLERANCE: (f64, f64) = (0.2, 10.0);
+
+/// The warning of a sheared run whose dissipation and shear work do not balance: a drifting
+/// state, or a shear too weak against the noise for its stresses (and the viscosity, N1 and N2
+/// made from them) to mean anything.
+fn unbalanced(balance: report::Value) -> Option<String> {
+    let off = (balance.mean - 1.0).abs();
+    let (significant, absurd) = BALANCE_TOLERANCE;
+    let off = off > significant.max(3.0 * balance.stderr) || off > absurd;
+    (balance.mean.is_finite() && off).then(|| {
+        let error = if balance.stderr.is_finite() {
+            format!(" ± {:.1e}", balance.stderr)
+        } else {
+            " (no error estimate)".into()
+        };
+        format!(
+            "energy_balance = {:.3e}{error}, where a steady state has 1: dissipation and shear work do not balance over the measurement, so the state drifts or the shear is too weak for its stresses to be measured; lengthen warmup and measure, or raise shear_rate",
+            balance.mean
+        )
+    })
+}
+
 fn finite_or_null(x: f64) -> serde_json::Value {
     if x.is_finite() {
         json!(x)
@@ -222,6 +261,7 @@ fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurem
         "seed": sc.seed,
         "scenario": sc,
         "partial": runs.iter().any(|r| r.partial),
+        "stopped_by": runs.iter().find_map(|r| r.stopped_by),
         "stokes": sc.stokes(),
         "events": counters.events,
         "collisions": counters.collisions,
@@ -308,6 +348,7 @@ fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurem
         let (errors, lower_bounds) = error_analysis(&est, &replicas);
         summary["errors"] = errors;
         warnings.extend(lower_bounds);
+        warnings.extend(unbalanced(get("energy_balance")));
         if let (Some(a), Some(b)) = (summary.as_object_mut(), extra.as_object()) {
             a.extend(b.clone());
         }

@@ -165,6 +165,7 @@ fn measure_dsmc(sc: &Scenario, sim: &mut Dsmc, control: &Control) -> Measurement
         let warmup = t < warm_end;
         let bin = sim.close_bin();
         if bin.duration() > 0.0 {
+            meter.observe_temperature(sim.temperature());
             bins.push(Phased { warmup, bin });
             if !warmup {
                 marginals.add(&sim.velocities());
@@ -179,9 +180,8 @@ fn measure_dsmc(sc: &Scenario, sim: &mut Dsmc, control: &Control) -> Measurement
         partial |= t < end && !meter.keep_going(t, c.collisions, c.candidates);
     }
     let (t_start, started) = (meter.t_start, meter.started);
-    meter.finish(sim.counters().collisions);
+    let (stopped_by, mut warnings) = meter.finish(sim.counters().collisions);
     let c = sim.counters();
-    let mut warnings = Vec::new();
     if c.long_steps > 0 {
         warnings.push(format!(
             "{} of {} DSMC steps were longer than the shortest time scale of their state; set a shorter time_step or time_step: None",
@@ -211,6 +211,7 @@ fn measure_dsmc(sc: &Scenario, sim: &mut Dsmc, control: &Control) -> Measurement
         warnings,
         marginals: Some(marginals),
         ignited_at,
+        stopped_by,
     }
 }
 

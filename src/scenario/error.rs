@@ -103,6 +103,9 @@ pub enum ScenarioError {
         value: String,
         allowed: String,
     },
+    /// A scenario whose run could never finish or could not be represented in `f64`.
+    #[error("{reason}")]
+    Infeasible { reason: String },
     /// Fewer than two particles: nothing would ever collide.
     #[error("particles = {particles}: need at least 2 particles")]
     TooFewParticles { particles: usize },

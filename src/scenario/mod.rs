@@ -100,6 +100,7 @@ fn default_restitution() -> f64 {
 }
 
 mod error;
+mod limits;
 mod output;
 mod parse;
 #[cfg(test)]
@@ -107,6 +108,7 @@ mod tests;
 
 use error::*;
 pub use error::{Location, RETIRED, ScenarioError};
+pub use limits::{ANNOUNCE_COLLISIONS, MAX_BINS, MAX_COLLISIONS};
 pub use output::Output;
 use parse::*;
 
@@ -285,7 +287,7 @@ impl Scenario {
         if let Some(output) = &self.output {
             output.validate(self.method)?;
         }
-        Ok(())
+        self.check_limits()
     }
 
     /// The Stokes number `St = shear_rate * drag_time`; `None` unless both

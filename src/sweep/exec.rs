@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use super::{Mode, Sweep, table};
-use crate::report::write_atomic;
+use crate::output::write_atomic;
 use crate::run::{self, Control, FinalState, Measurement, Progress, RunError, System};
 use crate::scenario::Scenario;
 
@@ -54,6 +54,9 @@ pub struct SweepReport {
     pub wall_seconds: f64,
     /// Files written at the top of the output folder.
     pub files: Vec<PathBuf>,
+    /// Why points are unfinished when no stop was requested: the first run that stopped before
+    /// its end, and its warning (empty if every point is finished).
+    pub unfinished: String,
 }
 
 /// One replica's record on disk.
@@ -120,19 +123,9 @@ pub fn pool(threads: Option<usize>) -> (usize, rayon::ThreadPool) {
     (n, pool)
 }
 
-/// Expected collisions of a run, for the progress bar: the Enskog collision rate
-/// `4 n sigma^2 g(sigma) sqrt(pi T)` at the initial temperature, floored by the shear-induced
-/// rate `(8/pi) phi gamma` (PHYSICS.md §6, §10).
+/// Expected collisions of a run, for the progress bar.
 fn expected_collisions(sc: &Scenario) -> u64 {
-    let phi = sc.volume_fraction;
-    let n = phi / (4.0 / 3.0 * std::f64::consts::PI);
-    let g = (1.0 - phi / 2.0) / (1.0 - phi).powi(3);
-    let sigma = 2.0 * run::RADIUS;
-    let thermal =
-        4.0 * n * sigma * sigma * g * (std::f64::consts::PI * sc.initial_temperature).sqrt();
-    let shear = 8.0 / std::f64::consts::PI * phi * sc.shear_rate;
-    let rate = thermal.max(shear);
-    (0.5 * sc.particles as f64 * rate * (sc.warmup + sc.measure)) as u64
+    sc.expected_collisions() as u64
 }
 
 fn output_error(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
@@ -148,7 +141,7 @@ fn output_error(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
 /// lists the finished points. An engine failure in any run stops the sweep with that error.
 pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepReport, RunError> {
     let started = Instant::now();
-    run::prepare_output(out)?;
+    let _lock = run::prepare_output(out)?;
     let mut tasks = Vec::new();
     for (p, point) in sweep.points.iter().enumerate() {
         let dir = out.join("points").join(&point.label);
@@ -179,6 +172,7 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
     let done = Arc::new(AtomicU64::new(0));
     let runs_done = AtomicUsize::new(0);
     let failure: Mutex<Option<RunError>> = Mutex::new(None);
+    let cut_short: Mutex<Option<String>> = Mutex::new(None);
     let finished_all = AtomicBool::new(false);
     let (threads, pool) = pool(control.threads);
     let to_run = tasks.len() - skipped;
@@ -218,7 +212,22 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
                 runs_done.fetch_add(1, Ordering::Relaxed);
                 next
             }
-            Ok(_) => None,
+            Ok(file) => {
+                let why = file
+                    .measurement
+                    .warnings
+                    .last()
+                    .cloned()
+                    .unwrap_or_default();
+                let label = &sweep.points[task.point].label;
+                cut_short
+                    .lock()
+                    .expect("not poisoned")
+                    .get_or_insert_with(|| {
+                        format!("point {label}, replica {}: {why}", task.replica)
+                    });
+                None
+            }
             Err(e) => {
                 control.stop.store(true, Ordering::Relaxed);
                 failure.lock().expect("not poisoned").get_or_insert(e);
@@ -307,7 +316,7 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
         }
         let outcome = run::summarize_any(&point.scenario, &runs);
         let dir = out.join("points").join(&point.label);
-        run::write_outcome(&dir, &outcome)?;
+        run::write_outcome(&mut crate::output::Folder::open(&dir)?, &outcome)?;
         finished.push((p, outcome.summary));
     }
     let csv_path = out.join("sweep.csv");
@@ -335,5 +344,9 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
         points: sweep.points.len(),
         wall_seconds: started.elapsed().as_secs_f64(),
         files: vec![csv_path, json_path],
+        unfinished: cut_short
+            .into_inner()
+            .expect("not poisoned")
+            .unwrap_or_default(),
     })
 }

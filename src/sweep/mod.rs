@@ -234,10 +234,10 @@ impl Sweep {
                 changes: overrides.join(", "),
                 source: Box::new(source),
             })?;
-            if file.start == Start::Theory {
-                if let Some(theory) = theory_state(&scenario) {
-                    scenario.initial_temperature = theory.t * scenario.shear_rate.powi(2);
-                }
+            if file.start == Start::Theory
+                && let Some(theory) = theory_state(&scenario)
+            {
+                scenario.initial_temperature = theory.t * scenario.shear_rate.powi(2);
             }
             points.push(Point {
                 label: label(index, &changes),

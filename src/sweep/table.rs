@@ -39,22 +39,29 @@ fn cell(v: &Value) -> String {
     }
 }
 
+/// The columns after the varied fields that describe the point; one the sweep varies is
+/// written once, with the varied fields, as given.
+const FIXED: [&str; 8] = [
+    "replicas",
+    "seed",
+    "stokes",
+    "volume_fraction",
+    "particles",
+    "state",
+    "steady",
+    "ignited_at",
+];
+
 /// The header: fixed columns around the sweep's varied fields.
 fn header(sweep: &Sweep) -> Vec<String> {
     let mut h = vec!["label".to_owned()];
     h.extend(sweep.varied.iter().cloned());
-    for c in [
-        "replicas",
-        "seed",
-        "stokes",
-        "volume_fraction",
-        "particles",
-        "state",
-        "steady",
-        "ignited_at",
-    ] {
-        h.push(c.to_owned());
-    }
+    h.extend(
+        FIXED
+            .iter()
+            .filter(|c| !sweep.varied.iter().any(|v| v == *c))
+            .map(|c| c.to_string()),
+    );
     for c in COLUMNS {
         h.push(c.to_owned());
         h.push(format!("{c}_stderr"));
@@ -98,18 +105,27 @@ pub fn row(sweep: &Sweep, point: usize, summary: &Value) -> Vec<String> {
         let written = p.changes.iter().find(|(f, _)| f == field);
         r.push(written.map(|(_, v)| v.clone()).unwrap_or_default());
     }
-    r.push(sweep.replicas.to_string());
-    r.push(p.scenario.seed.to_string());
-    r.push(cell(&summary["stokes"]));
-    r.push(p.scenario.volume_fraction.to_string());
-    r.push(p.scenario.particles.to_string());
-    r.push(cell(&summary["state"]));
-    r.push(cell(&summary["steady"]));
     let ignited: Vec<String> = summary["ignited_at"]
         .as_array()
         .map(|a| a.iter().map(cell).collect())
         .unwrap_or_default();
-    r.push(ignited.join(";"));
+    let fixed = [
+        sweep.replicas.to_string(),
+        p.scenario.seed.to_string(),
+        cell(&summary["stokes"]),
+        p.scenario.volume_fraction.to_string(),
+        p.scenario.particles.to_string(),
+        cell(&summary["state"]),
+        cell(&summary["steady"]),
+        ignited.join(";"),
+    ];
+    r.extend(
+        FIXED
+            .iter()
+            .zip(fixed)
+            .filter(|(c, _)| !sweep.varied.iter().any(|v| v == *c))
+            .map(|(_, value)| value),
+    );
     for c in COLUMNS {
         r.push(cell(&summary[c]));
         r.push(cell(&summary[format!("{c}_stderr")]));

@@ -11,7 +11,7 @@ use std::path::Path;
 use serde_json::Value;
 
 use crate::figures::pm;
-use crate::report::write_atomic;
+use crate::output::write_atomic;
 use crate::run::RunError;
 use crate::sweep::{self, Sweep, SweepControl};
 

@@ -31,7 +31,8 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use serde_json::Value;
 
 use super::{Validation, sig};
-use crate::report::{self, write_atomic};
+use crate::output::write_atomic;
+use crate::report;
 use crate::run::{self, RunError};
 use crate::stats::{self, Calibration};
 use crate::sweep::{self, Sweep, SweepControl};

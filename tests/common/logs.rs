@@ -27,10 +27,11 @@ pub fn spec(path: &Path) -> LogSpec {
 }
 
 /// Log, at `path`, a run of [`SHEARED`] stopped at its first poll of the stop flag (every 4096
-/// events), inside its first bin, made long enough for that; a state every `state_every`
-/// collisions, and every collision.
+/// events and at every bin end), inside its first bin, made long enough for that (no warm-up, so
+/// that no bin ends sooner); a state every `state_every` collisions, and every collision.
 pub fn stopped_log(path: &Path, state_every: u64) -> Outcome {
     let mut sc = scenario(SHEARED);
+    sc.warmup = 0.0;
     sc.measure = 8.0;
     sc.sample_interval = Some(8.0);
     let control = Control::default();

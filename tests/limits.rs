@@ -1,0 +1,185 @@
+//! Inputs that could never finish, or would finish with meaningless numbers, are refused
+//! before anything runs or stopped with a reason; large honest ones announce their cost; no
+//! written summary holds a result that is absurd without a warning.
+
+use std::path::{Path, PathBuf};
+use std::process::Output;
+use std::time::{Duration, Instant};
+
+mod common;
+use common::{shearbox, stderr};
+
+fn scratch(name: &str) -> PathBuf {
+    common::scratch_dir("limits", name)
+}
+
+const SMALL: &str = "(method: MD, particles: 200, volume_fraction: 0.01, shear_rate: 1.0,
+  drag_time: Some(10.0), initial_temperature: 3000.0, seed: 1, warmup: 2.0, measure: 5.0)";
+
+fn run(name: &str, sets: &[&str]) -> (Output, PathBuf, Duration) {
+    let dir = scratch(name);
+    let sc = dir.join("small.ron");
+    std::fs::write(&sc, SMALL).unwrap();
+    let out = dir.join("out");
+    let mut args = vec![
+        "run".to_owned(),
+        sc.display().to_string(),
+        "--out".to_owned(),
+        out.display().to_string(),
+    ];
+    for s in sets {
+        args.extend(["--set".to_owned(), s.to_string()]);
+    }
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let start = Instant::now();
+    let o = shearbox(&args);
+    (o, out, start.elapsed())
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// Each of these once ran without end (or grew memory without bound); now each is refused at
+/// once with one line naming the field to change, and no folder.
+#[test]
+fn unfinishable_inputs_are_refused_naming_the_field() {
+    let cases: [(&[&str], &str); 10] = [
+        (&["volume_fraction=1e-308"], "volume_fraction"),
+        (&["shear_rate=1e308"], "shear_rate"),
+        (&["shear_rate=1e100"], "shear_rate"),
+        (&["drag_time=Some(1e-308)"], "drag_time"),
+        (&["drag_time=Some(1e200)"], "drag_time"),
+        (&["initial_temperature=1e300"], "initial_temperature"),
+        (&["measure=1.8e19"], "measure"),
+        (&["measure=1e-9"], "sample_interval"),
+        (&["sample_interval=Some(1e-9)"], "sample_interval"),
+        (&["method=DSMC", "time_step=Some(1e-308)"], "time_step"),
+    ];
+    for (k, (sets, field)) in cases.into_iter().enumerate() {
+        let (o, out, took) = run(&format!("refused-{k}"), sets);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{sets:?}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{sets:?}: {err}");
+        assert!(err.contains(field), "{sets:?}: {field} not in {err}");
+        assert!(took < Duration::from_secs(5), "{sets:?} took {took:?}");
+        assert!(!out.exists(), "{sets:?} left a folder");
+    }
+}
+
+/// Inelastic collapse and spheres pinned together by a drag much faster than the shear pile
+/// events up without end, and a drag time far below the run's time resolution stalls its clock:
+/// the run stops soon, partial, saying why, and exits 2.
+#[test]
+fn event_pile_ups_stop_the_run_with_a_reason() {
+    for (k, (set, halt, why)) in [
+        ("restitution=0.01", "pile_up", "pile-up"),
+        ("drag_time=Some(0.01)", "pile_up", "pile-up"),
+        (
+            "drag_time=Some(1e-30)",
+            "stalled",
+            "without the clock advancing",
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let (o, out, took) = run(&format!("pile-up-{k}"), &[set]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{set}: {err}");
+        assert!(err.contains(why), "{set}: {err}");
+        assert!(took < Duration::from_secs(60), "{set} took {took:?}");
+        let summary = json(&out.join("summary.json"));
+        assert_eq!(summary["partial"], true, "{set}");
+        assert_eq!(summary["stopped_by"], halt, "{set}");
+    }
+}
+
+/// A shear too weak to measure gives a warning with the absurd energy balance, in the output
+/// and in the summary.
+#[test]
+fn an_unbalanced_run_warns() {
+    let (o, out, _) = run("weak-shear", &["shear_rate=1e-300"]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("energy_balance = "), "{err}");
+    let summary = json(&out.join("summary.json"));
+    let warned = summary["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|w| w.as_str().unwrap().contains("energy_balance = "));
+    assert!(warned, "{summary}");
+}
+
+/// A steady run does not raise the energy-balance warning.
+#[test]
+fn a_balanced_run_does_not_warn() {
+    let (o, _, _) = run(
+        "balanced",
+        &["initial_temperature=60.0", "warmup=40.0", "measure=40.0"],
+    );
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("energy_balance = "), "{err}");
+}
+
+/// A run expected to take long says how long before it starts.
+#[test]
+fn a_large_run_announces_its_cost() {
+    let (o, _, _) = run(
+        "announce",
+        &[
+            "particles=2000",
+            "initial_temperature=1e12",
+            "max_events=Some(5000)",
+        ],
+    );
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("expected about"), "{err}");
+}
+
+/// A retired field is refused, not silently reinterpreted.
+#[test]
+fn blocks_is_refused() {
+    let (o, out, _) = run("blocks", &["blocks=10000"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("blocks") && err.contains("retired"), "{err}");
+    assert!(!out.exists());
+}
+
+/// A sweep that varies a column the table always has writes it once.
+#[test]
+fn sweep_columns_are_unique() {
+    let dir = scratch("columns");
+    let file = dir.join("sweep.ron");
+    std::fs::write(
+        &file,
+        format!(
+            "Sweep(base: {}, points: [{{ \"particles\": 100 }}, {{ \"particles\": 120 }}])",
+            SMALL.replace("measure: 5.0", "measure: 1.0")
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = shearbox(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let mut unique = header.clone();
+    unique.sort();
+    unique.dedup();
+    assert_eq!(unique.len(), header.len(), "{header:?}");
+    let row: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(row.len(), header.len());
+    let at = header.iter().position(|c| *c == "particles").unwrap();
+    assert_eq!(row[at], "100");
+}
