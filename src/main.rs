@@ -360,6 +360,10 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             )?;
             print!("{found}");
             match found.truncated {
+                Some(why) if found.data_complete => Err(user_error(format!(
+                    "{} is truncated or damaged after its data section ({why}); the summary above covers all its data",
+                    file.display()
+                ))),
                 Some(why) => Err(user_error(format!(
                     "{} is truncated ({why}); the summary above covers its complete chunks up to t = {}",
                     file.display(),

@@ -257,6 +257,12 @@ pub fn decode_state(data: &[u8]) -> Result<StateFrame, LogError> {
     })
 }
 
+/// The time the run of a `/state` message started (the first field of its engine section).
+pub fn decode_origin(data: &[u8]) -> Result<f64, LogError> {
+    let n = check_state(data)?;
+    Ok(Bytes(data).f64(STATE_HEADER + STATE_RECORD * n))
+}
+
 /// Decode the engine section of a `/state` message: the time its run started and the snapshot
 /// to restore (checked further by [`Simulation::restore`]).
 pub fn decode_snapshot(data: &[u8]) -> Result<(f64, Snapshot), LogError> {

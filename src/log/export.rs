@@ -8,9 +8,10 @@ use std::path::{Path, PathBuf};
 
 use mcap::records::Record;
 
+use super::read::{self, Fault};
 use super::resume::exact_bin;
 use super::writer::partial_name;
-use super::{LogError, encode, read};
+use super::{LogError, encode};
 use crate::run::{self, Measurement, Outcome};
 use crate::scenario::Scenario;
 
@@ -54,7 +55,7 @@ fn each_message(
     };
     let (mut file, _) = read::open(path)?;
     let (mut scenario, mut channel) = (None, None);
-    let truncated = read::each_record(&mut file, |record| match record {
+    let fault = read::each_record(&mut file, |record| match record {
         Record::Channel(c) if c.topic == topic => {
             channel = Some(c.id);
             Ok(())
@@ -69,11 +70,12 @@ fn each_message(
         Record::Message { header, data } if Some(header.channel_id) == channel => visit(&data),
         _ => Ok(()),
     })?;
-    let scenario = scenario.ok_or_else(|| foreign("no \"shearbox\" metadata record".into()))?;
+    let lacking = |missing: &str| Fault::lacking(fault.as_ref(), &shown, missing, "");
+    let scenario = scenario.ok_or_else(|| lacking("no \"shearbox\" metadata record"))?;
     if channel.is_none() {
-        return Err(foreign(format!("no {topic} channel")));
+        return Err(lacking(&format!("no {topic} channel")));
     }
-    Ok((scenario, truncated))
+    Ok((scenario, fault.map(|f| f.why)))
 }
 
 /// Write the states of the log at `path` within `window` to `out` (as `<out>.partial`, renamed

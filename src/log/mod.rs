@@ -17,12 +17,14 @@
 mod checks;
 pub mod encode;
 pub mod export;
+mod file;
 mod pipeline;
 mod read;
 pub mod replay;
 pub mod resume;
 pub mod scene;
 pub mod segments;
+mod tail;
 pub mod writer;
 
 use std::path::{Path, PathBuf};
@@ -77,6 +79,16 @@ pub enum LogError {
         /// Why.
         reason: String,
     },
+    /// The disk (or the user's quota on it) has no room for the log.
+    #[error(
+        "the disk is full ({reason}) while writing {path}; free space or choose another --mcap"
+    )]
+    DiskFull {
+        /// Path.
+        path: String,
+        /// The system's words for it.
+        reason: String,
+    },
     /// The file cannot be read at all.
     #[error("cannot read {path}: {reason}")]
     Read {
@@ -92,6 +104,16 @@ pub enum LogError {
         path: String,
         /// What is missing.
         reason: String,
+    },
+    /// A log whose reading breaks off (at damage or a cut) before what a shearbox log needs.
+    #[error("{path}: {reason}; nothing before it is readable ({missing} before it)")]
+    Broken {
+        /// Path.
+        path: String,
+        /// Where the reading broke off, and why.
+        reason: String,
+        /// What the part before it lacks.
+        missing: String,
     },
     /// A message that does not decode.
     #[error("corrupt log: {reason}")]
@@ -472,7 +494,26 @@ fn drive(
     from: Resumed,
     resumed_from: Option<&Path>,
 ) -> Result<(Outcome, PathBuf), RunError> {
-    let mut sink = FileSink::create(spec, sc, resumed_from)?;
+    let sink = FileSink::create(spec, sc, resumed_from)?;
+    let logged = measure_into(sc, sim, control, spec, from, sink);
+    // After an error, a `.partial` file is left only if the log could not be finished: that
+    // is no log, and it takes room (on a full disk, the room wanted). A user stopping the run
+    // still wants the complete chunks it holds, which replay and resume read.
+    if logged.is_err() && !control.stop.load(std::sync::atomic::Ordering::Relaxed) {
+        let _ = std::fs::remove_file(writer::partial_name(&spec.path));
+    }
+    logged
+}
+
+/// The part of [`drive`] after the log is created: measure into `sink` and finish the log.
+fn measure_into(
+    sc: &Scenario,
+    sim: &mut Simulation,
+    control: &Control,
+    spec: &LogSpec,
+    from: Resumed,
+    mut sink: FileSink,
+) -> Result<(Outcome, PathBuf), RunError> {
     for bin in &from.bins {
         sink.observables(sim, bin)?;
     }

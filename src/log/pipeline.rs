@@ -8,9 +8,10 @@
 //! Contracts:
 //! - the segments re-simulated are those [`segments::takes`] takes of the whole log, as if
 //!   chosen after the reading, and the report lists those that were. Which ones are last, and
-//!   whether the very last is left out (a run stopped early), is known only at the end of the
-//!   file, so the two segments read last are held back until then; every earlier one is taken
-//!   or dropped as soon as it is read;
+//!   whether the very last is left out (a run stopped early, or a log cut before its end
+//!   record whose last state may be a stopping point), is known only at the end of the file,
+//!   so the two segments read last are held back until then; every earlier one is taken or
+//!   dropped as soon as it is read;
 //! - the outcome does not depend on the number of threads or on their timing: an error of the
 //!   reading and the checks of the log against itself is the replay's error whatever the
 //!   re-simulation found, then come the logged schedule and the initial state, then the first
@@ -29,6 +30,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use std::thread;
 use std::time::{Duration, Instant};
 
+use super::encode::{self, StateFrame};
 use super::replay::{Replay, ReplayOptions};
 use super::segments::{self, Reproduced, Resimulate, Segment};
 use super::{LogError, Schedule};
@@ -73,12 +75,12 @@ pub(super) fn read_and_resimulate(
             }
             Err(e) => {
                 shared.abandoned.store(true, Ordering::Relaxed);
-                (Err(e), Ok(()))
+                (Err(e), Ok(0))
             }
         }
     });
     let mut found = scanned?;
-    ending?;
+    let of = ending?;
     found.resimulate_seconds =
         Duration::from_nanos(shared.busy.load(Ordering::Relaxed)).as_secs_f64();
     let mut done = shared
@@ -101,21 +103,11 @@ pub(super) fn read_and_resimulate(
         selection: options.resimulate,
         states: segments.len() + starts,
         segments,
-        of: segments_of(&found),
+        of,
         collisions,
         threads,
     });
     Ok(found)
-}
-
-/// Segments of the log `found`: its states less one, less the stopping point of a run stopped
-/// early.
-fn segments_of(found: &Replay) -> usize {
-    let stopped_early = found
-        .end
-        .as_ref()
-        .is_some_and(|e| e.get("partial").is_some_and(|p| p == "true"));
-    found.states - 1 - usize::from(stopped_early && found.states > 1)
 }
 
 /// What the reading shares with the workers.
@@ -198,6 +190,12 @@ pub(super) struct Feed<'a> {
     held: VecDeque<Segment>,
     /// Why the segments cannot be re-simulated, found at the first state.
     unplanned: Option<LogError>,
+    /// The collision count of the last state read.
+    counted: Option<u64>,
+    /// Whether the last state read is one the run takes whatever comes after it: one on the
+    /// schedule, or the one at the scenario's end. The last state of a log without its end
+    /// record may be where the run was stopped, which no re-simulation reaches.
+    last_is_taken: bool,
     /// Time spent waiting for room in the queue.
     waited: Duration,
 }
@@ -214,22 +212,25 @@ impl<'a> Feed<'a> {
             collisions: Vec::new(),
             held: VecDeque::new(),
             unplanned: None,
+            counted: None,
+            last_is_taken: false,
             waited: Duration::ZERO,
         }
     }
 
-    /// The next `/state` message, `data`, at `time`, of a log of `sc` with run `metadata`:
-    /// checked by the reading so far as it goes.
+    /// The next `/state` message, `data`, decoded as `frame`, of a log of `sc` with run
+    /// `metadata`: checked by the reading so far as it goes.
     pub(super) fn state(
         &mut self,
         data: &[u8],
-        time: f64,
+        frame: &StateFrame,
         sc: &Scenario,
         metadata: &BTreeMap<String, String>,
     ) {
         if self.queue.is_none() {
             return;
         }
+        let time = frame.time;
         if self.states == 0 {
             match segments::schedule(metadata) {
                 Ok(schedule) => {
@@ -246,6 +247,14 @@ impl<'a> Feed<'a> {
                 }
             }
         }
+        let every = self.shared.plan.get().map_or(0, |p| p.1.state_every);
+        let scheduled = self.counted.is_some_and(|before| {
+            every > 0 && frame.collisions % every == 0 && frame.collisions > before
+        });
+        // Computed as the run computes its end.
+        let at_end = encode::decode_origin(data).is_ok_and(|t| time == t + sc.warmup + sc.measure);
+        self.last_is_taken = scheduled || at_end;
+        self.counted = Some(frame.collisions);
         let state = Arc::new(data.to_vec());
         if self.states == 0 {
             self.first = Some(Arc::clone(&state));
@@ -292,11 +301,22 @@ impl<'a> Feed<'a> {
         self.waited += started.elapsed();
     }
 
+    /// Segments of the log `found`: its states less one, less the last if it may be the
+    /// stopping point of a run stopped early (as its end record says, or as a log without one
+    /// may be).
+    fn segments_of(&self, found: &Replay) -> usize {
+        let stopped = match &found.end {
+            Some(end) => end.get("partial").is_some_and(|p| p == "true"),
+            None => !self.last_is_taken,
+        };
+        found.states - 1 - usize::from(stopped && found.states > 1)
+    }
+
     /// The reading of `found` is done: queue the segments held back that the selection takes,
-    /// close the queue and check the initial state while the workers finish. Returns the error
-    /// that comes before the segments', if any.
-    fn finish(mut self, found: &Replay) -> Result<(), LogError> {
-        let of = segments_of(found);
+    /// close the queue and check the initial state while the workers finish. Returns the
+    /// number of segments of the log, or the error that comes before the segments', if any.
+    fn finish(mut self, found: &Replay) -> Result<usize, LogError> {
+        let of = self.segments_of(found);
         for segment in mem::take(&mut self.held) {
             if segments::takes(self.selection, of, segment.k) {
                 self.queue(segment);
@@ -310,6 +330,6 @@ impl<'a> Feed<'a> {
             let (sc, _) = self.shared.plan.get().expect("a log has a state");
             segments::initial(sc, self.first.as_ref().expect("a log has a state"))?;
         }
-        Ok(())
+        Ok(of)
     }
 }

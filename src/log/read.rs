@@ -7,7 +7,8 @@
 //! from record to record (memory does not grow with the log, and reading the file overlaps
 //! with the work on what was read), a chunk is decompressed in one call into another reused
 //! buffer, its CRC checked, and each record is parsed by `mcap::parse_record` borrowed from
-//! those buffers.
+//! those buffers. After the data section, the summary section, footer and closing magic are
+//! read and checked against it (module `tail`).
 
 use std::fs::File;
 use std::io::{BufReader, Read};
@@ -16,9 +17,10 @@ use std::path::Path;
 use mcap::records::Record;
 
 use super::LogError;
+use super::tail::{self, Seen};
 
 /// Bytes of a record's opcode and length.
-const RECORD_HEADER: usize = 9;
+pub(super) const RECORD_HEADER: usize = 9;
 
 /// Chunks larger than this (uncompressed) are taken as corrupt rather than allocated: the
 /// writer makes chunks of about 1 MiB.
@@ -49,60 +51,124 @@ pub(super) fn open(path: &Path) -> Result<(BufReader<File>, u64), LogError> {
     Ok((file, bytes))
 }
 
+/// Why a reading stopped short of a whole, sound file.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Fault {
+    /// What is cut short, missing or damaged, and at which byte.
+    pub(super) why: String,
+    /// Whether the data section was read in full first, so that the fault lies after it.
+    pub(super) data_complete: bool,
+}
+
+impl Fault {
+    /// The error of a log at `path` whose reading stopped at `fault` (if it did) without
+    /// finding `missing`: where the data section broke off, if it did, for only a file whose
+    /// data section reads in full can be known to lack it; else a foreign file's (`detail`
+    /// added).
+    pub(super) fn lacking(
+        fault: Option<&Fault>,
+        path: &str,
+        missing: &str,
+        detail: &str,
+    ) -> LogError {
+        match fault {
+            Some(f) if !f.data_complete => LogError::Broken {
+                path: path.to_string(),
+                reason: f.why.clone(),
+                missing: missing.to_string(),
+            },
+            _ => LogError::Foreign {
+                path: path.to_string(),
+                reason: format!("{missing}{detail}"),
+            },
+        }
+    }
+}
+
 /// Hand every record of the MCAP file `file` (read past its magic, as [`open`] leaves it) to
-/// `visit` in file order, chunks unpacked, up to and including the data-end record. Returns
-/// why reading stopped early (a record cut short or damaged, a chunk that does not decompress
-/// or fails its CRC, a read that fails), or `None` if it reached the data-end record;
+/// `visit` in file order, chunks unpacked, up to and including the data-end record, then check
+/// the rest of the file against what was read (module `tail`). Returns why the reading
+/// stopped early (a record cut short or damaged, a chunk that does not decompress or fails its
+/// CRC, a read that fails) or what is wrong after the data section, or `None` for a sound file;
 /// `visit`'s first error ends the reading.
 pub(super) fn each_record<E>(
     file: &mut impl Read,
     mut visit: impl FnMut(Record<'_>) -> Result<(), E>,
-) -> Result<Option<String>, E> {
+) -> Result<Option<Fault>, E> {
+    let stop = |why: String| {
+        Ok(Some(Fault {
+            why,
+            data_complete: false,
+        }))
+    };
     let mut at = mcap::MAGIC.len();
     let (mut body, mut chunk) = (Vec::new(), Vec::new());
     let mut zstd = None;
+    let mut seen = Seen::new();
     loop {
         let op = match next(file, at, &mut body) {
             Ok(Some(op)) => op,
-            Ok(None) => return Ok(Some("the file ends without its data-end record".into())),
-            Err(why) => return Ok(Some(why)),
+            Ok(None) => {
+                return stop(format!(
+                    "the file ends at byte {at} without its data-end record"
+                ));
+            }
+            Err(why) => return stop(why),
         };
         let start = at;
         at += RECORD_HEADER + body.len();
         let record = match mcap::parse_record(op, &body) {
             Ok(r) => r,
-            Err(e) => return Ok(Some(format!("record at byte {start}: {e}"))),
+            Err(e) => return stop(format!("the record at byte {start} is damaged: {e}")),
         };
         match record {
             Record::Chunk { header, data } => {
+                let damaged = |why| stop(format!("chunk at byte {start} is damaged: {why}"));
+                seen.chunk(start, at, &header);
                 let records = match unpack(&header, &data, &mut chunk, &mut zstd) {
                     Ok(records) => records,
-                    Err(why) => return Ok(Some(format!("chunk at byte {start}: {why}"))),
+                    Err(why) => return damaged(why),
                 };
                 let mut inner = 0;
                 while let Some((op, body)) = match frame(records, inner) {
                     Ok(r) => r,
-                    Err(why) => return Ok(Some(format!("chunk at byte {start}: {why}"))),
+                    Err(why) => return damaged(why),
                 } {
                     inner += RECORD_HEADER + body.len();
                     match mcap::parse_record(op, body) {
-                        Ok(r) => visit(r)?,
-                        Err(e) => return Ok(Some(format!("chunk at byte {start}: {e}"))),
+                        Ok(r) => {
+                            seen.inner(&r);
+                            visit(r)?
+                        }
+                        Err(e) => return damaged(e.to_string()),
                     }
                 }
             }
-            Record::DataEnd(_) => {
+            Record::DataEnd(end) => {
                 visit(record)?;
-                return Ok(None);
+                let found = tail::check(file, start, at, end.data_section_crc, seen);
+                return Ok(found.map(|why| Fault {
+                    why,
+                    data_complete: true,
+                }));
             }
-            other => visit(other)?,
+            other => {
+                seen.top(start, at, &other);
+                visit(other)?
+            }
         }
+        // After the record is done with: the data-end record is not part of the CRC.
+        seen.hash(op, &body);
     }
 }
 
 /// Read the top-level record at byte `at` of the file into `body`, and return its opcode;
 /// `None` at the end of the file.
-fn next(file: &mut impl Read, at: usize, body: &mut Vec<u8>) -> Result<Option<u8>, String> {
+pub(super) fn next(
+    file: &mut impl Read,
+    at: usize,
+    body: &mut Vec<u8>,
+) -> Result<Option<u8>, String> {
     let cut = || format!("the record at byte {at} is cut short");
     let failed = |e: std::io::Error| format!("the record at byte {at} cannot be read: {e}");
     let mut header = [0; RECORD_HEADER];
@@ -241,7 +307,7 @@ mod tests {
     }
 
     /// The sequence numbers of the messages read, and why the reading stopped.
-    fn read(file: &mut impl Read) -> (Vec<u32>, Option<String>) {
+    fn read(file: &mut impl Read) -> (Vec<u32>, Option<Fault>) {
         let mut seen = Vec::new();
         let stopped = each_record(file, |record| {
             if let Record::Message { header, .. } = record {
@@ -269,19 +335,23 @@ mod tests {
             assert_eq!(seen, all[..seen.len()], "{cut}");
             assert!(seen.len() >= before, "{cut}");
             before = seen.len();
-            match stopped {
-                // The summary section after the data-end record is not read.
-                None => {
-                    ended = true;
-                    assert_eq!(seen, all, "{cut}");
-                }
-                Some(why) => {
-                    assert!(!ended, "{cut}: {why}");
-                    assert!(
-                        why.contains("is cut short") || why.contains("without its data-end record"),
-                        "{cut}: {why}"
-                    );
-                }
+            let Fault { why, data_complete } = stopped.expect("a cut is noticed");
+            if data_complete {
+                // Cut in the summary section, the footer or the magic.
+                ended = true;
+                assert_eq!(seen, all, "{cut}");
+                assert!(
+                    why.contains("is cut short")
+                        || why.contains("without its summary section")
+                        || why.contains("without its footer"),
+                    "{cut}: {why}"
+                );
+            } else {
+                assert!(!ended, "{cut}: {why}");
+                assert!(
+                    why.contains("is cut short") || why.contains("without its data-end record"),
+                    "{cut}: {why}"
+                );
             }
         }
         assert!(ended, "some cuts keep the data-end record");

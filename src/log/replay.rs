@@ -14,7 +14,9 @@
 //!   being read (module `pipeline`). For a log that is not a continuation the first state must
 //!   be the scenario's initial state.
 //!
-//! A file cut short (a killed writer) is read up to its last complete chunk; the replay says so.
+//! A file cut short (a killed writer) is read up to its last complete chunk; the replay says so,
+//! and says what is missing or damaged in the summary section, footer and magic after a data
+//! section read in full (module `tail`).
 
 use std::collections::BTreeMap;
 use std::io::Read;
@@ -26,8 +28,9 @@ use super::checks::{
     AUDIT_BATCH, CONTACT_TOLERANCE, Contacts, audit_all, check_state, check_summary,
 };
 use super::pipeline::{self, Feed};
+use super::read::{self, Fault};
 use super::segments::{Reproduced, Resimulate};
-use super::{LogError, encode, read};
+use super::{LogError, encode};
 use crate::run;
 use crate::scenario::Scenario;
 
@@ -79,8 +82,12 @@ pub struct Replay {
     pub energy: Option<usize>,
     /// What the re-simulation reproduced, if run.
     pub reproduced: Option<Reproduced>,
-    /// Why reading stopped before the end of the file, if it did.
+    /// Why reading stopped before the end of the file, if it did, or what is missing or
+    /// damaged after its data section.
     pub truncated: Option<String>,
+    /// Whether the data section (every record up to the data-end record) was read in full:
+    /// then `truncated` is about the summary section, footer or magic after it.
+    pub data_complete: bool,
     /// File size in bytes.
     pub file_bytes: u64,
     /// Seconds spent reading, decoding and auditing, less the waits for the re-simulation to
@@ -119,7 +126,7 @@ fn scan(file: &mut impl Read, shown: &str, feed: &mut Feed) -> Result<Replay, Lo
     let mut pending = Vec::with_capacity(AUDIT_BATCH);
     let mut bins = Vec::new();
     let mut contacts: Option<Contacts> = None;
-    let truncated = read::each_record(file, |record| {
+    let fault = read::each_record(file, |record| {
         match record {
             Record::Schema { header, .. } => {
                 schemas.insert(header.id, header.name);
@@ -195,7 +202,7 @@ fn scan(file: &mut impl Read, shown: &str, feed: &mut Feed) -> Result<Replay, Lo
                     span.1 = frame.time;
                     last = Some((frame.time, frame.collisions));
                     let metadata = metadata.as_ref().expect("read with the scenario");
-                    feed.state(&data, frame.time, sc, metadata);
+                    feed.state(&data, &frame, sc, metadata);
                     pending.push((states, frame));
                     states += 1;
                     if pending.len() == AUDIT_BATCH {
@@ -218,22 +225,22 @@ fn scan(file: &mut impl Read, shown: &str, feed: &mut Feed) -> Result<Replay, Lo
             t.join(", ")
         }
     };
+    let lacking = |missing: &str| {
+        let detail = format!(" (topics: {})", topics());
+        Fault::lacking(fault.as_ref(), shown, missing, &detail)
+    };
     let (Some(metadata), Some(scenario)) = (metadata, scenario) else {
-        return Err(foreign(format!(
-            "no \"shearbox\" metadata record (topics: {})",
-            topics()
-        )));
+        return Err(lacking("no \"shearbox\" metadata record"));
     };
     if !channels.values().any(|c| c.topic == super::STATE_TOPIC) {
-        return Err(foreign(format!("no /state channel (topics: {})", topics())));
+        return Err(lacking("no /state channel"));
     }
+    let data_complete = fault.as_ref().is_none_or(|f| f.data_complete);
     if states == 0 {
-        return Err(LogError::Corrupt {
-            reason: match &truncated {
-                Some(why) => {
-                    format!("no complete /state message before the file breaks off ({why})")
-                }
-                None => "the /state channel has no messages".into(),
+        return Err(match data_complete {
+            false => lacking("no complete /state message"),
+            true => LogError::Corrupt {
+                reason: "the /state channel has no messages".into(),
             },
         });
     }
@@ -249,7 +256,8 @@ fn scan(file: &mut impl Read, shown: &str, feed: &mut Feed) -> Result<Replay, Lo
         states,
         collisions: last.map_or(0, |l| l.1),
         reproduced: None,
-        truncated,
+        truncated: fault.map(|f| f.why),
+        data_complete,
         file_bytes: 0,
         read_seconds: 0.0,
         audit_seconds,
@@ -266,6 +274,9 @@ impl std::fmt::Display for Replay {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let sc = &self.scenario;
         let status = match (&self.truncated, &self.end) {
+            (Some(_), _) if self.data_complete => {
+                "its data section is complete, its end is cut or damaged".to_string()
+            }
             (Some(_), _) => "truncated (the writer did not finish)".to_string(),
             (None, Some(e)) if e.get("error").is_some_and(|x| !x.is_empty()) => {
                 format!("complete, run failed: {}", e["error"])

@@ -12,7 +12,8 @@ use std::path::{Path, PathBuf};
 
 use mcap::records::Record;
 
-use super::{LogError, LogSpec, encode, read};
+use super::read::{self, Fault};
+use super::{LogError, LogSpec, encode};
 use crate::md::{Simulation, Snapshot};
 use crate::run::{self, Control, Outcome, Phased, Resumed, RunError};
 use crate::scenario::Scenario;
@@ -38,14 +39,10 @@ impl Checkpoint {
     /// Read the last state of the log at `path`, and the bins before it.
     pub fn read(path: &Path) -> Result<Self, LogError> {
         let shown = path.display().to_string();
-        let foreign = |reason: &str| LogError::Foreign {
-            path: shown.clone(),
-            reason: reason.into(),
-        };
         let (mut file, _) = read::open(path)?;
         let (mut scenario, mut topics) = (None, BTreeMap::new());
         let (mut last, mut bins) = (None::<Vec<u8>>, Vec::new());
-        let truncated = read::each_record(&mut file, |record| {
+        let fault = read::each_record(&mut file, |record| {
             match record {
                 Record::Channel(c) => {
                     topics.insert(c.id, c.topic);
@@ -76,8 +73,9 @@ impl Checkpoint {
             }
             Ok::<_, LogError>(())
         })?;
-        let scenario = scenario.ok_or_else(|| foreign("no \"shearbox\" metadata record"))?;
-        let last = last.ok_or_else(|| foreign("no complete /state message to resume from"))?;
+        let lacking = |missing, detail| Fault::lacking(fault.as_ref(), &shown, missing, detail);
+        let scenario = scenario.ok_or_else(|| lacking("no \"shearbox\" metadata record", ""))?;
+        let last = last.ok_or_else(|| lacking("no complete /state message", " to resume from"))?;
         let (origin, snapshot) = encode::decode_snapshot(&last)?;
         // Bins are logged as they close, in time order.
         bins.retain(|b: &Phased| b.bin.t1 <= snapshot.bin.t0);
@@ -87,7 +85,7 @@ impl Checkpoint {
             snapshot,
             state: last,
             bins,
-            truncated,
+            truncated: fault.map(|f| f.why),
         })
     }
 }

@@ -21,7 +21,9 @@
 //! - a run stopped early (Ctrl-C, `max_events`) ends on a state that is not part of the
 //!   scenario, so its last segment is not re-simulated. Segments run with `max_events` lifted,
 //!   since the stop is polled at event counts that depend on where the run started, and it
-//!   does not change the trajectory.
+//!   does not change the trajectory. A log cut before its end record does not say whether its
+//!   run was stopped, so its last segment is re-simulated only if it ends on a state of the
+//!   schedule or at the scenario's end.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;

@@ -2,21 +2,24 @@
 //!
 //! The run hands copies of what it logs to a writer thread through a queue of a few jobs; the
 //! thread encodes them into compressed chunks of about 1 MiB written straight to the file, so
-//! memory stays bounded by the queue and one chunk whatever the run's length. The file is written as
-//! `<name>.partial` and renamed once its summary and footer are written; a killed process leaves
-//! only the `.partial` file, which `replay` reads up to its last complete chunk.
+//! memory stays bounded by the queue and one chunk whatever the run's length; a chunk is also
+//! closed once it has been open for [`CHUNK_SECONDS`]. The file is written as `<name>.partial`
+//! and renamed once its summary and footer are written; a killed process leaves only the
+//! `.partial` file, which `replay` reads up to its last complete chunk.
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{self, BufWriter, Seek, SeekFrom, Write};
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{self, Receiver, Sender, SyncSender, TryRecvError, sync_channel};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
 
 use super::encode::{self, BINARY_ENCODING, COLLISION_LAYOUT, STATE_LAYOUT};
+use super::file::{Flushing, fail_io, write_error};
 use super::scene::{Painter, SCENE_SCHEMA, SCENE_SCHEMA_TEXT};
 use super::{Compress, LogError, LogSpec, Sink};
 use crate::Vec3;
@@ -98,7 +101,12 @@ const QUEUE_BYTES: usize = 64 << 20;
 const QUEUE: (usize, usize) = (2, 16);
 /// How long the writer thread sleeps when it finds the queue empty: short next to the time
 /// the queue takes to fill (16 states of 10^4 particles take the run about 0.2 s).
-const IDLE: std::time::Duration = std::time::Duration::from_millis(1);
+const IDLE: Duration = Duration::from_millis(1);
+/// Longest wall-clock time a message waits in an open chunk: the chunk is then closed and
+/// written out even if far from its 1 MiB, so that a killed run keeps all but its last
+/// seconds (a small run may never fill a chunk). Only where chunks end depends on it, never
+/// the run or the messages; a few more chunks cost a few hundred bytes each.
+pub const CHUNK_SECONDS: Duration = Duration::from_secs(2);
 /// Collisions sent to the writer thread at once.
 const COLLISION_BATCH: usize = 4096;
 
@@ -125,6 +133,8 @@ struct Encoder {
     spares: Sender<Box<Snapshot>>,
     /// And so do painted frames.
     scene_spares: Sender<Stored>,
+    /// When the first message not yet written out was put into the open chunk.
+    unwritten: Option<Instant>,
 }
 
 impl Encoder {
@@ -138,9 +148,20 @@ impl Encoder {
             log_time: time,
             publish_time: time,
         };
+        self.unwritten.get_or_insert_with(Instant::now);
         self.writer
             .write_to_known_channel(&header, data)
             .map_err(write_error(&self.path))
+    }
+
+    /// Close the open chunk and write it out if its first message has waited
+    /// [`CHUNK_SECONDS`].
+    fn write_out_if_due(&mut self) -> Result<(), LogError> {
+        if self.unwritten.is_some_and(|t| t.elapsed() >= CHUNK_SECONDS) {
+            self.unwritten = None;
+            self.writer.flush().map_err(write_error(&self.path))?;
+        }
+        Ok(())
     }
 
     /// Encode and write jobs until the run's end of the queue is dropped.
@@ -154,6 +175,7 @@ impl Encoder {
             let job = match jobs.try_recv() {
                 Ok(job) => job,
                 Err(TryRecvError::Empty) => {
+                    self.write_out_if_due()?;
                     std::thread::sleep(IDLE);
                     continue;
                 }
@@ -194,6 +216,7 @@ impl Encoder {
                     }
                 }
             }
+            self.write_out_if_due()?;
         }
         Ok(self)
     }
@@ -231,10 +254,29 @@ impl FileSink {
     ) -> Result<Self, LogError> {
         let path = spec.path.clone();
         let partial_path = partial_name(&path);
-        let file = File::create(&partial_path).map_err(|e| LogError::Create {
-            path: partial_path.display().to_string(),
-            reason: e.to_string(),
+        let file = File::create(&partial_path).map_err(|e| match fail_io(&path, &e) {
+            full @ LogError::DiskFull { .. } => full,
+            _ => LogError::Create {
+                path: partial_path.display().to_string(),
+                reason: e.to_string(),
+            },
         })?;
+        let started = Self::start(spec, sc, resumed_from, file, path, partial_path.clone());
+        if started.is_err() {
+            let _ = std::fs::remove_file(&partial_path);
+        }
+        started
+    }
+
+    /// Write the start of the log into `file` and start the writer thread.
+    fn start(
+        spec: &LogSpec,
+        sc: &Scenario,
+        resumed_from: Option<&Path>,
+        file: File,
+        path: PathBuf,
+        partial_path: PathBuf,
+    ) -> Result<Self, LogError> {
         let fail = write_error(&path);
         let options = WriteOptions::new()
             .compression(match spec.compression {
@@ -330,6 +372,7 @@ impl FileSink {
             text: String::new(),
             spares: spare_sender,
             scene_spares: scene_spare_sender,
+            unwritten: None,
         };
         let depth = QUEUE_BYTES / encode::state_bytes(sc.particles);
         let (jobs, queue) = sync_channel(depth.clamp(QUEUE.0, QUEUE.1));
@@ -439,66 +482,6 @@ impl FileSink {
     }
 }
 
-/// Bytes written between requests to sync the file so far.
-const FLUSH_EVERY: u64 = 32 << 20;
-
-/// The log file, asking a background thread to sync it to disk every [`FLUSH_EVERY`] bytes:
-/// the log's finish must sync the whole file before renaming it, and a run that wrote half a
-/// gigabyte would otherwise wait for all of it at its end. The background syncs' errors are
-/// not lost: the finish's own sync reports the file's.
-struct Flushing {
-    file: File,
-    since: u64,
-    flusher: SyncSender<()>,
-}
-
-impl Flushing {
-    /// Wrap `file`, starting the thread that syncs it.
-    fn start(file: File) -> io::Result<(Self, JoinHandle<()>)> {
-        let other = file.try_clone()?;
-        // One request waiting is enough: a sync covers every byte written before it starts.
-        let (flusher, requests) = sync_channel::<()>(1);
-        let thread = std::thread::Builder::new()
-            .name("mcap-sync".into())
-            .spawn(move || {
-                for () in requests {
-                    let _ = other.sync_data();
-                }
-            })?;
-        Ok((
-            Flushing {
-                file,
-                since: 0,
-                flusher,
-            },
-            thread,
-        ))
-    }
-}
-
-impl Write for Flushing {
-    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        let n = self.file.write(buf)?;
-        self.since += n as u64;
-        if self.since >= FLUSH_EVERY {
-            self.since = 0;
-            // A sync already waiting will cover these bytes too.
-            let _ = self.flusher.try_send(());
-        }
-        Ok(n)
-    }
-
-    fn flush(&mut self) -> io::Result<()> {
-        self.file.flush()
-    }
-}
-
-impl Seek for Flushing {
-    fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
-        self.file.seek(pos)
-    }
-}
-
 impl Sink for FileSink {
     fn state(&mut self, setup: &Setup, origin: f64, snapshot: Snapshot) -> Result<(), LogError> {
         self.send(Job::State {
@@ -569,19 +552,4 @@ pub fn partial_name(path: &Path) -> PathBuf {
     let mut name = path.as_os_str().to_owned();
     name.push(".partial");
     PathBuf::from(name)
-}
-
-fn write_error(path: &Path) -> impl Fn(mcap::McapError) -> LogError + use<> {
-    let path = path.display().to_string();
-    move |e| LogError::Write {
-        path: path.clone(),
-        reason: e.to_string(),
-    }
-}
-
-fn fail_io(path: &Path, e: &std::io::Error) -> LogError {
-    LogError::Write {
-        path: path.display().to_string(),
-        reason: e.to_string(),
-    }
 }
