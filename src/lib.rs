@@ -38,6 +38,7 @@ pub mod run;
 pub mod scenario;
 pub mod scheduler;
 pub mod screen;
+pub mod signals;
 pub mod stats;
 pub mod sweep;
 pub mod theory;

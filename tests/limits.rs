@@ -183,3 +183,38 @@ fn sweep_columns_are_unique() {
     let at = header.iter().position(|c| *c == "particles").unwrap();
     assert_eq!(row[at], "100");
 }
+
+/// A critical-point protocol whose observation time could never be simulated is refused
+/// before any run starts.
+#[test]
+fn an_endless_observation_time_is_refused() {
+    let dir = scratch("observation");
+    let file = dir.join("protocol.ron");
+    std::fs::write(
+        &file,
+        "Critical(
+    base: (method: DSMC, particles: 100, volume_fraction: 0.001, shear_rate: 1.0,
+           drag_time: Some(10.0), initial_temperature: 0.0, seed: 9, warmup: 0.0, measure: 1.0),
+    seeds: 2,
+    sample_interval: 5.0,
+    observation_times: [1e308],
+    bisection_steps: 1,
+    upper: [(stokes: 10.0, particles: [100], volume_fractions: [0.001, 0.004])],
+    lower: [],
+)",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let start = Instant::now();
+    let o = shearbox(&[
+        "critical",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(start.elapsed() < Duration::from_secs(5));
+}

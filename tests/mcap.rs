@@ -267,7 +267,7 @@ fn a_truncated_log_replays_up_to_its_last_complete_chunk() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("the log is truncated"),
+        stderr(&o).contains("the log is truncated or damaged"),
         "{}",
         stderr(&o)
     );

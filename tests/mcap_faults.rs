@@ -307,7 +307,7 @@ fn a_stopped_run_cut_before_its_end_record_is_truncated_not_a_failed_verificatio
     let full = verify(&path).unwrap();
     let last = full.collisions;
     assert!(
-        last % 100 != 0,
+        !last.is_multiple_of(100),
         "the run stopped between two scheduled states"
     );
     let bytes = std::fs::read(&path).unwrap();

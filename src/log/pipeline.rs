@@ -249,7 +249,7 @@ impl<'a> Feed<'a> {
         }
         let every = self.shared.plan.get().map_or(0, |p| p.1.state_every);
         let scheduled = self.counted.is_some_and(|before| {
-            every > 0 && frame.collisions % every == 0 && frame.collisions > before
+            every > 0 && frame.collisions.is_multiple_of(every) && frame.collisions > before
         });
         // Computed as the run computes its end.
         let at_end = encode::decode_origin(data).is_ok_and(|t| time == t + sc.warmup + sc.measure);

@@ -28,6 +28,9 @@ fn beyond(x: f64, limit: f64) -> bool {
     x.is_nan() || x > limit
 }
 
+/// Collisions per second assumed for [`Scenario::cost_note`] (MD at N = 10^4, phi = 0.01).
+const ASSUMED_RATE: f64 = 1e5;
+
 /// Diameter in radii, the unit of length.
 const SIGMA: f64 = 2.0;
 
@@ -55,6 +58,17 @@ impl Scenario {
     pub fn expected_collisions(&self) -> f64 {
         let rate = self.expected_collision_rate(self.initial_temperature);
         0.5 * self.particles as f64 * rate * (self.warmup + self.measure)
+    }
+
+    /// The expected cost of a run above [`ANNOUNCE_COLLISIONS`], to print before it starts.
+    pub fn cost_note(&self) -> Option<String> {
+        let collisions = self.expected_collisions();
+        let hours = collisions / ASSUMED_RATE / 3600.0;
+        (collisions > ANNOUNCE_COLLISIONS).then(|| {
+            format!(
+                "expected about {collisions:.1e} collisions: about {hours:.1} h at {ASSUMED_RATE:e} collisions/s (set max_events to cap it)"
+            )
+        })
     }
 
     /// Refuse what cannot finish or cannot be represented (see the module doc).

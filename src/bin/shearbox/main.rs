@@ -1,206 +1,27 @@
 //! `shearbox` command line: a thin layer over the library.
 
+mod args;
+
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::Parser;
 use shearbox::figures;
 use shearbox::ignition::protocol::{self, ProtocolError};
 use shearbox::ignition::spec::Spec;
-use shearbox::log::{self, Compress, LogError, LogFlags, ReplayOptions, Resimulate};
+use shearbox::log::{self, LogError, LogFlags, ReplayOptions, Resimulate};
 use shearbox::output::OutputError;
 use shearbox::run::{self, Control, Progress, RunError};
 use shearbox::scenario::{Method, Scenario};
+use shearbox::signals::{Signals, on_stop_signals};
 use shearbox::sweep::{Sweep, SweepControl};
-use shearbox::theory::table::{self, Axes, TableKind};
+use shearbox::theory::table::{self, Axes};
 use shearbox::theory::{Coefficients, TheoryError};
 
-#[derive(Parser)]
-#[command(
-    name = "shearbox",
-    version,
-    about = "Exact event-driven simulation of sheared gas-solid suspensions"
-)]
-struct Cli {
-    #[command(subcommand)]
-    command: Command,
-}
+use args::{Cli, Command, Validation};
 
-#[derive(Subcommand)]
-enum Command {
-    /// Run a scenario and write summary.json and timeseries.csv.
-    Run {
-        /// Scenario file (RON).
-        scenario: PathBuf,
-        /// Output folder.
-        #[arg(long, default_value = "out")]
-        out: PathBuf,
-        /// Override a scenario field, e.g. --set particles=500 (RON value syntax).
-        #[arg(long = "set", value_name = "FIELD=VALUE")]
-        set: Vec<String>,
-        /// Audit every collision and, periodically, all pairs for overlap (independent parry check).
-        #[arg(long)]
-        check: bool,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-        /// Also write an MCAP log of the run to this file (written as FILE.partial, then renamed);
-        /// overrides the file of the scenario's `output` section. The flags below override its
-        /// other fields, and need one of the two.
-        #[arg(long, value_name = "FILE")]
-        mcap: Option<PathBuf>,
-        /// Collisions between exact states on /state (0: only the first and last state)
-        /// [default: 1000].
-        #[arg(long, value_name = "N")]
-        state_every: Option<u64>,
-        /// /scene frames per unit of simulated time (0: no /scene) [default: 10].
-        #[arg(long, value_name = "F")]
-        scene_fps: Option<f64>,
-        /// Show only the first K particles in /scene.
-        #[arg(long, value_name = "K")]
-        scene_particles: Option<usize>,
-        /// Log every collision on /collisions.
-        #[arg(long)]
-        collisions: bool,
-        /// Chunk compression of the log [default: zstd].
-        #[arg(long, value_enum)]
-        mcap_compression: Option<Compress>,
-        /// Continue the run logged in this MCAP file from its last state, bit for bit as if it
-        /// had not stopped, to the scenario's end (the scenario must be the logged one).
-        #[arg(long, value_name = "LOG")]
-        resume: Option<PathBuf>,
-    },
-    /// Read an MCAP log, check it against itself, audit it for overlaps and re-simulate segments
-    /// of the run (from a logged state to the next) to compare them bit for bit; print a summary.
-    Replay {
-        /// The log (.mcap).
-        file: PathBuf,
-        /// Which segments to re-simulate.
-        #[arg(long, value_enum, default_value_t = Resimulate::Sample)]
-        resimulate: Resimulate,
-        /// Only read, check and audit: --resimulate none.
-        #[arg(long, conflicts_with = "resimulate")]
-        quick: bool,
-        /// Threads of the re-simulation (default: every core).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Instead of verifying, write the logged states within --from/--to to this file.
-        #[arg(long, value_name = "FILE")]
-        export: Option<PathBuf>,
-        /// Format of --export.
-        #[arg(long, value_enum, default_value_t = log::export::Format::Csv, requires = "export")]
-        format: log::export::Format,
-        /// Instead of verifying, print the run's summary recomputed from the bins in --from/--to.
-        #[arg(long, conflicts_with = "export")]
-        observables: bool,
-        /// Start of the time window of --export and --observables.
-        #[arg(long, value_name = "T", default_value_t = 0.0)]
-        from: f64,
-        /// End of the time window of --export and --observables.
-        #[arg(long, value_name = "T", default_value_t = f64::INFINITY)]
-        to: f64,
-    },
-    /// Print the paper's moment theory (Tsao & Koch 1995, sections 3-6) as a table.
-    Theory {
-        /// Which table.
-        kind: TableKind,
-        /// Stokes numbers: VALUE, START:STOP:COUNT or START:STOP:logCOUNT.
-        #[arg(long, value_name = "RANGE")]
-        st: Option<String>,
-        /// Volume fractions, same syntax as --st.
-        #[arg(long, value_name = "RANGE")]
-        phi: Option<String>,
-        /// Particle to gas density ratio rho_p/rho_f (nonlinear only; default 1000).
-        #[arg(long, value_name = "RATIO")]
-        density_ratio: Option<f64>,
-        /// Use the coefficients as printed in the paper instead of the re-derived ones.
-        #[arg(long)]
-        published: bool,
-        /// Write CSV to stdout instead of aligned columns.
-        #[arg(long)]
-        csv: bool,
-    },
-    /// Run a sweep of scenarios (in parallel, or as a ramp) and write sweep.csv, each point's
-    /// results and the sweep's figure (its `figure` field; by default figures 1-2 when the
-    /// Stokes number varies). Rerunning skips finished points.
-    Sweep {
-        /// Sweep file (RON).
-        sweep: PathBuf,
-        /// Output folder.
-        #[arg(long, default_value = "out/sweep")]
-        out: PathBuf,
-        /// Worker threads (default: every core).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Folder for the figures (default: the output folder).
-        #[arg(long)]
-        figures: Option<PathBuf>,
-        /// Audit every run for overlaps.
-        #[arg(long)]
-        check: bool,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-    },
-    /// Run a long validation (minutes, not part of `cargo test`) and write its report.
-    Validate {
-        /// Which validation.
-        what: Validation,
-        /// Output folder (one sub-folder per sweep; the report is DIR/dsmc.md or DIR/errors.md).
-        #[arg(long, default_value = "out/validate")]
-        out: PathBuf,
-        /// Also copy the report into this folder (e.g. docs/validation).
-        #[arg(long)]
-        report: Option<PathBuf>,
-        /// Worker threads (default: every core).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-    },
-    /// Locate the critical points of figure 9 by first-passage ensembles (ignition from rest,
-    /// quenching from a large variance) over seeds and particle numbers, and draw the figure.
-    Critical {
-        /// Protocol file (RON), e.g. scenarios/fig9.ron.
-        protocol: PathBuf,
-        /// Output folder (runs.csv, ensembles.csv, critical.csv, critical.json).
-        #[arg(long, default_value = "out/critical")]
-        out: PathBuf,
-        /// Folder for the figure (default: the output folder).
-        #[arg(long)]
-        figures: Option<PathBuf>,
-        /// Worker threads (default: every core).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-    },
-    /// Draw a sweep's figure (PNG and SVG; figures 1-2 unless the sweep names another) from its
-    /// output folder, or figure 9 from a `critical` output folder.
-    Plot {
-        /// A sweep's output folder (holding sweep.csv).
-        dir: PathBuf,
-        /// Folder for the figures (default: the sweep's folder).
-        #[arg(long)]
-        out: Option<PathBuf>,
-    },
-}
-
-/// The long validations.
-#[derive(Clone, Copy, ValueEnum)]
-enum Validation {
-    /// MD against DSMC at St = 7, 10, 20; DSMC's convergence in the time step and N.
-    Dsmc,
-    /// The quoted standard errors against the scatter between seeds at three points.
-    Errors,
-}
-
-/// A failure and its exit code: 2 for the user's mistakes, 1 for the program's, 130 when
-/// interrupted.
+/// A failure and its exit code: 2 for the user's mistakes, 1 for the program's, 128 + n when
+/// stopped by signal n (docs/reference.md).
 struct Failure {
     message: String,
     code: u8,
@@ -281,14 +102,16 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 },
                 ..Control::default()
             };
-            let signal = stop_on_signals(&control.stop);
-            announce(&sc);
+            let signal = on_stop_signals(&control.stop);
+            if let Some(cost) = sc.cost_note() {
+                eprintln!("{cost}");
+            }
             let (outcome, log_file) = match (&resume, spec) {
                 (Some(from), spec) => {
                     let (outcome, path, cp) = log::resume_run(&sc, &control, from, spec.as_ref())?;
                     if let Some(why) = &cp.truncated {
                         eprintln!(
-                            "note: {} is truncated ({why}); resumed from its last complete state",
+                            "note: {} is truncated or damaged ({why}); resumed from its last complete state",
                             from.display()
                         );
                     }
@@ -310,7 +133,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             let result = lines.pop().unwrap_or_default();
             lines.iter().for_each(|w| eprintln!("{w}"));
             eprintln!("{result}; wrote {}", shown(&files));
-            match interrupted(&signal) {
+            match signal.received() {
                 Some((name, code)) if outcome.partial() => Err(Failure {
                     message: format!(
                         "stopped by {name}: the files above hold what was measured so far (\"partial\": true)"
@@ -418,7 +241,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 check,
                 ..SweepControl::default()
             };
-            let signal = stop_on_signals(&control.stop);
+            let signal = on_stop_signals(&control.stop);
             let report = shearbox::sweep::run(&spec, &out, &control)?;
             eprintln!(
                 "{} of {} points finished ({} runs now, {} found done) in {:.1} s; wrote {}",
@@ -447,7 +270,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 eprintln!("figures: {}", shown(&files));
             }
             if report.finished.len() < report.points {
-                let (why, code, fix) = match interrupted(&signal) {
+                let (why, code, fix) = match signal.received() {
                     Some((name, code)) => (
                         format!("stopped by {name}"),
                         code,
@@ -484,7 +307,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 progress: !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()),
                 ..SweepControl::default()
             };
-            let signal = stop_on_signals(&control.stop);
+            let signal = on_stop_signals(&control.stop);
             let (mut found, name, failed) = match what {
                 Validation::Dsmc => (
                     shearbox::validate::dsmc(&out, &control)?,
@@ -542,7 +365,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 progress: !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()),
                 ..Default::default()
             };
-            let signal = stop_on_signals(&control.stop);
+            let signal = on_stop_signals(&control.stop);
             let (found, mut files) = protocol::run(&spec, &out, &control)?;
             let dir = figures.unwrap_or_else(|| out.clone());
             shearbox::output::writable(&dir)?;
@@ -580,23 +403,11 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
 
 /// The note on an export from a log cut short (`why`, if it is).
 fn cut_short(why: Option<String>) -> String {
-    let note = |why| format!(" (the log is truncated: {why}; read up to its last complete chunk)");
+    let note = |why| {
+        format!(" (the log is truncated or damaged: {why}; read up to its last complete chunk)")
+    };
     why.map(note).unwrap_or_default()
 }
-
-/// Print the expected cost of a large run before it starts.
-fn announce(sc: &Scenario) {
-    let collisions = sc.expected_collisions();
-    if collisions > shearbox::scenario::ANNOUNCE_COLLISIONS {
-        let hours = collisions / ASSUMED_RATE / 3600.0;
-        eprintln!(
-            "expected about {collisions:.1e} collisions: about {hours:.1} h at {ASSUMED_RATE:e} collisions/s (set max_events to cap it)"
-        );
-    }
-}
-
-/// Collisions per second assumed for [`announce`]'s estimate (MD at N = 10^4, phi = 0.01).
-const ASSUMED_RATE: f64 = 1e5;
 
 /// `--threads 0` is a mistake.
 fn at_least_one(threads: Option<usize>) -> Result<(), Failure> {
@@ -606,48 +417,16 @@ fn at_least_one(threads: Option<usize>) -> Result<(), Failure> {
     }
 }
 
-/// The signals that ask a run to stop cleanly: Ctrl-C, `kill` and batch schedulers' time
-/// limits (SIGTERM, then SIGKILL after a grace period), a closed terminal, a CPU-time limit.
-const STOP_SIGNALS: [(i32, &str); 4] = [
-    (signal_hook::consts::SIGINT, "SIGINT (Ctrl-C)"),
-    (signal_hook::consts::SIGTERM, "SIGTERM"),
-    (signal_hook::consts::SIGHUP, "SIGHUP"),
-    (signal_hook::consts::SIGXCPU, "SIGXCPU"),
-];
-
-/// The first of [`STOP_SIGNALS`] sets `stop` (the run finishes its event and writes its partial
-/// results) and is recorded in the returned cell; a second one ends the process at once with
-/// 128 + its number. If a handler cannot be installed the signal keeps its default action.
-fn stop_on_signals(stop: &Arc<AtomicBool>) -> Arc<AtomicUsize> {
-    let which = Arc::new(AtomicUsize::new(0));
-    for (signal, _) in STOP_SIGNALS {
-        let _ =
-            signal_hook::flag::register_conditional_shutdown(signal, 128 + signal, stop.clone());
-        let _ = signal_hook::flag::register_usize(signal, which.clone(), signal as usize);
-        let _ = signal_hook::flag::register(signal, stop.clone());
-    }
-    which
-}
-
 /// Why work ended unfinished: a stop signal (exit 128 + its number) or, without one, runs that
 /// stopped early by their own limits (exit 1).
-fn stop_cause(which: &AtomicUsize) -> (String, u8) {
-    match interrupted(which) {
+fn stop_cause(signal: &Signals) -> (String, u8) {
+    match signal.received() {
         Some((name, code)) => (format!("stopped by {name}"), code),
         None => (
             "some runs stopped before their end (see max_events)".into(),
             1,
         ),
     }
-}
-
-/// The name and exit code (128 + its number) of the stop signal received, if any.
-fn interrupted(which: &AtomicUsize) -> Option<(&'static str, u8)> {
-    let got = which.load(Ordering::Relaxed) as i32;
-    STOP_SIGNALS
-        .iter()
-        .find(|(s, _)| *s == got)
-        .map(|&(s, name)| (name, (128 + s) as u8))
 }
 
 /// A mistake the user can fix: exit code 2.
