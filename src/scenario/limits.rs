@@ -20,8 +20,9 @@ pub const MAX_DSMC_STEPS: f64 = 1e13;
 /// The range of drag times the exact flight evaluates without overflow: its factors hold
 /// `tau^2` and `1/tau^2`.
 pub const DRAG_TIME_RANGE: (f64, f64) = (1e-100, 1e100);
-/// Expected collisions above which the run command prints the expected cost first.
-pub const ANNOUNCE_COLLISIONS: f64 = 1e8;
+/// Expected collisions above which the run command prints the expected cost first (about
+/// two minutes at [`ASSUMED_RATE`]).
+pub const ANNOUNCE_COLLISIONS: f64 = 1e7;
 
 /// Whether `x` is above `limit` or not a number (an overflow that went through an infinity).
 fn beyond(x: f64, limit: f64) -> bool {
@@ -63,10 +64,15 @@ impl Scenario {
     /// The expected cost of a run above [`ANNOUNCE_COLLISIONS`], to print before it starts.
     pub fn cost_note(&self) -> Option<String> {
         let collisions = self.expected_collisions();
-        let hours = collisions / ASSUMED_RATE / 3600.0;
+        let minutes = collisions / ASSUMED_RATE / 60.0;
+        let time = if minutes < 90.0 {
+            format!("{minutes:.0} min")
+        } else {
+            format!("{:.1} h", minutes / 60.0)
+        };
         (collisions > ANNOUNCE_COLLISIONS).then(|| {
             format!(
-                "expected about {collisions:.1e} collisions: about {hours:.1} h at {ASSUMED_RATE:e} collisions/s (set max_events to cap it)"
+                "expected about {collisions:.1e} collisions: about {time} at {ASSUMED_RATE:e} collisions/s (set max_events to cap it)"
             )
         })
     }
