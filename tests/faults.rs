@@ -14,7 +14,7 @@ fn scratch(name: &str) -> PathBuf {
     common::scratch_dir("faults", name)
 }
 
-/// The campaign's small run: 200 spheres, 7 time units, about 36,000 events.
+/// A small run: 200 spheres, 7 time units, about 36,000 events.
 const SMALL: &str = "(method: MD, particles: 200, volume_fraction: 0.01, shear_rate: 1.0,
   drag_time: Some(10.0), initial_temperature: 3000.0, seed: 1, warmup: 2.0, measure: 5.0)";
 

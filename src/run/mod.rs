@@ -6,7 +6,6 @@
 //! the results. A run stopped early still writes a summary of what it measured, marked
 //! `partial`.
 
-use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64};
 
@@ -22,14 +21,15 @@ use crate::init::{self, InitError};
 use crate::marginal::Marginals;
 use crate::md::{Counters, Record, Setup, Simulation};
 use crate::observe::Bin;
-use crate::output::Folder;
 use crate::report::Moments;
 use crate::scenario::{Method, Scenario};
 use crate::trajectory::{Drag, Flow};
 
+mod files;
 mod meter;
 mod summary;
 mod system;
+pub use files::{RESULT_FILES, prepare_output, write_outcome};
 pub use meter::Halt;
 use meter::Meter;
 pub use summary::{Outcome, summarize};
@@ -350,31 +350,6 @@ impl Measurement {
             stopped_by: None,
         }
     }
-}
-
-/// The result files a run writes into its folder; a commit removes those of an earlier run
-/// that this one does not write.
-pub const RESULT_FILES: [&str; 3] = ["summary.json", "timeseries.csv", "distribution.csv"];
-
-/// Open (create and lock) the folder that will take a run's result files, before any work is
-/// done.
-pub fn prepare_output(dir: &Path) -> Result<Folder, RunError> {
-    Ok(Folder::open(dir)?)
-}
-
-/// Write an outcome's files into `folder` as one set: `summary.json`, `timeseries.csv` and,
-/// where velocities were sampled, `distribution.csv`; the folder then holds no other
-/// [`RESULT_FILES`].
-pub fn write_outcome(folder: &mut Folder, out: &Outcome) -> Result<Vec<PathBuf>, RunError> {
-    let text = serde_json::to_string_pretty(&out.summary).expect("summary is plain JSON");
-    let mut files = vec![
-        (RESULT_FILES[0], text.as_bytes()),
-        (RESULT_FILES[1], out.timeseries.as_bytes()),
-    ];
-    if let Some(csv) = &out.distribution {
-        files.push((RESULT_FILES[2], csv.as_bytes()));
-    }
-    Ok(folder.commit(&files, &RESULT_FILES)?)
 }
 
 /// Run a scenario of either method from its initial state to completion (or until
