@@ -1,4 +1,4 @@
-//! The DSMC hot path: collision candidates per second on one core (issue 5 asks >= 2e7), in the
+//! The DSMC hot path: collision candidates per second on one core, in the
 //! ignited and the quenched state and at N = 10^6, and the state's bytes per particle; and the
 //! velocity sampling of `marginal` (values per second, histogram bytes), done at every bin end.
 //!

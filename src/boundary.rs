@@ -1,4 +1,4 @@
-//! Periodic box with Lees–Edwards (sliding brick) images in y (PHYSICS.md §4).
+//! Periodic box with Lees–Edwards (sliding brick) images in y (docs/physics.md §4).
 //!
 //! Owns the geometry of images: the box `[-L/2, L/2)^3` centred at the origin, the x offset
 //! `delta(t) = gamma Ly t mod Lx` of the image layer above, the displacement of any image, the
@@ -51,7 +51,7 @@ impl SlidingBrick {
     }
 
     /// The image `n` of `r_j` nearest to `r_i` at time `t`, with `r_i - r_j = d`: shift x by the
-    /// sliding offset of the y image first, then wrap (PHYSICS.md §11, DynamO's rule).
+    /// sliding offset of the y image first, then wrap (docs/physics.md §11, DynamO's rule).
     #[inline]
     pub fn nearest_image(&self, d: &Vec3, t: f64) -> [i32; 3] {
         let ny = (d.y / self.l.y).round();

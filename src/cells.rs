@@ -1,5 +1,5 @@
 //! Cell lists over the sliding brick, and the cell-transit times of drag-relaxed paths
-//! (PHYSICS.md §3 "cell transits", §4, §11 DynamO's sheared cells).
+//! (docs/physics.md §3 "cell transits", §4, §11 DynamO's sheared cells).
 //!
 //! Owns which particles may touch which. The grid is fixed in the primary box; a cell's
 //! neighbourhood is the 27 cells around it with the periodic image each is reached through

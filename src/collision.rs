@@ -1,4 +1,5 @@
-//! The hard-sphere collision rule in peculiar velocities (PHYSICS.md §3), shared by MD and DSMC.
+//! The hard-sphere collision rule in peculiar velocities (docs/physics.md §3), shared by MD and
+//! DSMC.
 //!
 //! Equal masses, unit vector `k` from `i` to `j` at contact, full relative velocity
 //! `g = v_i - v_j = C_i - C_j + gamma dy e_x` with `dy = y_i - y_j` (image included): the normal

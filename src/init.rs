@@ -1,4 +1,4 @@
-//! Initial states: non-overlapping positions and peculiar velocities (issue 2, item 6).
+//! Initial states: non-overlapping positions and peculiar velocities.
 //!
 //! Owns how a run starts. Positions: random sequential addition below `RSA_UP_TO` (its jamming
 //! limit is ~0.38, and it is slow well before), otherwise a face-centred cubic lattice with the

@@ -1,5 +1,5 @@
 //! shearbox: exact event-driven simulation of dilute gas–solid suspensions in simple shear
-//! (Tsao & Koch, J. Fluid Mech. 1995). Physics reference: `PHYSICS.md` of the project's shared docs.
+//! (Tsao & Koch, J. Fluid Mech. 1995). Physics reference: `docs/physics.md`.
 //!
 //! Architecture, after DynamO's split of an event-driven engine:
 //! - free flight and its exact integrals: [`trajectory`], [`observe`]; velocity distributions:

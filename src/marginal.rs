@@ -1,6 +1,6 @@
 //! Marginal velocity distributions `f_x(C_x)`, `f_y(C_y)`, `f_z(C_z)` (the paper's (4.4) and its
-//! figures 5–6; PHYSICS.md §5): time averages of histograms of each peculiar-velocity component,
-//! in linear bins and in logarithmic bins of its magnitude.
+//! figures 5–6; docs/physics.md §5): time averages of histograms of each peculiar-velocity
+//! component, in linear bins and in logarithmic bins of its magnitude.
 //!
 //! The quenched state is a power law (`f_y ~ 1/|C_y|`, (4.5)) over many decades below the shear
 //! velocity `gamma a`, down to the exponentially small velocities of particles that have not

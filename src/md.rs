@@ -1,4 +1,4 @@
-//! The event-driven molecular dynamics loop (PHYSICS.md §2–5).
+//! The event-driven molecular dynamics loop (docs/physics.md §2–5).
 //!
 //! Owns the system state and the order of events. Design after Smallenburg's EDMD (§11): every
 //! particle has one slot in the calendar, at the earliest of its [`Plan`]: best known contact,

@@ -1,4 +1,4 @@
-//! Exact time integrals of the observables and the energy bookkeeping (PHYSICS.md §5).
+//! Exact time integrals of the observables and the energy bookkeeping (docs/physics.md §5).
 //!
 //! Owns what is measured while the engine runs: every free flight contributes the *exact*
 //! integral of `C (x) C` over its duration (closed forms below, no sampling), every collision its

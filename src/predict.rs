@@ -1,4 +1,4 @@
-//! Contact prediction for a pair on drag-relaxed, sheared paths (PHYSICS.md §3).
+//! Contact prediction for a pair on drag-relaxed, sheared paths (docs/physics.md §3).
 //!
 //! Owns the answer to "when do these two spheres (or a sphere and an image of another) first
 //! touch?". The separation `dr` and peculiar-velocity difference `dC` of a pair evolve by the same
@@ -38,7 +38,7 @@ impl Contact {
     }
 }
 
-/// Bounds on the relative motion over a window, from PHYSICS.md §3.
+/// Bounds on the relative motion over a window, from docs/physics.md §3.
 #[derive(Debug, Clone, Copy)]
 struct Bounds {
     /// `>= |dC(u)|` on the window.
@@ -231,8 +231,8 @@ fn line_contact(r: &Vec3, v: &Vec3, sigma2: f64) -> Option<f64> {
 /// First contact over every x-image of a pair across the sliding boundary.
 ///
 /// `dr0` is the separation to the image with x-index 0; images `dr0.x - n lx` for all `n` whose
-/// x-separation can come within `sigma` during the window are tried (PHYSICS.md §4: across the y
-/// faces the image's x position slides with the shear, so no single image serves a whole window).
+/// x-separation can come within `sigma` during the window are tried (docs/physics.md §4: across the
+/// y faces the image's x position slides with the shear, so no single image serves a whole window).
 /// Returns the earliest outcome.
 ///
 /// Only images whose x-separation comes within reach are tried, as in [`contact`]'s own bounds:

@@ -1,5 +1,5 @@
 //! Results of a run: time-averaged observables with error bars, and writing them safely
-//! (PHYSICS.md §5).
+//! (docs/physics.md §5).
 //!
 //! Owns the reduction of observation bins to the numbers a user reads: stresses per unit mass
 //! density (paper units when `shear_rate = 1`), temperature, compressibility factor, collision

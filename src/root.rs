@@ -1,4 +1,4 @@
-//! First root of a smooth function by safe steps from a curvature bound (PHYSICS.md §3, §11).
+//! First root of a smooth function by safe steps from a curvature bound (docs/physics.md §3, §11).
 //!
 //! Owns the one numeric root finder of the engine, used for pair contacts and for x-cell transits
 //! when drag and shear act together (no closed form exists then). Contract: given `f(t0) >= 0`

@@ -1,4 +1,4 @@
-//! Straight-line screening of candidate pairs before exact flights (PHYSICS.md §3).
+//! Straight-line screening of candidate pairs before exact flights (docs/physics.md §3).
 //!
 //! Owns the cheap, conservative test that decides whether a pair is worth an exact contact
 //! prediction. Each path departs from its tangent line by at most `max|acceleration| s^2 / 2`,

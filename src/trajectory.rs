@@ -1,4 +1,4 @@
-//! Exact free flight under linear Stokes drag toward a simple shear flow (PHYSICS.md §2).
+//! Exact free flight under linear Stokes drag toward a simple shear flow (docs/physics.md §2).
 //!
 //! Owns the closed-form propagator shared by every method (MD and DSMC) and by pair and
 //! cell-transit prediction. A particle carries its position `r` and peculiar velocity
@@ -153,7 +153,7 @@ impl Flow {
         }
     }
 
-    /// Bound on `|C(t)|` over `[0, window]` from `C0` (PHYSICS.md §3): since
+    /// Bound on `|C(t)|` over `[0, window]` from `C0` (docs/physics.md §3): since
     /// `C(t) = e^-s (C0 - gamma t Cy0 e_x)` and `t e^-s <= min(t, tau/e)`,
     /// `|C(t)| <= |C0| + |gamma| min(window, tau/e) |Cy0|`. Finite for an infinite window
     /// whenever the shear term vanishes or drag caps it.
@@ -190,7 +190,7 @@ impl Flow {
     }
 }
 
-/// The nonlinear drag factor `f_D = 1 + 0.15 Re_p^(2/3)` of PHYSICS.md §7 for a particle of
+/// The nonlinear drag factor `f_D = 1 + 0.15 Re_p^(2/3)` of docs/physics.md §7 for a particle of
 /// peculiar speed `speed`, drag time `tau` and particle-to-gas density ratio `density_ratio`, with
 /// `Re_p = 2 rho_f |C| a / mu = 9 tau |C| / (density_ratio a)` (lengths in radii).
 #[inline]

@@ -1,7 +1,7 @@
-//! The test of record for the neighbour search (PHYSICS.md §4): at every collision of the celled,
-//! sheared engine, an independent all-pairs-with-images scan from the same state must find the
-//! same next collision (pair and time). Comparing step by step from a common state, rather than two
-//! free runs, keeps chaos from amplifying rounding into a different history.
+//! The test of record for the neighbour search (docs/physics.md §4): at every collision of the
+//! celled, sheared engine, an independent all-pairs-with-images scan from the same state must find
+//! the same next collision (pair and time). Comparing step by step from a common state, rather than
+//! two free runs, keeps chaos from amplifying rounding into a different history.
 
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;

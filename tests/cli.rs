@@ -215,7 +215,7 @@ fn theory_prints_a_table() {
         .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
         .collect();
     assert_eq!(rows.len(), 6);
-    // St = 10 (PHYSICS.md section 8): Theta = 0.87158, N1 = 0.1932, N2 = -0.01203.
+    // St = 10 (docs/physics.md §8): Theta = 0.87158, N1 = 0.1932, N2 = -0.01203.
     let last = &rows[5];
     assert_eq!((last[0], last[1]), (10.0, 0.01));
     assert!((last[2] - 0.87158).abs() < 5e-6 && (last[4] - 0.1932).abs() < 5e-5);
@@ -238,4 +238,41 @@ fn theory_refuses_a_bad_range() {
         refused(&o, needle, &out);
         assert!(o.stdout.is_empty(), "half a table was printed");
     }
+}
+
+/// Every file under `scenarios/` is built into the binary: `shearbox example` lists it and
+/// `shearbox example NAME` prints it unchanged; an unknown name gets one line and exit code 2.
+#[test]
+fn every_shipped_file_is_an_example() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let mut files = Vec::new();
+    for dir in [root.clone(), root.join("validate")] {
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "ron") {
+                files.push(p);
+            }
+        }
+    }
+    let listed = String::from_utf8(shearbox(&["example"]).stdout).unwrap();
+    for path in &files {
+        let name = path
+            .strip_prefix(&root)
+            .unwrap()
+            .with_extension("")
+            .display()
+            .to_string();
+        assert!(
+            listed
+                .lines()
+                .any(|l| l.split_whitespace().next() == Some(name.as_str())),
+            "{name} is not listed"
+        );
+        let o = shearbox(&["example", &name]);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        assert_eq!(o.stdout, std::fs::read(path).unwrap(), "{name}");
+    }
+    let o = shearbox(&["example", "no-such-example"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(stderr(&o).trim_end().lines().count(), 1);
 }

@@ -1,4 +1,4 @@
-//! DSMC against independent references (PHYSICS.md §6, §10) and against MD, and its command
+//! DSMC against independent references (docs/physics.md §6, §10) and against MD, and its command
 //! line: the quenched collision rate, MD-vs-DSMC agreement in the ignited state, the re-derived
 //! quenched asymptote, and refused time steps and options.
 
@@ -46,7 +46,7 @@ fn quenched_collision_rate_is_smoluchowskis() {
 fn quenched_kinetic_stress_tends_to_the_rederived_asymptote() {
     // At St^3 phi = 0.1 the quenched kinetic stress is within a few per cent of the leading
     // order (4.11) with the re-derived sources, and far from the printed (4.11), whose sources
-    // are half and whose P_yy lacks a 1/pi (PHYSICS.md §9 items 3, 4).
+    // are half and whose P_yy lacks a 1/pi (docs/physics.md §9 items 3, 4).
     let (st, phi) = (10.0, 1e-4);
     let sc = scenario(&format!(
         "(method: DSMC, particles: 50000, volume_fraction: {phi}, shear_rate: 1.0,

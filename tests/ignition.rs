@@ -10,9 +10,9 @@ use common::{scenario, scratch, scratch_dir, shearbox, stderr};
 
 /// A particle's velocity decays as `C_y = C_y0 exp(-a/St)` since its last collision, `a` ago,
 /// and in the quenched state `a` is exponential with the shear-induced rate `nu = (8/pi) phi
-/// gamma` (PHYSICS.md §6). So far below the shear velocity `f_y ~ |C_y|^(nu St - 1)`: the paper's
-/// (4.5) `1/|C_y|`, tilted by the finite collision rate. St = 4 is below `St_c1`, so nothing
-/// ignites.
+/// gamma` (docs/physics.md §6). So far below the shear velocity `f_y ~ |C_y|^(nu St - 1)`: the
+/// paper's (4.5) `1/|C_y|`, tilted by the finite collision rate. St = 4 is below `St_c1`, so
+/// nothing ignites.
 #[test]
 fn quenched_velocity_tail_follows_the_last_collision_law() {
     let (phi, st) = (3e-3, 4.0);

@@ -44,7 +44,13 @@ fn json(path: &Path) -> serde_json::Value {
 /// once with one line naming the field to change, and no folder.
 #[test]
 fn unfinishable_inputs_are_refused_naming_the_field() {
-    let cases: [(&[&str], &str); 10] = [
+    let cases: [(&[&str], &str); 13] = [
+        (
+            &["particles=10", "initial_temperature=1e300"],
+            "initial_temperature",
+        ),
+        (&["particles=10", "shear_rate=1e300"], "shear_rate"),
+        (&["particles=10", "drag_time=Some(1e-300)"], "drag_time"),
         (&["volume_fraction=1e-308"], "volume_fraction"),
         (&["shear_rate=1e308"], "shear_rate"),
         (&["shear_rate=1e100"], "shear_rate"),

@@ -1,4 +1,4 @@
-//! Whole-run physics checks against independent references (PHYSICS.md §5, §10).
+//! Whole-run physics checks against independent references (docs/physics.md §5, §10).
 
 use shearbox::md::Simulation;
 use shearbox::run::{self, Control};

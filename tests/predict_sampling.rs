@@ -1,4 +1,4 @@
-//! Contact prediction (PHYSICS.md §3) against dense sampling of `h(t) = |dr(t)|^2 - sigma^2`.
+//! Contact prediction (docs/physics.md §3) against dense sampling of `h(t) = |dr(t)|^2 - sigma^2`.
 //!
 //! The predictor's contract is "never miss a contact, never invent one, locate it to ~1e-12". A
 //! root finder can satisfy its own unit tests and still skip a grazing dip or fire on a receding
@@ -28,8 +28,8 @@ const DEEP: f64 = 1e-9;
 const T_REL: f64 = 1e-10;
 const EPS: f64 = f64::EPSILON;
 
-/// Independent pair flight: `(dr, d(dr)/dt)` from the closed form of PHYSICS.md §2, written out
-/// here rather than borrowed from `trajectory`, with `d(dr)/dt` differentiated by hand (not
+/// Independent pair flight: `(dr, d(dr)/dt)` from the closed form of docs/physics.md §2, written
+/// out here rather than borrowed from `trajectory`, with `d(dr)/dt` differentiated by hand (not
 /// assembled from `dC + shear dy e_x` as the library does).
 #[derive(Debug, Clone, Copy)]
 struct Motion {
@@ -97,7 +97,7 @@ impl Motion {
         self.dc0.norm() * (1.0 + g * t) + g * self.scale(t)
     }
 
-    /// Bound on `|h''|` at `t`: `h'' = 2|dv|^2 - (2/tau) dr.dC` (PHYSICS.md §3).
+    /// Bound on `|h''|` at `t`: `h'' = 2|dv|^2 - (2/tau) dr.dC` (docs/physics.md §3).
     fn curvature(&self, dr: &Vec3, dv: &Vec3) -> f64 {
         let rate = self.tau.map_or(0.0, |tau| 2.0 / tau);
         let dc = Vec3::new(dv.x - self.shear * dr.y, dv.y, dv.z);
@@ -586,8 +586,8 @@ fn unit(rng: &mut Xoshiro256PlusPlus) -> Vec3 {
     }
 }
 
-/// The four flows of PHYSICS.md §1 in turn (ballistic, ballistic sheared, drag, drag + shear) and
-/// the time unit of their motion (tau with drag, so speeds ~ sigma/tau give stopping distances
+/// The four flows of docs/physics.md §1 in turn (ballistic, ballistic sheared, drag, drag + shear)
+/// and the time unit of their motion (tau with drag, so speeds ~ sigma/tau give stopping distances
 /// ~ sigma and contacts happen).
 fn flow(kind: usize, rng: &mut Xoshiro256PlusPlus) -> (Flow, f64) {
     let sign = if rng.random::<bool>() { 1.0 } else { -1.0 };

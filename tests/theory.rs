@@ -1,7 +1,7 @@
 //! The moment theory against things that do not share its derivation: the numeric balance
 //! solver, quadrature of the collision integral and of the drag moments, the printed formulas,
-//! the paper's asymptotic forms and PHYSICS.md's reference values. Each test prints what it
-//! measured (`cargo test --release --test theory -- --nocapture`).
+//! the paper's asymptotic forms and the reference values of docs/physics.md §10. Each test prints
+//! what it measured (`cargo test --release --test theory -- --nocapture`).
 
 use std::f64::consts::PI;
 
@@ -82,7 +82,7 @@ fn reference_values_at_st_10() {
     assert!((s.theta - 0.87158).abs() < 5e-6, "Theta = {}", s.theta);
     assert!((s.n1 - 0.1932).abs() < 5e-5, "N1 = {}", s.n1);
     assert!((s.n2 - (-0.01203)).abs() < 5e-6, "N2 = {}", s.n2);
-    // The printed (3.22b) lacks the factor Theta (PHYSICS.md section 9 item 1).
+    // The printed (3.22b) lacks the factor Theta (docs/physics.md §9 item 1).
     let printed = ignited::state(10.0, 0.01, Published).unwrap();
     assert!(rel(printed.n2 * s.theta, s.n2) < 1e-14);
     assert_eq!(printed.stress, s.stress);

@@ -1,5 +1,5 @@
-//! The closed-form free flight (PHYSICS.md §2) against an independent numerical integration of the
-//! equations of motion it claims to solve.
+//! The closed-form free flight (docs/physics.md §2) against an independent numerical integration of
+//! the equations of motion it claims to solve.
 //!
 //! The reference is a Gragg–Bulirsch–Stoer integrator (modified midpoint plus Richardson
 //! extrapolation in h^2, order 20) in double-double arithmetic, written here and applied to the ODE, never to the formula, so a

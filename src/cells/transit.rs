@@ -1,4 +1,4 @@
-//! Cell-transit times of drag-relaxed paths (PHYSICS.md §3 "cell transits").
+//! Cell-transit times of drag-relaxed paths (docs/physics.md §3 "cell transits").
 //!
 //! Owns when a particle next leaves its cell, and through which face. In y and z the crossing of
 //! a face is closed form, `t = -tau ln(1 - d/(tau C))`, and absent when the stopping distance

@@ -1,4 +1,4 @@
-//! The random choices of DSMC collision candidates (PHYSICS.md §6), drawn ahead of their use.
+//! The random choices of DSMC collision candidates (docs/physics.md §6), drawn ahead of their use.
 //!
 //! A candidate is an ordered pair of distinct particles `(i, j)`, uniform among the `N (N - 1)`,
 //! and a uniform impact direction `k`. These come from their own random stream, which nothing

@@ -1,4 +1,4 @@
-//! Every particle's peculiar velocity in one common free-flight frame (PHYSICS.md §2, §6).
+//! Every particle's peculiar velocity in one common free-flight frame (docs/physics.md §2, §6).
 //!
 //! In homogeneous DSMC every particle flies for the same time under the same linear drag and
 //! shear, and the flight map `C -> decay (C - gamma t Cy e_x)` ([`Coefficients::velocity`]) is

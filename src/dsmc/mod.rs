@@ -1,4 +1,4 @@
-//! Direct simulation Monte Carlo of homogeneous simple shear (PHYSICS.md §6, the paper's §4).
+//! Direct simulation Monte Carlo of homogeneous simple shear (docs/physics.md §6, the paper's §4).
 //!
 //! Owns the DSMC system: `N` peculiar velocities (no positions: the system is spatially
 //! homogeneous and the mean shear enters each collision through its impact direction), advanced
@@ -22,7 +22,7 @@
 //! the Boltzmann equation, or the Carnahan–Starling contact value `g(sigma)` to compare with MD at
 //! finite `phi` (`enskog: true`).
 //!
-//! Nonlinear drag (PHYSICS.md §7) has no closed-form flight: each particle flies by the
+//! Nonlinear drag (docs/physics.md §7) has no closed-form flight: each particle flies by the
 //! second-order [`nonlinear_flight`], at O(N) per half step, and the drag dissipation is recorded
 //! flight by flight so the energy identity still holds to rounding.
 
@@ -69,7 +69,7 @@ pub struct Params {
     pub chi: f64,
     /// A fixed time step, or `None` for [`step::SAFETY`] times the shortest time scale.
     pub time_step: Option<f64>,
-    /// The particle-to-gas density ratio of the nonlinear drag law (PHYSICS.md §7), or `None`
+    /// The particle-to-gas density ratio of the nonlinear drag law (docs/physics.md §7), or `None`
     /// for linear Stokes drag.
     pub nonlinear_drag: Option<f64>,
 }
@@ -416,10 +416,10 @@ impl Dsmc {
 }
 
 /// One flight of duration `h` from `c` under the nonlinear drag law `dC/dt = -f_D(|C|) C / tau
-/// - gamma C_y e_x` (PHYSICS.md §7), by the exponential midpoint rule: the drag factor is frozen
-/// at its value at the midpoint predicted with the factor at the start, and the flight with that
-/// factor is the exact linear one of [`crate::trajectory`]. Second order in `h`; exact when
-/// `f_D` is constant. Returns the end velocity, `int C (x) C dt` and the dissipation
+/// - gamma C_y e_x` (docs/physics.md §7), by the exponential midpoint rule: the drag factor is
+/// frozen at its value at the midpoint predicted with the factor at the start, and the flight
+/// with that factor is the exact linear one of [`crate::trajectory`]. Second order in `h`; exact
+/// when `f_D` is constant. Returns the end velocity, `int C (x) C dt` and the dissipation
 /// `(f_D / tau) int C^2 dt` of the frozen flight, for which the energy identity holds exactly.
 pub fn nonlinear_flight(gamma: f64, tau: f64, ratio: f64, c: &Vec3, h: f64) -> (Vec3, Sym, f64) {
     let with = |f: f64| Flow {

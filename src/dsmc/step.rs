@@ -1,14 +1,14 @@
 //! The DSMC time step: chosen from the drag, collision and shear times, or given and checked
-//! (PHYSICS.md §6: `dt << min(collision time, tau_v)`; the paper's section 4).
+//! (docs/physics.md §6: `dt << min(collision time, tau_v)`; the paper's section 4).
 //!
 //! Within a step the flights and the collisions are split symmetrically (half flight, all
 //! collisions at the step's midpoint, half flight), so the splitting error is second order in `dt`.
 //! The shortest of the three times sets the scale:
 //! - the drag time `tau_v`;
 //! - the mean free time `1/nu`, estimated at temperature `T` as
-//!   `nu = chi (4 n sigma^2 sqrt(pi T) + (8/pi) phi gamma)`: the thermal (Enskog, PHYSICS.md §10)
-//!   and the shear-induced (Smoluchowski, §6) collision rates per particle added, an upper
-//!   estimate of the rate whichever dominates;
+//!   `nu = chi (4 n sigma^2 sqrt(pi T) + (8/pi) phi gamma)`: the thermal (Enskog,
+//!   docs/physics.md §10) and the shear-induced (Smoluchowski, §6) collision rates per particle
+//!   added, an upper estimate of the rate whichever dominates;
 //! - the shear time `1/gamma`, over which the shear alone makes the velocity distribution
 //!   anisotropic.
 //!

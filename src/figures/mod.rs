@@ -1,4 +1,4 @@
-//! The paper's figures from sweep results, simulation beside theory (PHYSICS.md §8, §9).
+//! The paper's figures from sweep results, simulation beside theory (docs/physics.md §8, §9).
 //!
 //! Owns reading a sweep's `sweep.csv` back and the figures of the paper's section 3 here:
 //! figure 1 (`mu_p/mu_p*` against St) and figure 2 (`N1`, `N2` against St), MD beside the
@@ -549,7 +549,7 @@ mod tests {
             lines[2].starts_with("| 4 |") && lines[2].contains("| – |"),
             "{t}"
         );
-        // PHYSICS.md §8 at St = 10: Theta = 0.87158, N1 = 0.1932, N2 = -0.01203.
+        // docs/physics.md §8 at St = 10: Theta = 0.87158, N1 = 0.1932, N2 = -0.01203.
         assert!(
             lines[3].contains("| 0.8716 |") && lines[3].contains("| 0.1932 |"),
             "{t}"

@@ -1,6 +1,6 @@
 //! Figures 3 and 4: the quenched state's stresses against the volume fraction (St fixed) and
 //! against the Stokes number (phi fixed), DSMC beside the leading-order asymptotes (4.11) with
-//! both coefficient sets (the paper's section 4; PHYSICS.md §8, §9 items 3–4).
+//! both coefficient sets (the paper's section 4; docs/physics.md §8, §9 items 3–4).
 //!
 //! The asymptotes are the *kinetic* stress `<C C>` (the second moment the balance (2.7) is
 //! written for), so the DSMC points drawn are the kinetic stress; the collisional part, of

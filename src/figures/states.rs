@@ -1,7 +1,7 @@
 //! Figures 7 and 8: multiple steady states. The temperature reached from rest and from a large
 //! initial variance against phi (figure 7), and along a ramp of St up and back down (figure 8,
 //! hysteresis), DSMC beside the composite theory's three roots — quenched, unstable, ignited —
-//! with both coefficient sets (the paper's section 5; PHYSICS.md §8, §9).
+//! with both coefficient sets (the paper's section 5; docs/physics.md §8, §9).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

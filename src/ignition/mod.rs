@@ -1,5 +1,5 @@
 //! Ignition and quenching as first passages of the temperature, and the critical points of the
-//! paper's figure 9 located from them (the paper's section 5; PHYSICS.md §8; issue 5).
+//! paper's figure 9 located from them (the paper's section 5; docs/physics.md §8).
 //!
 //! Near the upper critical point the quenched state of a finite homogeneous system is only
 //! metastable: a rare chain of collisions among its few fast particles can ignite the whole
@@ -26,7 +26,7 @@ pub mod protocol;
 pub mod spec;
 
 /// The Stokes number at which the ignited moment theory is evaluated when the scenario's is
-/// below its existence limit `sqrt(171/7) = 4.94` (PHYSICS.md §8).
+/// below its existence limit `sqrt(171/7) = 4.94` (docs/physics.md §8).
 pub const ST_IGNITED_FLOOR: f64 = 5.0;
 
 /// The temperature (in units of `(gamma a)^2`) that separates the two states at `(st, phi)`:
@@ -118,7 +118,7 @@ mod tests {
     #[test]
     fn threshold_lies_between_the_states() {
         // The quenched (4.11) temperature at St = 10, phi = 10^-3 as figure 3's table prints it,
-        // (0.15479 + 2.5869e-3 + 6.4672e-4) / 3, and the ignited one from PHYSICS.md §8:
+        // (0.15479 + 2.5869e-3 + 6.4672e-4) / 3, and the ignited one from docs/physics.md §8:
         // sqrt(T) = 5 sqrt(pi) St Theta / (144 phi) with Theta(10) = 0.87158.
         let ignited = (5.0 * std::f64::consts::PI.sqrt() * 10.0 * 0.87158 / 0.144).powi(2);
         let expected = (0.158_023_62 / 3.0 * ignited).sqrt();

@@ -94,7 +94,7 @@ impl Contacts {
             if !touching {
                 return mismatch(format!("are {gap} radii from contact then"));
             }
-            // PHYSICS.md §3, written out again: the normal part of the full relative velocity
+            // docs/physics.md §3, written out again: the normal part of the full relative velocity
             // g (image included) is reversed and scaled by the restitution.
             let k = -dr / dr.norm();
             let g = ci - cj + Vec3::new(self.setup.flow.shear * dr.y, 0.0, 0.0);

@@ -1,4 +1,4 @@
-//! MCAP trajectory logs (issue 4): written during a run, read back, verified, exported, and
+//! MCAP trajectory logs: written during a run, read back, verified, exported, and
 //! continued.
 //!
 //! Owns the log format and its ends:

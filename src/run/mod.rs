@@ -1,4 +1,4 @@
-//! Driving one MD run from a scenario to its result files (issue 2, items 7–9).
+//! Driving one MD run from a scenario to its result files.
 //!
 //! Owns the run protocol: build the system (box from `particles` and `volume_fraction`, cells,
 //! initial state, or the final state of a previous run), warm up, measure in bins, optionally

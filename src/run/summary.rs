@@ -1,4 +1,4 @@
-//! Reducing measured runs to `summary.json` and `timeseries.csv` (PHYSICS.md §5).
+//! Reducing measured runs to `summary.json` and `timeseries.csv` (docs/physics.md §5).
 //!
 //! Owns the one place where bins become the numbers a user reads. Several independent runs of
 //! the same scenario (replicas with different seeds) reduce together: each replica's bins are one

@@ -83,7 +83,7 @@ pub struct Scenario {
     /// `phi`). Must be `false` for MD, where it is part of the dynamics.
     #[serde(default)]
     pub enskog: bool,
-    /// DSMC only: the nonlinear drag law `f_D = 1 + 0.15 Re_p^(2/3)` (PHYSICS.md §7) with this
+    /// DSMC only: the nonlinear drag law `f_D = 1 + 0.15 Re_p^(2/3)` (docs/physics.md §7) with this
     /// particle-to-gas density ratio `rho_p/rho_f`, finite and > 0; `None` means linear Stokes
     /// drag. Needs `drag_time`.
     #[serde(default)]

@@ -1,4 +1,4 @@
-//! [`Blocks`]: the event calendar of short time blocks (Smallenburg's EDMD, PHYSICS.md §11).
+//! [`Blocks`]: the event calendar of short time blocks (Smallenburg's EDMD, docs/physics.md §11).
 //!
 //! Time is cut into blocks of equal width. Only the block being served is ordered, in a small
 //! binary heap; each later block within one turn of a ring is an unsorted list, and anything

@@ -1,4 +1,4 @@
-//! Parameter sweeps: many scenarios from one base (issue 3, item 2).
+//! Parameter sweeps: many scenarios from one base.
 //!
 //! Owns the sweep file (RON), its expansion into points, and the errors a user can make in it.
 //! A sweep is a base scenario plus, per point, fields that replace the base's: an explicit list
@@ -44,7 +44,7 @@ pub enum Start {
     #[default]
     AsGiven,
     /// The ignited moment theory's temperature at the point's Stokes number and volume fraction
-    /// (PHYSICS.md §8), where that state exists; otherwise as given.
+    /// (docs/physics.md §8), where that state exists; otherwise as given.
     Theory,
 }
 
@@ -276,8 +276,8 @@ impl Sweep {
     }
 }
 
-/// The ignited moment theory (re-derived, PHYSICS.md §8) at a scenario's Stokes number and volume
-/// fraction, if that state exists. Its values are in units of `1/shear_rate`.
+/// The ignited moment theory (re-derived, docs/physics.md §8) at a scenario's Stokes number and
+/// volume fraction, if that state exists. Its values are in units of `1/shear_rate`.
 pub fn theory_state(sc: &Scenario) -> Option<ignited::IgnitedState> {
     ignited::state(sc.stokes()?, sc.volume_fraction, Coefficients::Rederived).ok()
 }

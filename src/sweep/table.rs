@@ -6,7 +6,8 @@
 //! standard error (`COLUMNS`), the total and the kinetic stress components with theirs, the
 //! temperature's correlation time and the observables whose errors are only lower bounds
 //! (`lower_bounds`, `;`-separated, see docs/errors.md), the energy-identity residual, the cost (`collisions`, `wall_seconds`), and the ignited moment theory at the point
-//! (`theory_*`, re-derived coefficients, PHYSICS.md §8; empty where that state does not exist).
+//! (`theory_*`, re-derived coefficients, docs/physics.md §8; empty where that state does not
+//! exist).
 
 use serde_json::Value;
 

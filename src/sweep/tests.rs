@@ -32,7 +32,7 @@ fn theory_start_sets_the_ignited_temperature() {
     let s = sweep(r#"grid: { "drag_time": [3.0, 10.0] }, start: Theory"#).unwrap();
     // Below St = sqrt(171/7) there is no ignited state: the base value stays.
     assert_eq!(s.points[0].scenario.initial_temperature, 3000.0);
-    // PHYSICS.md §8 at St = 10: Theta = 0.87158, sqrt(T) = 5 sqrt(pi) St Theta / (144 phi).
+    // docs/physics.md §8 at St = 10: Theta = 0.87158, sqrt(T) = 5 sqrt(pi) St Theta / (144 phi).
     let root_t = 5.0 * std::f64::consts::PI.sqrt() * 10.0 * 0.87158 / 1.44;
     let t = s.points[1].scenario.initial_temperature;
     assert!((t / (root_t * root_t) - 1.0).abs() < 1e-4, "{t}");

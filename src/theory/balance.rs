@@ -1,6 +1,6 @@
 //! The steady second-moment balance of simple shear, solved numerically for any collision model:
 //!
-//! `G.P + (G.P)^T + (2/St) P = Q(P)`   (paper (2.7) in paper units; PHYSICS.md §8),
+//! `G.P + (G.P)^T + (2/St) P = Q(P)`   (paper (2.7) in paper units; docs/physics.md §8),
 //!
 //! with `G_ij = delta_ix delta_jy`, so the streaming term is `2 P_xy` in `xx`, `P_yy` in `xy` and
 //! zero elsewhere. `Q(P)` is the collisional rate of change of `P` (and, for nonlinear drag, the

@@ -1,7 +1,7 @@
 //! The composite theory of section 5: variance-driven and shear-induced collisions added (5.1),
 //! the quartic (5.5)–(5.6) for `xi = sqrt(T)`, its positive roots (quenched, unstable, ignited;
 //! figs 7–8), the critical points where two of them merge (5.13)–(5.21; fig 9) and the
-//! asymptotic forms (5.8), (5.10), (5.12), (5.17), (5.21). PHYSICS.md §8, §9 item 3.
+//! asymptotic forms (5.8), (5.10), (5.12), (5.17), (5.21). docs/physics.md §8, §9 item 3.
 //!
 //! The collision model is `Q(P) = -nu (P - p I) + S` ((5.2) without the `P_xy^2` term, plus the
 //! quenched sources `S` of [`super::quenched`]). With `eta = 24 / (5 sqrt(pi))`,
@@ -13,9 +13,9 @@
 //! `d = beta (2 St tr(S) - St^2 S_xy)`, `e = St^3 S_yy / 2 - St^2 S_xy + St tr(S)`.
 //!
 //! With the printed sources (4.8)–(4.9) these are exactly the printed (5.6); with the re-derived
-//! ones every source term doubles (PHYSICS.md §9 item 3). The variance part of the printed (5.3a)
-//! reads `eta xi St^3 phi / A^3` where the balance gives half that; it does not enter `g`, and
-//! [`stress`] follows the balance.
+//! ones every source term doubles (docs/physics.md §9 item 3). The variance part of the printed
+//! (5.3a) reads `eta xi St^3 phi / A^3` where the balance gives half that; it does not enter `g`,
+//! and [`stress`] follows the balance.
 
 use std::f64::consts::PI;
 

@@ -1,5 +1,5 @@
 //! The ignited state with linear (Stokes) drag: variance-driven collisions only, the paper's
-//! section 3 (3.14)–(3.31), PHYSICS.md §8.
+//! section 3 (3.14)–(3.31), docs/physics.md §8.
 //!
 //! The collision model is the truncated-Hermite source (3.14):
 //! `Q(P) = -nu [(P - p I) + zeta P_xy^2 / (21 T)]`, `nu = 48 phi sqrt(T) / (5 sqrt(pi))`,
@@ -7,7 +7,7 @@
 //! closed-form stable root (3.20c)–(3.20d). The stress tensor is derived here from the balance
 //! itself: `P_xy = -3T/St` is the trace of (2.7) (the energy identity (2.8)), `P_yy` follows from
 //! the `xy` component, and `N1`, `N2` from the differences of the normal components. The printed
-//! (3.15)–(3.17) agree with this; the printed (3.18) does not (PHYSICS.md §9 item 2) and the
+//! (3.15)–(3.17) agree with this; the printed (3.18) does not (docs/physics.md §9 item 2) and the
 //! printed (3.22b) lacks a factor `Theta` (§9 item 1).
 
 use std::f64::consts::PI;
@@ -72,7 +72,7 @@ pub fn n1(st: f64, theta: f64) -> f64 {
 /// Second normal stress difference. `Rederived`: `-(9/7) Theta / (St^2 Theta + 6)`, from the
 /// `yy` and `zz` components of the balance, equivalently from the printed (3.16)–(3.17);
 /// `Published`: (3.22b) as printed, `-(9/7) / (St^2 Theta + 6)`, without the factor `Theta`
-/// (PHYSICS.md §9 item 1).
+/// (docs/physics.md §9 item 1).
 pub fn n2(st: f64, theta: f64, coeffs: Coefficients) -> f64 {
     let factor = match coeffs {
         Coefficients::Published => 1.0,
@@ -126,7 +126,7 @@ pub fn state(st: f64, phi: f64, coeffs: Coefficients) -> Result<IgnitedState, Th
 
 /// The printed (3.18), `P_xy = -(12/5) St omega T / (1 + (24/5) St omega)` with
 /// `omega = phi sqrt(T) / sqrt(pi)`, at the ignited `T`. Kept only to quantify the misprint: it
-/// violates the energy identity `P_xy = -3T/St` (PHYSICS.md §9 item 2); nothing else uses it.
+/// violates the energy identity `P_xy = -3T/St` (docs/physics.md §9 item 2); nothing else uses it.
 pub fn shear_stress_printed(st: f64, phi: f64) -> Result<f64, TheoryError> {
     let s = state(st, phi, Coefficients::Rederived)?;
     let omega = phi * s.t.sqrt() / PI.sqrt();

@@ -1,5 +1,6 @@
 //! Moment theory of Tsao & Koch (1995), sections 3–6, to plot beside the simulations
-//! (PHYSICS.md §8) in both the printed and the re-derived form where they differ (PHYSICS.md §9).
+//! (docs/physics.md §8) in both the printed and the re-derived form where they differ
+//! (docs/physics.md §9).
 //!
 //! Everything is in paper units: length `a` (the radius), time `1/gamma`, mass the particle mass.
 //! `T` is the granular temperature per unit mass (mean `C.C = 3T`), stresses are per unit mass
@@ -30,7 +31,7 @@ pub mod table;
 use std::f64::consts::PI;
 
 /// Which coefficients to use where the printed paper and a re-derivation disagree
-/// (PHYSICS.md §9). Each affected function says which equation and which correction.
+/// (docs/physics.md §9). Each affected function says which equation and which correction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Coefficients {
     /// As printed in the paper, to reproduce its figures' lines.
@@ -133,18 +134,18 @@ impl Stress {
         (self.xx + self.yy + self.zz) / 3.0
     }
 
-    /// First normal stress difference `N1 = (P_xx - P_yy)/p` (PHYSICS.md §5).
+    /// First normal stress difference `N1 = (P_xx - P_yy)/p` (docs/physics.md §5).
     pub fn n1(&self) -> f64 {
         (self.xx - self.yy) / self.temperature()
     }
 
-    /// Second normal stress difference `N2 = (P_yy - P_zz)/p` (PHYSICS.md §5).
+    /// Second normal stress difference `N2 = (P_yy - P_zz)/p` (docs/physics.md §5).
     pub fn n2(&self) -> f64 {
         (self.yy - self.zz) / self.temperature()
     }
 
     /// Particle viscosity over the dilute-gas value, `mu_p/mu_p* = -P_xy 48 phi / (5 sqrt(pi) sqrt(T))`
-    /// (3.21b; PHYSICS.md §5).
+    /// (3.21b; docs/physics.md §5).
     pub fn viscosity_ratio(&self, phi: f64) -> f64 {
         -self.xy * 48.0 * phi / (5.0 * PI.sqrt() * self.temperature().sqrt())
     }
@@ -187,7 +188,7 @@ impl std::ops::Mul<f64> for Stress {
 }
 
 /// Variance-driven collision frequency of the second moments,
-/// `nu = 48 phi sqrt(T) / (5 sqrt(pi))` (3.14a; PHYSICS.md §8), i.e. `omega^(2,2)` of (3.8) in
+/// `nu = 48 phi sqrt(T) / (5 sqrt(pi))` (3.14a; docs/physics.md §8), i.e. `omega^(2,2)` of (3.8) in
 /// paper units.
 pub fn collision_frequency(phi: f64, t: f64) -> f64 {
     48.0 * phi * t.sqrt() / (5.0 * PI.sqrt())

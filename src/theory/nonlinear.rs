@@ -1,17 +1,17 @@
 //! The ignited state with the nonlinear drag law `f_D = 1 + 0.15 Re_p^(2/3)` (6.2): the paper's
-//! section 6, (6.3)–(6.5e); PHYSICS.md §7–§8.
+//! section 6, (6.3)–(6.5e); docs/physics.md §7–§8.
 //!
 //! The drag term of the balance becomes `(2/St) <f_D C_i C_j>` (6.3), evaluated over the
 //! truncated Hermite distribution (3.6) as (6.4):
 //! `<f_D P_ij> = P_ij + lambda [p delta_ij + kappa (P_ij - p delta_ij)]`,
 //! `lambda = alpha Re^(2/3) T^(1/3)`, `alpha = 2^(1/3) 11 Gamma(5/6) / (36 sqrt(pi)) = 0.2452`.
 //! `Re` is the factor multiplying `|C|` in `Re_p` in paper units, `Re = 9 St (rho_f/rho_p)`
-//! (PHYSICS.md §7; the paper prints `rho_p/rho_f`). Collisions are those of (3.14).
+//! (docs/physics.md §7; the paper prints `rho_p/rho_f`). Collisions are those of (3.14).
 //!
 //! The anisotropy factor `kappa`: the paper prints `34/15` in (6.4) and uses it consistently in
 //! (6.5a–e) (the `19/15` of (6.5e) is `kappa - 1`). Averaging `|C|^(2/3) C_i C_j` over (3.6) gives
 //! `kappa = (m + 5)/5` for `|C|^m`, i.e. `17/15` for `m = 2/3` — half the printed excess over the
-//! isotropic part. This is not in PHYSICS.md §9; `Rederived` uses `17/15`, `Published` `34/15`,
+//! isotropic part. It is docs/physics.md §9 item 6; `Rederived` uses `17/15`, `Published` `34/15`,
 //! and `tests/theory.rs` checks `17/15` by quadrature over velocity space.
 //!
 //! In `y = T^(1/6)`, `lambda = L y^2` and `omega = phi sqrt(T)/sqrt(pi) = W y^3`, so (6.5e),
@@ -32,7 +32,7 @@ pub fn alpha() -> f64 {
 }
 
 /// The factor of `|C|` in the particle Reynolds number in paper units,
-/// `Re = 9 St / (rho_p/rho_f)` (PHYSICS.md §7), for density ratio `rho_p/rho_f`.
+/// `Re = 9 St / (rho_p/rho_f)` (docs/physics.md §7), for density ratio `rho_p/rho_f`.
 pub fn reynolds(st: f64, density_ratio: f64) -> f64 {
     9.0 * st / density_ratio
 }

@@ -1,5 +1,5 @@
 //! The quenched state: shear-induced collisions between particles that move with the gas, the
-//! paper's section 4 (4.6)–(4.13), (4.21); PHYSICS.md §8 and §9 items 3–4.
+//! paper's section 4 (4.6)–(4.13), (4.21); docs/physics.md §8 and §9 items 3–4.
 //!
 //! With `f = n delta(C)` the collisional source of the second moments is (4.6),
 //! `S_ij = (3 phi / pi) integral over du.k > 0 of (du.k)^3 k_i k_j dk`, `du.k = -2 k_x k_y` (4.7),
@@ -7,8 +7,8 @@
 //! (2.11a), the `2 (du.k)^2 k_i k_j` of (2.10) at `w = 0`, the `4 a^2` of (2.11b) and `n = 3 phi /
 //! (4 pi)` give `4 n = 3 phi / pi`.
 //! Evaluated, it gives `S_xx = S_yy = 512 phi/(315 pi)`, `S_zz = 128 phi/(315 pi)`,
-//! `S_xy = -16 phi/35`: twice the printed (4.8)–(4.9) (PHYSICS.md §9 item 3). The balance (2.7)
-//! with a constant source is linear: `(2/St) P_yy = S_yy`, `(2/St) P_zz = S_zz`,
+//! `S_xy = -16 phi/35`: twice the printed (4.8)–(4.9) (docs/physics.md §9 item 3). The balance
+//! (2.7) with a constant source is linear: `(2/St) P_yy = S_yy`, `(2/St) P_zz = S_zz`,
 //! `P_yy + (2/St) P_xy = S_xy`, `2 P_xy + (2/St) P_xx = S_xx`.
 
 use std::f64::consts::PI;
@@ -16,7 +16,7 @@ use std::f64::consts::PI;
 use super::{Coefficients, Stress, TheoryError, check_phi, check_st, quadrature};
 
 /// The shear-induced sources in closed form. `Rederived`: the values of the integral (4.6);
-/// `Published`: (4.8)–(4.9) as printed, half of those (PHYSICS.md §9 item 3).
+/// `Published`: (4.8)–(4.9) as printed, half of those (docs/physics.md §9 item 3).
 pub fn sources(phi: f64, coeffs: Coefficients) -> Stress {
     let s = match coeffs {
         Coefficients::Published => 0.5,
@@ -55,14 +55,14 @@ pub fn sources_by_quadrature(phi: f64, n: usize) -> Stress {
 }
 
 /// Shear-induced collisions per particle per unit time, `n sigma^2 integral (du.k)^+ dk`, by
-/// quadrature; the closed value is `(8/pi) phi` (PHYSICS.md §6, §10).
+/// quadrature; the closed value is `(8/pi) phi` (docs/physics.md §6, §10).
 pub fn collision_rate_by_quadrature(phi: f64, n: usize) -> f64 {
     3.0 * phi / PI * quadrature::shear_region_integral(|k| -2.0 * k[0] * k[1], n)
 }
 
 /// The quenched collision time (4.21), `tau_c = N / nu` with `nu` the system's collision rate
 /// (paper units `1/gamma`). `Rederived`: `pi / (4 phi)`, from the rate `(8/pi) phi` per particle
-/// and two particles per collision; `Published`: `pi / (2 phi)` as printed (PHYSICS.md §9
+/// and two particles per collision; `Published`: `pi / (2 phi)` as printed (docs/physics.md §9
 /// item 3).
 pub fn collision_time(phi: f64, coeffs: Coefficients) -> f64 {
     match coeffs {
@@ -107,7 +107,7 @@ pub struct QuenchedState {
 /// `P_yy = 4 P_zz = (256/(315 pi)) St phi`, `P_xy = -(128/(315 pi)) St^2 phi [1 + 9 pi/(16 St)]`.
 /// `Published`: (4.11a–c) as printed — the same with half the sources, except that (4.11b)
 /// `P_yy = 4 P_zz = (128/315) St phi` also lacks the `1/pi` that the balance gives
-/// (PHYSICS.md §9 items 3 and 4).
+/// (docs/physics.md §9 items 3 and 4).
 pub fn stress(st: f64, phi: f64, coeffs: Coefficients) -> Stress {
     match coeffs {
         Coefficients::Rederived => stress_from_sources(st, &sources(phi, coeffs)),

@@ -1,5 +1,5 @@
 //! `shearbox validate dsmc`: MD against DSMC in the ignited state, and DSMC's convergence in the
-//! time step and in the number of particles (PHYSICS.md §6).
+//! time step and in the number of particles (docs/physics.md §6).
 //!
 //! Owns the three validation sweeps (shipped in `scenarios/validate/` and compiled in, so the
 //! command runs the same thing from any folder) and the tables they reduce to. Each sweep runs

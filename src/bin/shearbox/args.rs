@@ -168,6 +168,12 @@ pub enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Print a shipped scenario, sweep or protocol file (NAME as listed without it, e.g.
+    /// `quickstart` or `fig1-2`); write it to a file with `> NAME.ron` and run it.
+    Example {
+        /// Which file; none lists them.
+        name: Option<String>,
+    },
     /// Draw a sweep's figure (PNG and SVG; figures 1-2 unless the sweep names another) from its
     /// output folder, or figure 9 from a `critical` output folder.
     Plot {

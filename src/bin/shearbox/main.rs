@@ -1,6 +1,7 @@
 //! `shearbox` command line: a thin layer over the library.
 
 mod args;
+mod examples;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -379,6 +380,19 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             }
             Ok(())
         }
+        Command::Example { name: None } => {
+            print!("{}", examples::list());
+            Ok(())
+        }
+        Command::Example { name: Some(name) } => match examples::find(&name) {
+            Some(text) => {
+                print!("{text}");
+                Ok(())
+            }
+            None => Err(user_error(format!(
+                "no example called {name:?}; `shearbox example` lists them"
+            ))),
+        },
         Command::Plot { dir, out } => {
             let target = out.unwrap_or_else(|| dir.clone());
             shearbox::output::writable(&target)?;
