@@ -17,6 +17,8 @@
 //!   [`sweep`] (many runs from one base scenario), [`ignition`] (first passages between the
 //!   states and the critical points), [`plot`] and [`figures`] (the paper's figures).
 
+#![warn(missing_docs)]
+
 pub mod audit;
 pub mod boundary;
 pub mod cells;

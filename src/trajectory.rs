@@ -23,7 +23,10 @@ pub enum Drag {
     /// Ballistic flight: `dv/dt = 0`.
     None,
     /// Linear Stokes drag `dv/dt = -(v - u(r)) / tau` with relaxation time `tau > 0`.
-    Linear { tau: f64 },
+    Linear {
+        /// Relaxation time.
+        tau: f64,
+    },
 }
 
 /// The imposed flow and drag law: everything free flight depends on.

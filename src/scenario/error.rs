@@ -10,8 +10,11 @@ pub enum Location {
     /// A position in a scenario file: 1-based line and column, columns
     /// counted in characters as ron counts them.
     File {
+        /// File or path, as displayed.
         path: String,
+        /// 1-based line.
         line: usize,
+        /// 1-based column, in characters as ron counts them.
         col: usize,
     },
     /// A command-line override as typed, control characters escaped.
@@ -37,12 +40,19 @@ pub enum ScenarioError {
     /// The scenario file could not be read.
     #[error("{path}: cannot read scenario file: {reason}; check the path and its permissions")]
     Unreadable {
+        /// File or path, as displayed.
         path: String,
+        /// The reason.
         reason: std::io::Error,
     },
     /// The text is not valid RON, or not shaped like a scenario; `message` is ron's.
     #[error("{at}: {message}")]
-    Syntax { at: Location, message: String },
+    Syntax {
+        /// Where in the input.
+        at: Location,
+        /// ron's message.
+        message: String,
+    },
     /// A field name that `Scenario` does not have, in the file or an override.
     #[error(
         "{at}: unknown field `{found}`{}; fields are: {}",
@@ -50,7 +60,9 @@ pub enum ScenarioError {
         field_list()
     )]
     UnknownField {
+        /// Where in the input.
         at: Location,
+        /// The name as written.
         found: String,
         /// The closest field name by edit distance, if any is close.
         suggestion: Option<&'static str>,
@@ -58,20 +70,31 @@ pub enum ScenarioError {
     /// A field that scenarios no longer have, in the file or an override.
     #[error("{at}: field `{field}` was retired: {why}; delete it")]
     RetiredField {
+        /// Where in the input.
         at: Location,
+        /// The field.
         field: &'static str,
+        /// Why it was retired.
         why: &'static str,
     },
     /// The file gives the same field twice.
     #[error("{at}: field `{field}` is given more than once; keep only one")]
-    DuplicateField { at: Location, field: &'static str },
+    DuplicateField {
+        /// Where in the input.
+        at: Location,
+        /// The field.
+        field: &'static str,
+    },
     /// A required field is in neither the file nor the overrides.
     #[error(
         "{path}: missing field `{field}`; add a line `{field}: {example},` or pass the override `{field}={example}`"
     )]
     MissingField {
+        /// File or path, as displayed.
         path: String,
+        /// The field.
         field: &'static str,
+        /// A valid value of the field.
         example: &'static str,
     },
     /// A value that is valid RON but not of the field's type.
@@ -82,33 +105,53 @@ pub enum ScenarioError {
     WrongType {
         /// Where the offending value starts.
         at: Location,
+        /// The field.
         field: &'static str,
         /// ron's description of the mismatch.
         problem: String,
+        /// What the field must be.
         expects: &'static str,
+        /// A valid value of the field.
         example: &'static str,
     },
     /// ron rejected the scenario at no particular field.
     #[error("{path}: {message}")]
-    Rejected { path: String, message: String },
+    Rejected {
+        /// File or path, as displayed.
+        path: String,
+        /// ron's message.
+        message: String,
+    },
     /// A command-line override without `=`, or with an empty side.
     #[error(
         "override `{text}` is not of the form field=value; write e.g. `particles=500` or `drag_time=Some(5.0)`"
     )]
-    MalformedOverride { text: String },
+    MalformedOverride {
+        /// The override as typed.
+        text: String,
+    },
     /// A value of the right type outside its allowed range.
     #[error("{field} = {value} is out of range: it must be {allowed}")]
     OutOfRange {
+        /// The field.
         field: &'static str,
+        /// The value as written.
         value: String,
+        /// What the field allows.
         allowed: String,
     },
     /// A scenario whose run could never finish or could not be represented in `f64`.
     #[error("{reason}")]
-    Infeasible { reason: String },
+    Infeasible {
+        /// The reason.
+        reason: String,
+    },
     /// Fewer than two particles: nothing would ever collide.
     #[error("particles = {particles}: need at least 2 particles")]
-    TooFewParticles { particles: usize },
+    TooFewParticles {
+        /// Particles asked for.
+        particles: usize,
+    },
     /// A field name that the `output` section does not have.
     #[error(
         "{at}: unknown field `{found}` in `output`{}; its fields are: {}",
@@ -116,7 +159,9 @@ pub enum ScenarioError {
         output_field_list()
     )]
     UnknownOutputField {
+        /// Where in the input.
         at: Location,
+        /// The name as written.
         found: String,
         /// The closest field name of `output`, if any is close.
         suggestion: Option<&'static str>,
@@ -128,27 +173,41 @@ pub enum ScenarioError {
     OutputWrongType {
         /// Where the offending value starts.
         at: Location,
+        /// The field.
         field: &'static str,
         /// ron's description of the mismatch.
         problem: String,
+        /// What the field must be.
         expects: &'static str,
+        /// A valid value of the field.
         example: &'static str,
     },
     /// An `output` section without its log file.
     #[error(
         "{at}: `output` has no `mcap` file; write e.g. `output: Some((mcap: \"run.mcap\"))`, or `output: None` for no log"
     )]
-    OutputWithoutFile { at: Location },
+    OutputWithoutFile {
+        /// Where in the input.
+        at: Location,
+    },
     /// A scenario with an `output` section in a sweep, whose points do not log.
     #[error(
         "{path}: {field} does not apply to a sweep's points; remove it and log single runs with `shearbox run`"
     )]
-    NotInSweep { path: String, field: &'static str },
+    NotInSweep {
+        /// File or path, as displayed.
+        path: String,
+        /// The field.
+        field: &'static str,
+    },
     /// A field that the chosen method does not use, set to something else than its default.
     #[error("{field} does not apply to method: {method:?}; {fix}")]
     NotForMethod {
+        /// The field.
         field: &'static str,
+        /// The scenario's method.
         method: Method,
+        /// How to fix it.
         fix: &'static str,
     },
 }
