@@ -8,25 +8,16 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{shearbox, stderr};
+use common::{SMALL, json, shearbox, stderr};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch_dir("faults", name)
 }
 
-/// A small run: 200 spheres, 7 time units, about 36,000 events.
-const SMALL: &str = "(method: MD, particles: 200, volume_fraction: 0.01, shear_rate: 1.0,
-  drag_time: Some(10.0), initial_temperature: 3000.0, seed: 1, warmup: 2.0, measure: 5.0)";
-
 fn small(dir: &Path) -> PathBuf {
     let p = dir.join("small.ron");
     std::fs::write(&p, SMALL).unwrap();
     p
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap()
 }
 
 fn spawn(args: &[&str]) -> Child {

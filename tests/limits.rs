@@ -2,19 +2,16 @@
 //! before anything runs or stopped with a reason; large honest ones announce their cost; no
 //! written summary holds a result that is absurd without a warning.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Output;
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{shearbox, stderr};
+use common::{SMALL, json, shearbox, stderr};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch_dir("limits", name)
 }
-
-const SMALL: &str = "(method: MD, particles: 200, volume_fraction: 0.01, shear_rate: 1.0,
-  drag_time: Some(10.0), initial_temperature: 3000.0, seed: 1, warmup: 2.0, measure: 5.0)";
 
 fn run(name: &str, sets: &[&str]) -> (Output, PathBuf, Duration) {
     let dir = scratch(name);
@@ -34,10 +31,6 @@ fn run(name: &str, sets: &[&str]) -> (Output, PathBuf, Duration) {
     let start = Instant::now();
     let o = shearbox(&args);
     (o, out, start.elapsed())
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 /// Each of these once ran without end (or grew memory without bound); now each is refused at

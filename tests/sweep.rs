@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 mod common;
-use common::{shearbox, stderr};
+use common::{json, shearbox, stderr};
 
 use shearbox::run;
 use shearbox::scenario::Scenario;
@@ -15,10 +15,6 @@ fn scratch(name: &str) -> PathBuf {
     let dir = common::scratch("sweep", name);
     std::fs::create_dir_all(&dir).unwrap();
     dir
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 const BASE: &str = "base: (method: MD, particles: 120, volume_fraction: 0.01, shear_rate: 1.0,

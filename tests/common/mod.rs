@@ -45,3 +45,13 @@ pub fn scratch_dir(suite: &str, name: &str) -> PathBuf {
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
+
+/// A small sheared MD run under drag: 200 spheres, 7 time units, about 36,000 events.
+pub const SMALL: &str = "(method: MD, particles: 200, volume_fraction: 0.01, shear_rate: 1.0,
+  drag_time: Some(10.0), initial_temperature: 3000.0, seed: 1, warmup: 2.0, measure: 5.0)";
+
+/// A JSON file, parsed; panics naming the file if it cannot be read.
+pub fn json(path: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}

@@ -271,17 +271,10 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 eprintln!("figures: {}", shown(&files));
             }
             if report.finished.len() < report.points {
-                let (why, code, fix) = match signal.received() {
-                    Some((name, code)) => (
-                        format!("stopped by {name}"),
-                        code,
-                        "rerun the same command to finish the rest",
-                    ),
-                    None => (
-                        report.unfinished.clone(),
-                        1,
-                        "change what stopped that run, then rerun the same command",
-                    ),
+                let (why, code) = stop_cause(&signal, &report.unfinished);
+                let fix = match signal.received() {
+                    Some(_) => "rerun the same command to finish the rest",
+                    None => "change what stopped that run, then rerun the same command",
                 };
                 return Err(Failure {
                     message: format!(
@@ -335,7 +328,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             print!("{}", found.markdown);
             eprintln!("wrote {}", shown(&found.files));
             if !found.complete {
-                let (why, code) = stop_cause(&signal);
+                let (why, code) = stop_cause(&signal, UNFINISHED);
                 return Err(Failure {
                     message: format!(
                         "{why}: finished runs are kept in {}; rerun the same command to finish",
@@ -374,7 +367,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             let (n, wall) = (found.ensembles.len(), found.wall_seconds);
             eprintln!("{n} ensembles in {wall:.1} s; wrote {}", shown(&files));
             if found.partial {
-                let (why, code) = stop_cause(&signal);
+                let (why, code) = stop_cause(&signal, UNFINISHED);
                 let message = format!("{why}: {} holds the finished ensembles", out.display());
                 return Err(Failure { message, code });
             }
@@ -432,16 +425,16 @@ fn at_least_one(threads: Option<usize>) -> Result<(), Failure> {
 }
 
 /// Why work ended unfinished: a stop signal (exit 128 + its number) or, without one, runs that
-/// stopped early by their own limits (exit 1).
-fn stop_cause(signal: &Signals) -> (String, u8) {
+/// stopped early by their own limits, as `unfinished` says (exit 1).
+fn stop_cause(signal: &Signals, unfinished: &str) -> (String, u8) {
     match signal.received() {
         Some((name, code)) => (format!("stopped by {name}"), code),
-        None => (
-            "some runs stopped before their end (see max_events)".into(),
-            1,
-        ),
+        None => (unfinished.to_owned(), 1),
     }
 }
+
+/// [`stop_cause`]'s reason where the work does not say which run stopped.
+const UNFINISHED: &str = "some runs stopped before their end (see max_events)";
 
 /// A mistake the user can fix: exit code 2.
 fn user_error(e: impl std::fmt::Display) -> Failure {
