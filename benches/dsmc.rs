@@ -9,9 +9,9 @@
 use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use shearbox::app::run::System;
 use shearbox::dsmc::Dsmc;
-use shearbox::marginal::Marginals;
-use shearbox::run::System;
+use shearbox::measure::marginal::Marginals;
 use shearbox::scenario::Scenario;
 
 fn system(particles: usize, phi: f64, temperature: f64) -> Dsmc {

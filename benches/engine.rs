@@ -11,10 +11,10 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use shearbox::Vec3;
-use shearbox::predict::contact;
-use shearbox::run;
+use shearbox::app::run;
+use shearbox::md::predict::contact;
+use shearbox::physics::trajectory::{Drag, Flow};
 use shearbox::scenario::Scenario;
-use shearbox::trajectory::{Drag, Flow};
 
 fn random_vec(rng: &mut Xoshiro256PlusPlus, scale: f64) -> Vec3 {
     Vec3::new(

@@ -11,10 +11,12 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use shearbox::log::scene::Painter;
-use shearbox::log::{self, LogSpec, ReplayOptions, Resimulate, encode};
+use shearbox::app::replay;
+use shearbox::app::replay::{ReplayOptions, Resimulate};
+use shearbox::app::run::{self, Control};
+use shearbox::io::log::scene::Painter;
+use shearbox::io::log::{LogSpec, encode};
 use shearbox::md::Snapshot;
-use shearbox::run::{self, Control};
 use shearbox::scenario::Scenario;
 
 /// N = 10^4 at St = 10, phi = 0.01, started at the ignited temperature, `measure` long.
@@ -46,7 +48,7 @@ fn logging(c: &mut Criterion) {
     let mut bytes = Vec::new();
     encode::encode_snapshot(&setup, 0.0, &snap, &mut bytes);
     let stored: Vec<_> = sim.particles().iter().map(|q| (q.r, q.c, q.t)).collect();
-    let painter = Painter::new(2.0 * run::RADIUS);
+    let painter = Painter::new(2.0 * shearbox::physics::RADIUS);
     let mut text = String::new();
     painter.frame(&setup, &stored, sim.now(), &mut text);
     eprintln!(
@@ -92,7 +94,7 @@ fn replaying(c: &mut Criterion) {
         scene_fps: 10.0,
         ..LogSpec::new(&path)
     };
-    log::run_logged(&ignited(0.5), &Control::default(), &spec).expect("bench run logs");
+    run::run_logged(&ignited(0.5), &Control::default(), &spec).expect("bench run logs");
     let bytes = std::fs::metadata(&path).expect("the log").len();
     eprintln!("replayed log: {:.1} MB", bytes as f64 / 1e6);
     let mut group = c.benchmark_group("replay");
@@ -109,7 +111,7 @@ fn replaying(c: &mut Criterion) {
             threads: None,
         };
         group.bench_function(name, |b| {
-            b.iter(|| log::replay(black_box(&path), options).expect("the log verifies"))
+            b.iter(|| replay::replay(black_box(&path), options).expect("the log verifies"))
         });
     }
     group.finish();

@@ -11,7 +11,7 @@ use criterion::measurement::WallTime;
 use criterion::{BenchmarkGroup, BenchmarkId, Criterion, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
-use shearbox::scheduler::{Blocks, Calendar, IndexedQueue, LazyHeap};
+use shearbox::md::scheduler::{Blocks, Calendar, IndexedQueue, LazyHeap};
 
 /// Unit-mean exponential increment; `1 - u` lies in (0, 1], so `ln` stays finite.
 fn increment(rng: &mut Xoshiro256PlusPlus) -> f64 {

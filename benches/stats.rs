@@ -9,9 +9,9 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 use rand_xoshiro::Xoshiro256PlusPlus;
-use shearbox::observe::Bin;
-use shearbox::report;
-use shearbox::trajectory::{Drag, Flow};
+use shearbox::measure::observe::Bin;
+use shearbox::measure::report;
+use shearbox::physics::trajectory::{Drag, Flow};
 
 /// Bins of a sheared, ignited run whose temperature wanders as an AR(1) with `tau` of about 10
 /// bins, and whose stresses follow it with white noise on top.

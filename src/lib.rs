@@ -1,51 +1,50 @@
 //! shearbox: exact event-driven simulation of dilute gas–solid suspensions in simple shear
-//! (Tsao & Koch, J. Fluid Mech. 1995). Physics reference: `docs/physics.md`.
+//! (Tsao & Koch, J. Fluid Mech. 1995). Physics reference: `docs/physics.md`; architecture:
+//! `docs/design.md`.
 //!
-//! Architecture, after DynamO's split of an event-driven engine:
-//! - free flight and its exact integrals: [`trajectory`], [`observe`]; velocity distributions:
-//!   [`marginal`];
-//! - interactions: [`screen`] (which pairs may touch), [`predict`] (when two spheres touch, via
-//!   [`root`]) and [`collision`] (what happens then);
-//! - globals: [`boundary`] (sliding-brick images) and [`cells`] (neighbourhoods and transits);
-//! - the loop: [`scheduler`] (the calendar) and [`md`] (events in time order);
-//! - the other method: [`dsmc`] (homogeneous direct simulation Monte Carlo, sharing the free
-//!   flight, the collision rule and the observer with MD);
-//! - around it: [`scenario`] (input), [`init`] (initial states), [`run`] (driving a run and its
-//!   results), [`stats`] (error bars), [`audit`] (independent overlap checks with parry),
-//!   [`log`] (MCAP trajectory logs and their verified replay);
-//! - beside it: [`theory`] (the paper's moment theory, printed and re-derived, to plot against),
-//!   [`sweep`] (many runs from one base scenario), [`ignition`] (first passages between the
-//!   states and the critical points), [`plot`] and [`figures`] (the paper's figures).
+//! The layers, each using only those above it in this list:
+//! - [`physics`]: the model itself, shared by both methods: units, exact free flight, the
+//!   collision rule, the sliding-brick box, initial states;
+//! - [`measure`]: what is measured of a run and how well: the exact flight integrals of the
+//!   stress, velocity distributions, moments and their error bars;
+//! - [`theory`]: the paper's moment theory, printed and re-derived, to compare with;
+//! - [`md`] and [`dsmc`]: the two methods: exact event-driven molecular dynamics (after
+//!   DynamO's split into interactions, globals and the calendar), and homogeneous direct
+//!   simulation Monte Carlo;
+//! - [`scenario`]: the input: one run's parameters, read and checked;
+//! - [`io`]: files: atomic result sets, the MCAP log format, plots;
+//! - [`app`]: what users run: one run, sweeps, first passages and critical points, figures,
+//!   validations, replay and resume of logs.
+//!
+//! # Example
+//!
+//! Read a scenario, run it, and read its summary (a smaller and shorter run than the shipped
+//! `scenarios/quickstart.ron`):
+//!
+//! ```
+//! use shearbox::app::run::{self, Control};
+//! use shearbox::scenario::Scenario;
+//!
+//! let text = "(method: MD, particles: 100, volume_fraction: 0.01, shear_rate: 1.0,
+//!              drag_time: Some(10.0), initial_temperature: 3000.0, seed: 1,
+//!              warmup: 0.0, measure: 2.0)";
+//! let sc = Scenario::from_ron_str(text, "example").unwrap();
+//! sc.validate().unwrap();
+//! let outcome = run::execute(&sc, &Control::default()).unwrap();
+//! let t = outcome.summary["temperature"]["mean"].as_f64().unwrap();
+//! assert!(t > 0.0);
+//! ```
 
 #![warn(missing_docs)]
 
-pub mod audit;
-pub mod boundary;
-pub mod cells;
-pub mod collision;
+pub mod app;
 pub mod dsmc;
-pub mod figures;
-pub mod ignition;
-pub mod init;
-pub mod log;
-pub mod marginal;
+pub mod io;
 pub mod md;
-pub mod observe;
-pub mod output;
-pub mod plot;
-pub mod predict;
-pub mod report;
-pub mod root;
-pub mod run;
+pub mod measure;
+pub mod physics;
 pub mod scenario;
-pub mod scheduler;
-pub mod screen;
-pub mod signals;
-pub mod stats;
-pub mod sweep;
 pub mod theory;
-pub mod trajectory;
-pub mod validate;
 
 /// The vector type of the engine.
 pub type Vec3 = nalgebra::Vector3<f64>;

@@ -6,12 +6,12 @@
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use shearbox::Vec3;
-use shearbox::boundary::SlidingBrick;
-use shearbox::cells::Grid;
-use shearbox::init;
+use shearbox::md::cells::Grid;
+use shearbox::md::predict::{Contact, contact};
 use shearbox::md::{Record, Setup, Simulation};
-use shearbox::predict::{Contact, contact};
-use shearbox::trajectory::{Drag, Flow};
+use shearbox::physics::boundary::SlidingBrick;
+use shearbox::physics::init;
+use shearbox::physics::trajectory::{Drag, Flow};
 
 fn system(n: usize, phi: f64, flow: Flow, temperature: f64, seed: u64) -> Simulation {
     let sigma = 2.0;

@@ -3,7 +3,7 @@
 //! quenched asymptote, and refused time steps and options.
 
 use serde_json::Value;
-use shearbox::run::{self, Control};
+use shearbox::app::run::{self, Control};
 use shearbox::scenario::Scenario;
 
 mod common;

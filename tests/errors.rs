@@ -6,9 +6,9 @@ use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 use serde_json::Value;
-use shearbox::report;
-use shearbox::run::{self, Control, System};
-use shearbox::validate::errors::{CONTRAST_BLOCKS, Check, Run, check_point};
+use shearbox::app::run::{self, Control, System};
+use shearbox::app::validate::errors::{CONTRAST_BLOCKS, Check, Run, check_point};
+use shearbox::measure::report;
 
 mod common;
 use common::scenario;

@@ -2,8 +2,8 @@
 //! and the critical-point protocol of figure 9 (its lower critical point against the theory, and
 //! its command line).
 
-use shearbox::marginal::Marginals;
-use shearbox::run::{self, Control};
+use shearbox::app::run::{self, Control};
+use shearbox::measure::marginal::Marginals;
 
 mod common;
 use common::{scenario, scratch, scratch_dir, shearbox, stderr};

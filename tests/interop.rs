@@ -10,8 +10,9 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::process::Command;
 
-use shearbox::log::{self, LogSpec, encode, scene};
-use shearbox::run::Control;
+use shearbox::app::run;
+use shearbox::app::run::Control;
+use shearbox::io::log::{LogSpec, encode, scene};
 use shearbox::scenario::Scenario;
 
 const SCENARIO: &str = "(method: MD, particles: 60, volume_fraction: 0.05, shear_rate: 1.0,
@@ -34,7 +35,7 @@ fn python_reads_the_log_and_foxglove_accepts_its_scenes() {
         collisions: true,
         ..LogSpec::new(&path)
     };
-    log::run_logged(&sc, &Control::default(), &spec).unwrap();
+    run::run_logged(&sc, &Control::default(), &spec).unwrap();
 
     let buf = std::fs::read(&path).unwrap();
     let mut counts = BTreeMap::<String, u64>::new();

@@ -6,8 +6,10 @@ use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use shearbox::log::{self, FileSink, LogError, LogSpec, Schedule, Tap, writer};
-use shearbox::run::{self, Control};
+use shearbox::app::replay;
+use shearbox::app::run::Tap;
+use shearbox::app::run::{self, Control};
+use shearbox::io::log::{self, FileSink, LogError, LogSpec, Schedule, writer};
 
 mod common;
 use common::logs::{SHEARED, messages, quick, refused, rewrite, spec, stopped_log, verify};
@@ -18,7 +20,7 @@ fn a_logged_sheared_run_replays_bit_for_bit() {
     let dir = scratch_dir("mcap", "replay");
     let sc = scenario(SHEARED);
     let path = dir.join("run.mcap");
-    let (outcome, written) = log::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();
+    let (outcome, written) = run::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();
     assert_eq!(written, path);
     assert!(
         !writer::partial_name(&path).exists(),
@@ -79,13 +81,13 @@ fn the_same_scenario_logs_the_same_state_bytes() {
     let dir = scratch_dir("mcap", "determinism");
     let sc = scenario(SHEARED);
     let (a, b) = (dir.join("a.mcap"), dir.join("b.mcap"));
-    log::run_logged(&sc, &Control::default(), &spec(&a)).unwrap();
+    run::run_logged(&sc, &Control::default(), &spec(&a)).unwrap();
     // Uncompressed chunks hold the same messages.
     let uncompressed = LogSpec {
-        compression: log::Compress::None,
+        compression: shearbox::scenario::Compress::None,
         ..spec(&b)
     };
-    log::run_logged(&sc, &Control::default(), &uncompressed).unwrap();
+    run::run_logged(&sc, &Control::default(), &uncompressed).unwrap();
     verify(&b).expect("an uncompressed log verifies");
     let (sa, sb) = (messages(&a, "/state"), messages(&b, "/state"));
     assert!(sa.len() > 3);
@@ -98,7 +100,7 @@ fn one_flipped_bit_in_a_state_fails_the_replay() {
     let dir = scratch_dir("mcap", "flip");
     let sc = scenario(SHEARED);
     let good = dir.join("good.mcap");
-    log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
+    run::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
     let copy = dir.join("copy.mcap");
     rewrite(&good, &copy, |_, _, _| {});
     verify(&copy).expect("an unaltered copy verifies");
@@ -224,7 +226,7 @@ fn a_truncated_log_replays_up_to_its_last_complete_chunk() {
         scene_fps: 200.0,
         ..spec(&path)
     };
-    log::run_logged(&sc, &Control::default(), &spec).unwrap();
+    run::run_logged(&sc, &Control::default(), &spec).unwrap();
     let full = verify(&path).unwrap();
     let bytes = std::fs::read(&path).unwrap();
     let cut = dir.join("cut.mcap");
@@ -244,20 +246,20 @@ fn a_truncated_log_replays_up_to_its_last_complete_chunk() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("channels:"));
 
     // Export and the recomputed observables read the same complete chunks, and say so.
-    let every = log::export::Window {
+    let every = replay::export::Window {
         from: f64::NEG_INFINITY,
         to: f64::INFINITY,
     };
     let csv = dir.join("cut.csv");
     let (frames, why) =
-        log::export::export_frames(&cut, every, log::export::Format::Csv, &csv).unwrap();
+        replay::export::export_frames(&cut, every, replay::export::Format::Csv, &csv).unwrap();
     assert_eq!(
         (frames, why.as_deref()),
         (found.states, found.truncated.as_deref())
     );
     let rows = std::fs::read_to_string(&csv).unwrap().lines().count();
     assert_eq!(rows, 1 + sc.particles * frames);
-    let (_, bins, why) = log::export::observables(&cut, every).unwrap();
+    let (_, bins, why) = replay::export::observables(&cut, every).unwrap();
     assert!(why.is_some() && bins > 0);
     let o = shearbox(&[
         "replay",
@@ -320,7 +322,7 @@ fn a_bin_altered_on_observables_fails_the_energy_identity() {
     let dir = scratch_dir("mcap", "energy");
     let sc = scenario(SHEARED);
     let good = dir.join("good.mcap");
-    log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
+    run::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
     let bad = dir.join("bad.mcap");
     // A measured bin (the first 50 are the warm-up's).
     rewrite(&good, &bad, |topic, k, data| {
@@ -341,7 +343,7 @@ fn a_shearbox_log_without_states_is_refused() {
     let dir = scratch_dir("mcap", "nostate");
     let sc = scenario(SHEARED);
     let good = dir.join("good.mcap");
-    log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
+    run::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
     let buf = std::fs::read(&good).unwrap();
     let summary = mcap::Summary::read(&buf).unwrap().expect("a summary");
     let path = dir.join("nostate.mcap");
@@ -394,7 +396,7 @@ fn the_cli_exports_frames_and_recomputes_observables_over_a_window() {
     let dir = scratch_dir("mcap", "export");
     let sc = scenario(SHEARED);
     let path = dir.join("run.mcap");
-    let (outcome, _) = log::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();
+    let (outcome, _) = run::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();
     let p = path.to_str().unwrap();
     let times: Vec<f64> = messages(&path, "/state")
         .iter()
@@ -496,11 +498,11 @@ fn a_damaged_chunk_ends_the_reading_there() {
     let path = dir.join("plain.mcap");
     // Frames at 200 per time unit fill several 1 MiB chunks.
     let plain = LogSpec {
-        compression: log::Compress::None,
+        compression: shearbox::scenario::Compress::None,
         scene_fps: 200.0,
         ..spec(&path)
     };
-    log::run_logged(&sc, &Control::default(), &plain).unwrap();
+    run::run_logged(&sc, &Control::default(), &plain).unwrap();
     let full = quick(&path).unwrap();
     assert_eq!(full.truncated, None);
     let mut bytes = std::fs::read(&path).unwrap();

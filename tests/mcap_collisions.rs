@@ -3,9 +3,9 @@
 //! image; a hot sheared system restored from its log continues bit for bit; and a log without
 //! collisions has the states and frames of one with them.
 
-use shearbox::log::{self, LogError};
+use shearbox::app::run::{self, Control};
+use shearbox::io::log::{self, LogError};
 use shearbox::md::Record;
-use shearbox::run::{self, Control};
 
 mod common;
 use common::logs::{SHEARED, messages, quick, rewrite, spec, verify};
@@ -16,7 +16,7 @@ fn a_collision_logged_at_another_time_is_not_in_contact() {
     let dir = scratch_dir("mcap", "contact");
     let sc = scenario(SHEARED);
     let good = dir.join("good.mcap");
-    log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
+    run::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
     let bad = dir.join("bad.mcap");
     // The first collision: neither particle has collided since the first state.
     rewrite(&good, &bad, |topic, k, data| {
@@ -83,7 +83,7 @@ fn a_collision_logged_with_another_impulse_or_image_fails_the_replay() {
     let dir = scratch_dir("mcap", "impulse");
     let sc = scenario(SHEARED);
     let good = dir.join("good.mcap");
-    log::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
+    run::run_logged(&sc, &Control::default(), &spec(&good)).unwrap();
     let found = quick(&good).unwrap();
     assert!(found.contacts.0 > 100, "{:?}", found.contacts);
     let first = log::encode::decode_collision(&messages(&good, "/collisions")[0]).unwrap();
@@ -136,7 +136,7 @@ fn a_hot_sheared_log_replays_bit_for_bit() {
     sc.warmup = 0.0;
     sc.measure = 0.5;
     let path = dir.join("hot.mcap");
-    log::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();
+    run::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();
     let found = verify(&path).unwrap();
     assert!(found.states > 5, "{}", found.states);
     let r = found.reproduced.unwrap();
@@ -155,13 +155,13 @@ fn a_log_without_collisions_has_the_states_and_frames_of_one_with_them() {
     every.collisions = true;
     every.state_every = 37;
     every.scene_fps = 3.0;
-    log::run_logged(&sc, &Control::default(), &every).unwrap();
+    run::run_logged(&sc, &Control::default(), &every).unwrap();
     let quiet = log::LogSpec {
         path: without.clone(),
         collisions: false,
         ..every
     };
-    log::run_logged(&sc, &Control::default(), &quiet).unwrap();
+    run::run_logged(&sc, &Control::default(), &quiet).unwrap();
     for topic in ["/state", "/scene", "/observables"] {
         let (a, b) = (messages(&with, topic), messages(&without, topic));
         assert!(a.len() > 3, "{topic}: {} messages", a.len());

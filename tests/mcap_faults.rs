@@ -6,8 +6,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use shearbox::log::{self, Checkpoint, LogError, LogSpec, writer};
-use shearbox::run::{Control, RunError};
+use shearbox::app::replay;
+use shearbox::app::replay::Checkpoint;
+use shearbox::app::run;
+use shearbox::app::run::{Control, RunError};
+use shearbox::io::log::{LogError, LogSpec, writer};
 
 mod common;
 use common::logs::{SHEARED, quick, refused, spec, stopped_log, verify};
@@ -70,7 +73,7 @@ fn add(buf: &mut [u8], at: usize, k: u64) {
 }
 
 /// A finished log of the sheared system in several chunks.
-fn finished(dir: &Path, compression: log::Compress) -> PathBuf {
+fn finished(dir: &Path, compression: shearbox::scenario::Compress) -> PathBuf {
     let path = dir.join("good.mcap");
     let spec = LogSpec {
         compression,
@@ -78,7 +81,7 @@ fn finished(dir: &Path, compression: log::Compress) -> PathBuf {
         scene_fps: 200.0,
         ..spec(&path)
     };
-    log::run_logged(&scenario(SHEARED), &Control::default(), &spec).unwrap();
+    run::run_logged(&scenario(SHEARED), &Control::default(), &spec).unwrap();
     path
 }
 
@@ -104,7 +107,7 @@ fn damaged(dir: &Path, name: &str, bytes: &[u8], states: usize, needle: &str) {
 #[test]
 fn a_log_cut_after_its_data_end_record_is_reported() {
     let dir = scratch_dir("faults", "cut-tail");
-    let path = finished(&dir, log::Compress::Zstd);
+    let path = finished(&dir, shearbox::scenario::Compress::Zstd);
     let bytes = std::fs::read(&path).unwrap();
     let full = verify(&path).unwrap();
     assert_eq!(full.truncated, None);
@@ -156,18 +159,18 @@ fn a_log_cut_after_its_data_end_record_is_reported() {
     let cut = dir.join("no-summary.mcap");
     let cp = Checkpoint::read(&cut).unwrap();
     assert!(cp.truncated.unwrap().contains("data-end record"));
-    let every = log::export::Window {
+    let every = replay::export::Window {
         from: f64::NEG_INFINITY,
         to: f64::INFINITY,
     };
-    let (_, _, why) = log::export::observables(&cut, every).unwrap();
+    let (_, _, why) = replay::export::observables(&cut, every).unwrap();
     assert!(why.unwrap().contains("data-end record"));
 }
 
 #[test]
 fn damage_in_the_summary_section_is_reported_with_its_byte() {
     let dir = scratch_dir("faults", "summary");
-    let path = finished(&dir, log::Compress::Zstd);
+    let path = finished(&dir, shearbox::scenario::Compress::Zstd);
     let bytes = std::fs::read(&path).unwrap();
     let states = quick(&path).unwrap().states;
     let t = tail(&bytes);
@@ -240,8 +243,8 @@ fn damage_in_the_summary_section_is_reported_with_its_byte() {
 fn a_damaged_first_chunk_is_named_not_taken_for_a_foreign_file() {
     let dir = scratch_dir("faults", "first-chunk");
     for (compression, name) in [
-        (log::Compress::None, "plain"),
-        (log::Compress::Zstd, "zstd"),
+        (shearbox::scenario::Compress::None, "plain"),
+        (shearbox::scenario::Compress::Zstd, "zstd"),
     ] {
         let path = finished(&dir, compression);
         let bytes = std::fs::read(&path).unwrap();
@@ -340,7 +343,7 @@ fn a_stopped_run_cut_before_its_end_record_is_truncated_not_a_failed_verificatio
 fn a_completed_run_cut_before_its_end_record_re_simulates_its_last_segment() {
     let dir = scratch_dir("faults", "completed-cut");
     let path = dir.join("run.mcap");
-    log::run_logged(&scenario(SHEARED), &Control::default(), &spec(&path)).unwrap();
+    run::run_logged(&scenario(SHEARED), &Control::default(), &spec(&path)).unwrap();
     let bytes = std::fs::read(&path).unwrap();
     let name = b"shearbox.end";
     let end = bytes.windows(name.len()).position(|w| w == name).unwrap() - HEADER - 4;
@@ -499,7 +502,7 @@ fn a_full_disk_is_named_and_leaves_no_partial_file() {
     };
     let mut long = scenario(SMALL);
     long.measure = 100.0;
-    let err = log::run_logged(&long, &control, &spec).unwrap_err();
+    let err = run::run_logged(&long, &control, &spec).unwrap_err();
     assert!(matches!(err, RunError::Log(_)), "{err}");
     assert!(err.to_string().contains("the disk is full"), "{err}");
     assert!(writer::partial_name(&path).exists());

@@ -1,7 +1,8 @@
 //! The scenario's `output` section: it logs the run as `--mcap` does, the flags override its
 //! fields, and its mistakes are refused in one line with exit code 2.
 
-use shearbox::log;
+use shearbox::app::replay;
+use shearbox::io::log;
 
 mod common;
 use common::logs::{SHEARED, refused, verify};
@@ -12,7 +13,10 @@ fn with_output(output: &str) -> String {
     format!("{}, output: {output})", SHEARED.trim_end_matches(')'))
 }
 
-fn channel<'a>(found: &'a log::Replay, topic: &str) -> Option<&'a log::replay::ChannelSummary> {
+fn channel<'a>(
+    found: &'a replay::Replay,
+    topic: &str,
+) -> Option<&'a replay::verify::ChannelSummary> {
     found.channels.values().find(|c| c.topic == topic)
 }
 

@@ -7,8 +7,11 @@
 
 use std::path::{Path, PathBuf};
 
-use shearbox::log::{self, LogError, LogSpec, Replay, ReplayOptions, Resimulate, segments};
-use shearbox::run::Control;
+use shearbox::app::replay;
+use shearbox::app::replay::{Replay, ReplayOptions, Resimulate, segments};
+use shearbox::app::run;
+use shearbox::app::run::Control;
+use shearbox::io::log::{self, LogError, LogSpec};
 
 mod common;
 use common::logs::{SHEARED, messages, rewrite, stopped_log};
@@ -23,12 +26,12 @@ fn logged(name: &str) -> (PathBuf, PathBuf) {
         collisions: true,
         ..LogSpec::new(&path)
     };
-    log::run_logged(&scenario(SHEARED), &Control::default(), &spec).unwrap();
+    run::run_logged(&scenario(SHEARED), &Control::default(), &spec).unwrap();
     (dir, path)
 }
 
 fn replay(path: &Path, resimulate: Resimulate, threads: Option<usize>) -> Result<Replay, LogError> {
-    log::replay(
+    replay::replay(
         path,
         ReplayOptions {
             resimulate,

@@ -1,7 +1,7 @@
 //! Whole-run physics checks against independent references (docs/physics.md §5, §10).
 
+use shearbox::app::run::{self, Control};
 use shearbox::md::Simulation;
-use shearbox::run::{self, Control};
 use shearbox::scenario::Scenario;
 
 fn scenario(text: &str) -> Scenario {

@@ -14,8 +14,8 @@
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use shearbox::Vec3;
-use shearbox::predict::{Contact, contact, contact_any_x_image};
-use shearbox::trajectory::{Drag, Flow};
+use shearbox::md::predict::{Contact, contact, contact_any_x_image};
+use shearbox::physics::trajectory::{Drag, Flow};
 
 /// Grid cells over the window: a pass lasts ~sigma/|dv|, hundreds of cells here, so no cell holds
 /// more than one extremum of `h`, which is what the refinement needs.

@@ -4,8 +4,10 @@
 
 use std::path::Path;
 
-use shearbox::log::{self, LogError, LogSpec};
-use shearbox::run::{Control, RunError};
+use shearbox::app::replay;
+use shearbox::app::run;
+use shearbox::app::run::{Control, RunError};
+use shearbox::io::log::{LogError, LogSpec};
 use shearbox::scenario::Scenario;
 
 mod common;
@@ -51,7 +53,7 @@ fn a_run_resumed_from_a_cut_log_is_the_uninterrupted_run() {
     let dir = scratch_dir("resume", "cut");
     let sc = scenario();
     let full = dir.join("full.mcap");
-    let (whole, _) = log::run_logged(&sc, &Control::default(), &spec(&full)).unwrap();
+    let (whole, _) = run::run_logged(&sc, &Control::default(), &spec(&full)).unwrap();
     let bytes = std::fs::read(&full).unwrap();
     let states = messages(&full, "/state");
     let collisions = messages(&full, "/collisions");
@@ -60,7 +62,7 @@ fn a_run_resumed_from_a_cut_log_is_the_uninterrupted_run() {
         std::fs::write(&cut, &bytes[..bytes.len() * tenths / 10]).unwrap();
         let cont = dir.join(format!("cont{tenths}.mcap"));
         let (resumed, path, cp) =
-            log::resume_run(&sc, &Control::default(), &cut, Some(&spec(&cont))).unwrap();
+            replay::resume_run(&sc, &Control::default(), &cut, Some(&spec(&cont))).unwrap();
         assert!(cp.truncated.is_some());
         assert!(
             cp.snapshot.now > 0.0 && cp.snapshot.now < 2.5,
@@ -141,19 +143,19 @@ fn resuming_with_another_scenario_or_no_log_is_refused() {
     let dir = scratch_dir("resume", "refused");
     let sc = scenario();
     let path = dir.join("a.mcap");
-    log::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();
+    run::run_logged(&sc, &Control::default(), &spec(&path)).unwrap();
     let mut other = sc.clone();
     other.drag_time = Some(6.0);
-    let err = log::resume_run(&other, &Control::default(), &path, None).unwrap_err();
+    let err = replay::resume_run(&other, &Control::default(), &path, None).unwrap_err();
     assert!(
         matches!(err, RunError::Log(LogError::Resume { .. })),
         "{err}"
     );
     assert!(err.is_user_error());
     let missing = dir.join("missing.mcap");
-    let err = log::resume_run(&sc, &Control::default(), &missing, None).unwrap_err();
+    let err = replay::resume_run(&sc, &Control::default(), &missing, None).unwrap_err();
     assert!(matches!(err, RunError::Log(LogError::Read { .. })), "{err}");
     // A log of a finished run resumes to the same finished run.
-    let (done, _, _) = log::resume_run(&sc, &Control::default(), &path, None).unwrap();
+    let (done, _, _) = replay::resume_run(&sc, &Control::default(), &path, None).unwrap();
     assert_eq!(done.summary["partial"], false);
 }

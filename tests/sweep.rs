@@ -8,7 +8,7 @@ use std::process::{Command, Output};
 mod common;
 use common::{json, shearbox, stderr};
 
-use shearbox::run;
+use shearbox::app::run;
 use shearbox::scenario::Scenario;
 
 fn scratch(name: &str) -> PathBuf {
@@ -223,7 +223,7 @@ fn interrupt_keeps_finished_points_and_a_rerun_finishes() {
 #[test]
 fn the_figure_sweep_is_valid_and_covers_the_papers_stokes_numbers() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fig1-2.ron");
-    let s = shearbox::sweep::Sweep::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let s = shearbox::app::sweep::Sweep::load(&path).unwrap_or_else(|e| panic!("{e}"));
     let st: Vec<f64> = s
         .points
         .iter()

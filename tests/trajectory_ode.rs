@@ -12,7 +12,7 @@ use proptest::test_runner::{Config, RngSeed, TestRunner};
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use shearbox::Vec3;
-use shearbox::trajectory::{Drag, Flow, f_shear};
+use shearbox::physics::trajectory::{Drag, Flow, f_shear};
 
 /// Double-double number (`hi + lo`, ~106-bit significand): in plain f64 an integrator's rounding
 /// is coherent from step to step (a decaying state repeats the same relative rounding every step),

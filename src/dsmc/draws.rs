@@ -118,9 +118,9 @@ mod tests {
     use super::*;
 
     fn frame(n: usize) -> Frame {
-        let flow = crate::trajectory::Flow {
+        let flow = crate::physics::trajectory::Flow {
             shear: 1.0,
-            drag: crate::trajectory::Drag::None,
+            drag: crate::physics::trajectory::Drag::None,
         };
         Frame::new(flow, vec![Vec3::zeros(); n], 0.0, |_| 1.0)
     }

@@ -19,8 +19,8 @@
 //! is a few units, which the owner's horizon keeps).
 
 use crate::Vec3;
-use crate::observe::{Sym, XX, YY, ZZ, outer_sym, propagate_moments};
-use crate::trajectory::{Coefficients, Flow};
+use crate::measure::observe::{Sym, XX, YY, ZZ, outer_sym, propagate_moments};
+use crate::physics::trajectory::{Coefficients, Flow};
 
 /// The velocities of a homogeneous system, stored relative to a common flight.
 #[derive(Debug, Clone)]
@@ -202,7 +202,7 @@ impl Frame {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::trajectory::Drag;
+    use crate::physics::trajectory::Drag;
 
     #[test]
     fn frame_velocities_match_individual_flights() {

@@ -3,9 +3,9 @@
 //! Owns the DSMC system: `N` peculiar velocities (no positions: the system is spatially
 //! homogeneous and the mean shear enters each collision through its impact direction), advanced
 //! in steps of `dt` split symmetrically into a half flight, the step's collisions, and a half
-//! flight ([`step`]). Free flight is the exact linear-drag propagator of [`crate::trajectory`],
+//! flight ([`step`]). Free flight is the exact linear-drag propagator of [`crate::physics::trajectory`],
 //! applied to all particles at once through a common [`frame`]; collisions use the rule of
-//! [`crate::collision`] and are recorded by the same [`Observer`] as MD's, so kinetic and
+//! [`crate::physics::collision`] and are recorded by the same [`Observer`] as MD's, so kinetic and
 //! collisional stress and the exact energy identity of §5 are measured identically.
 //!
 //! Collisions are Bird's no-time-counter scheme with a strict majorant. Per step,
@@ -31,9 +31,9 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
 use crate::Vec3;
-use crate::collision::{approach_speed, collide};
-use crate::observe::{Bin, Observer, Sym, XX, YY, ZZ, flight_integral};
-use crate::trajectory::{Drag, Flow, nonlinear_drag_factor};
+use crate::measure::observe::{Bin, Observer, Sym, XX, YY, ZZ, flight_integral};
+use crate::physics::collision::{approach_speed, collide};
+use crate::physics::trajectory::{Drag, Flow, nonlinear_drag_factor};
 
 pub mod draws;
 pub mod frame;
@@ -418,7 +418,7 @@ impl Dsmc {
 /// One flight of duration `h` from `c` under the nonlinear drag law `dC/dt = -f_D(|C|) C / tau
 /// - gamma C_y e_x` (docs/physics.md §7), by the exponential midpoint rule: the drag factor is
 /// frozen at its value at the midpoint predicted with the factor at the start, and the flight
-/// with that factor is the exact linear one of [`crate::trajectory`]. Second order in `h`; exact
+/// with that factor is the exact linear one of [`crate::physics::trajectory`]. Second order in `h`; exact
 /// when `f_D` is constant. Returns the end velocity, `int C (x) C dt` and the dissipation
 /// `(f_D / tau) int C^2 dt` of the frozen flight, for which the energy identity holds exactly.
 pub fn nonlinear_flight(gamma: f64, tau: f64, ratio: f64, c: &Vec3, h: f64) -> (Vec3, Sym, f64) {

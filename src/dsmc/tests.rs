@@ -2,8 +2,8 @@
 //! the equilibrium collision rate, and a true majorant.
 
 use super::*;
-use crate::init;
-use crate::report::Moments;
+use crate::measure::report::Moments;
+use crate::physics::init;
 use rand::SeedableRng;
 
 fn system(phi: f64, gamma: f64, tau: Option<f64>, t0: f64, n: usize, seed: u64) -> Dsmc {

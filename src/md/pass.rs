@@ -4,8 +4,8 @@
 //! complete as the neighbourhood it walks.
 
 use super::{Interaction, Particle, Plan, Setup};
-use crate::predict::{Contact, contact, contact_any_x_image};
-use crate::screen::Screen;
+use crate::md::predict::{Contact, contact, contact_any_x_image};
+use crate::md::screen::Screen;
 use crate::{Vec3, min_num};
 
 /// One scan's fixed part: the scanning particle `p` at time `t` and what every pair needs.

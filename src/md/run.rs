@@ -4,7 +4,7 @@
 //! bin can be taken.
 
 use super::{Record, Simulation};
-use crate::scheduler::Calendar;
+use crate::md::scheduler::Calendar;
 
 impl Simulation {
     /// Process every event up to and including time `t`, then stand at `t`.

@@ -7,9 +7,9 @@
 //! time and then slot, so rescheduling every plan rebuilds the same event order.
 
 use crate::Vec3;
-use crate::cells::{Grid, NIL};
-use crate::observe::{Bin, Observer};
-use crate::scheduler::{Calendar, DefaultCalendar};
+use crate::md::cells::{Grid, NIL};
+use crate::md::scheduler::{Calendar, DefaultCalendar};
+use crate::measure::observe::{Bin, Observer};
 
 use super::{Counters, Interaction, Particle, Plan, Setup, Simulation};
 
@@ -230,7 +230,7 @@ fn check(s: &Snapshot, n: usize, cells: usize) -> Result<(), SnapshotError> {
 
 #[cfg(test)]
 mod tests {
-    use crate::run;
+    use crate::app::run;
     use crate::scenario::Scenario;
 
     use super::*;

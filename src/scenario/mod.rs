@@ -21,6 +21,8 @@
 use std::fmt;
 use std::path::Path;
 
+use crate::physics::RADIUS;
+
 use ron::extensions::Extensions;
 use ron::value::RawValue;
 use serde::de::{Deserializer, MapAccess, Visitor};
@@ -109,7 +111,7 @@ mod tests;
 use error::*;
 pub use error::{Location, RETIRED, ScenarioError};
 pub use limits::{ANNOUNCE_COLLISIONS, MAX_BINS, MAX_COLLISIONS};
-pub use output::Output;
+pub use output::{Compress, DEFAULT_SCENE_FPS, DEFAULT_STATE_EVERY, Output};
 use parse::*;
 
 impl Scenario {
@@ -296,6 +298,16 @@ impl Scenario {
         self.drag_time
             .filter(|&tau| tau > 0.0 && self.shear_rate > 0.0)
             .map(|tau| tau * self.shear_rate)
+    }
+
+    /// The temperature that separates the quenched and the ignited state at the scenario's
+    /// Stokes number and volume fraction ([`crate::theory::threshold`]), in its own units
+    /// (`(shear_rate a)^2`); `None` without shear and drag.
+    pub fn ignition_threshold(&self) -> Option<f64> {
+        let st = self.stokes()?;
+        Some(
+            crate::theory::threshold(st, self.volume_fraction) * (self.shear_rate * RADIUS).powi(2),
+        )
     }
 
     /// The time between samples: `sample_interval`, or `measure / 200` when

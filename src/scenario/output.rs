@@ -1,5 +1,5 @@
 //! The scenario's optional `output` section: an MCAP log of the run, as `shearbox run --mcap`
-//! writes it (see [`crate::log::LogSpec`]), and the checks that give its fields the same
+//! writes it (see [`crate::io::log::LogSpec`]), and the checks that give its fields the same
 //! one-line messages as the scenario's own.
 
 use std::path::PathBuf;
@@ -7,7 +7,25 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use super::*;
-use crate::log::{self, Compress};
+
+/// Default of `state_every` (and of `shearbox run --state-every`).
+pub const DEFAULT_STATE_EVERY: u64 = 1000;
+/// Default of `scene_fps` (and of `shearbox run --scene-fps`).
+pub const DEFAULT_SCENE_FPS: f64 = 10.0;
+
+/// Chunk compression of a log, done on the writer thread. At N = 10^4 with a state every 1000
+/// collisions and 10 frames per time unit, zstd (level 1) writes 121 MB for 228 MB of messages
+/// and is 85% of the writer thread's work; lz4 is faster and compresses less.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Compress {
+    /// zstd, level 1.
+    #[default]
+    Zstd,
+    /// lz4.
+    Lz4,
+    /// Uncompressed chunks.
+    None,
+}
 
 /// An MCAP log written by every run of the scenario; every field but `mcap` has the default of
 /// the corresponding `shearbox run` flag, and the flags override the fields.
@@ -34,11 +52,11 @@ pub struct Output {
 }
 
 fn default_state_every() -> u64 {
-    log::DEFAULT_STATE_EVERY
+    DEFAULT_STATE_EVERY
 }
 
 fn default_scene_fps() -> f64 {
-    log::DEFAULT_SCENE_FPS
+    DEFAULT_SCENE_FPS
 }
 
 impl Output {

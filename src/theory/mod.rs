@@ -219,3 +219,48 @@ pub(crate) fn check_phi(phi: f64) -> Result<(), TheoryError> {
         })
     }
 }
+
+/// The Stokes number at which the ignited moment theory is evaluated when the scenario's is
+/// below its existence limit `sqrt(171/7) = 4.94` (docs/physics.md §8).
+pub const ST_IGNITED_FLOOR: f64 = 5.0;
+
+/// The temperature (in units of `(gamma a)^2`) that separates the two states at `(st, phi)`:
+/// the geometric mean of the quenched asymptote's `T` ((4.11), re-derived) and the ignited
+/// moment theory's `T` ((3.20c), at `max(st, ST_IGNITED_FLOOR)`). The two states are many
+/// decades apart (at `St = 10`, `phi = 10^-3`: `T = 0.053` and `2.9e5`, threshold 123), and a
+/// run that crosses it in either direction completes the jump within a few drag times, so the
+/// passage time hardly depends on where between them the line is drawn.
+pub fn threshold(st: f64, phi: f64) -> f64 {
+    let q = quenched::stress(st, phi, Coefficients::Rederived).temperature();
+    let i = ignited::state(st.max(ST_IGNITED_FLOOR), phi, Coefficients::Rederived)
+        .map_or(f64::NAN, |s| s.t);
+    (q * i).sqrt()
+}
+
+#[cfg(test)]
+mod threshold_tests {
+    use super::*;
+
+    #[test]
+    fn threshold_lies_between_the_states() {
+        // The quenched (4.11) temperature at St = 10, phi = 10^-3 as figure 3's table prints it,
+        // (0.15479 + 2.5869e-3 + 6.4672e-4) / 3, and the ignited one from docs/physics.md §8:
+        // sqrt(T) = 5 sqrt(pi) St Theta / (144 phi) with Theta(10) = 0.87158.
+        let ignited = (5.0 * std::f64::consts::PI.sqrt() * 10.0 * 0.87158 / 0.144).powi(2);
+        let expected = (0.158_023_62 / 3.0 * ignited).sqrt();
+        let t = threshold(10.0, 1e-3);
+        assert!((t / expected - 1.0).abs() < 1e-4, "{t} against {expected}");
+        // Across the protocol's range the line stays at least a decade from both states.
+        for (st, phi) in [(4.0, 1e-3), (7.0, 1e-2), (20.0, 1e-4), (6.0, 3e-2)] {
+            let q = quenched::stress(st, phi, Coefficients::Rederived).temperature();
+            let i = ignited::state(st.max(ST_IGNITED_FLOOR), phi, Coefficients::Rederived)
+                .unwrap()
+                .t;
+            let t = threshold(st, phi);
+            assert!(
+                t > 10.0 * q && 10.0 * t < i,
+                "St = {st}, phi = {phi}: {q} < {t} < {i}"
+            );
+        }
+    }
+}

@@ -10,7 +10,7 @@ use super::{
 };
 
 /// Which table (`shearbox theory KIND`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TableKind {
     /// Ignited state, linear drag (section 3): St, Theta, T, N1, N2, the stresses.
     Ignited,
@@ -356,19 +356,4 @@ fn row(
             r
         }
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use clap::ValueEnum;
-
-    use super::TableKind;
-
-    #[test]
-    fn a_kind_is_named_in_errors_as_on_the_command_line() {
-        for kind in TableKind::value_variants() {
-            let value = kind.to_possible_value().expect("every kind is a value");
-            assert_eq!(value.get_name(), kind.name());
-        }
-    }
 }

@@ -8,8 +8,11 @@ use std::process::Output;
 
 use std::sync::atomic::Ordering;
 
-use shearbox::log::{self, LogError, LogSpec, ReplayOptions, Resimulate};
-use shearbox::run::{Control, Outcome};
+use shearbox::app::replay;
+use shearbox::app::replay::{ReplayOptions, Resimulate};
+use shearbox::app::run;
+use shearbox::app::run::{Control, Outcome};
+use shearbox::io::log::{LogError, LogSpec};
 
 use super::{scenario, stderr};
 
@@ -40,12 +43,12 @@ pub fn stopped_log(path: &Path, state_every: u64) -> Outcome {
         state_every,
         ..spec(path)
     };
-    log::run_logged(&sc, &control, &spec).unwrap().0
+    run::run_logged(&sc, &control, &spec).unwrap().0
 }
 
 /// Replay with the re-simulation.
-pub fn verify(path: &Path) -> Result<log::Replay, LogError> {
-    log::replay(
+pub fn verify(path: &Path) -> Result<replay::Replay, LogError> {
+    replay::replay(
         path,
         ReplayOptions {
             resimulate: Resimulate::All,
@@ -55,8 +58,8 @@ pub fn verify(path: &Path) -> Result<log::Replay, LogError> {
 }
 
 /// Replay with the checks and the audit only (`--quick`).
-pub fn quick(path: &Path) -> Result<log::Replay, LogError> {
-    log::replay(
+pub fn quick(path: &Path) -> Result<replay::Replay, LogError> {
+    replay::replay(
         path,
         ReplayOptions {
             resimulate: Resimulate::None,

@@ -2,9 +2,8 @@
 
 use std::path::PathBuf;
 
+use crate::choices::{CompressArg, FormatArg, ResimulateArg, TableArg};
 use clap::{Parser, Subcommand, ValueEnum};
-use shearbox::log::{self, Compress, Resimulate};
-use shearbox::theory::table::TableKind;
 
 #[derive(Parser)]
 #[command(
@@ -55,7 +54,7 @@ pub enum Command {
         collisions: bool,
         /// Chunk compression of the log [default: zstd].
         #[arg(long, value_enum)]
-        mcap_compression: Option<Compress>,
+        mcap_compression: Option<CompressArg>,
         /// Continue the run logged in this MCAP file from its last state, bit for bit as if it
         /// had not stopped, to the scenario's end (the scenario must be the logged one).
         #[arg(long, value_name = "LOG")]
@@ -67,8 +66,8 @@ pub enum Command {
         /// The log (.mcap).
         file: PathBuf,
         /// Which segments to re-simulate.
-        #[arg(long, value_enum, default_value_t = Resimulate::Sample)]
-        resimulate: Resimulate,
+        #[arg(long, value_enum, default_value_t = ResimulateArg::Sample)]
+        resimulate: ResimulateArg,
         /// Only read, check and audit: --resimulate none.
         #[arg(long, conflicts_with = "resimulate")]
         quick: bool,
@@ -79,8 +78,8 @@ pub enum Command {
         #[arg(long, value_name = "FILE")]
         export: Option<PathBuf>,
         /// Format of --export.
-        #[arg(long, value_enum, default_value_t = log::export::Format::Csv, requires = "export")]
-        format: log::export::Format,
+        #[arg(long, value_enum, default_value_t = FormatArg::Csv, requires = "export")]
+        format: FormatArg,
         /// Instead of verifying, print the run's summary recomputed from the bins in --from/--to.
         #[arg(long, conflicts_with = "export")]
         observables: bool,
@@ -94,7 +93,7 @@ pub enum Command {
     /// Print the paper's moment theory (Tsao & Koch 1995, sections 3-6) as a table.
     Theory {
         /// Which table.
-        kind: TableKind,
+        kind: TableArg,
         /// Stokes numbers: VALUE, START:STOP:COUNT or START:STOP:logCOUNT.
         #[arg(long, value_name = "RANGE")]
         st: Option<String>,

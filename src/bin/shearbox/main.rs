@@ -1,21 +1,23 @@
 //! `shearbox` command line: a thin layer over the library.
 
 mod args;
+mod choices;
 mod examples;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use shearbox::figures;
-use shearbox::ignition::protocol::{self, ProtocolError};
-use shearbox::ignition::spec::Spec;
-use shearbox::log::{self, LogError, LogFlags, ReplayOptions, Resimulate};
-use shearbox::output::OutputError;
-use shearbox::run::{self, Control, Progress, RunError};
+use shearbox::app::figures;
+use shearbox::app::ignition::protocol::{self, ProtocolError};
+use shearbox::app::ignition::spec::Spec;
+use shearbox::app::replay::{self, ReplayOptions, Resimulate, export};
+use shearbox::app::run::{self, Control, Progress, RunError};
+use shearbox::app::signals::{Signals, on_stop_signals};
+use shearbox::app::sweep::{Figure, Sweep, SweepControl};
+use shearbox::io::log::{LogError, LogFlags};
+use shearbox::io::output::OutputError;
 use shearbox::scenario::{Method, Scenario};
-use shearbox::signals::{Signals, on_stop_signals};
-use shearbox::sweep::{Sweep, SweepControl};
 use shearbox::theory::table::{self, Axes};
 use shearbox::theory::{Coefficients, TheoryError};
 
@@ -90,7 +92,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 scene_fps,
                 scene_particles,
                 collisions,
-                compression: mcap_compression,
+                compression: mcap_compression.map(Into::into),
             };
             let spec = flags.spec(&sc, &out).map_err(user_error)?;
             let mut folder = run::prepare_output(&out)?;
@@ -109,7 +111,8 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             }
             let (outcome, log_file) = match (&resume, spec) {
                 (Some(from), spec) => {
-                    let (outcome, path, cp) = log::resume_run(&sc, &control, from, spec.as_ref())?;
+                    let (outcome, path, cp) =
+                        replay::resume_run(&sc, &control, from, spec.as_ref())?;
                     if let Some(why) = &cp.truncated {
                         eprintln!(
                             "note: {} is truncated or damaged ({why}); resumed from its last complete state",
@@ -123,7 +126,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                     (outcome, path)
                 }
                 (None, Some(spec)) => {
-                    let (outcome, path) = log::run_logged(&sc, &control, &spec)?;
+                    let (outcome, path) = run::run_logged(&sc, &control, &spec)?;
                     (outcome, Some(path))
                 }
                 (None, None) => (run::execute(&sc, &control)?, None),
@@ -158,9 +161,10 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             from,
             to,
         } => {
-            let window = log::export::Window { from, to };
+            let window = export::Window { from, to };
             if let Some(out) = export {
-                let (frames, truncated) = log::export::export_frames(&file, window, format, &out)?;
+                let (frames, truncated) =
+                    export::export_frames(&file, window, format.into(), &out)?;
                 eprintln!(
                     "wrote {frames} frames to {}{}",
                     out.display(),
@@ -169,7 +173,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 return Ok(());
             }
             if observables {
-                let (outcome, bins, truncated) = log::export::observables(&file, window)?;
+                let (outcome, bins, truncated) = export::observables(&file, window)?;
                 println!(
                     "{}",
                     serde_json::to_string_pretty(&outcome.summary).expect("plain JSON")
@@ -181,8 +185,12 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 return Ok(());
             }
             at_least_one(threads)?;
-            let resimulate = if quick { Resimulate::None } else { resimulate };
-            let found = log::replay(
+            let resimulate = if quick {
+                Resimulate::None
+            } else {
+                resimulate.into()
+            };
+            let found = replay::replay(
                 &file,
                 ReplayOptions {
                     resimulate,
@@ -222,7 +230,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             } else {
                 Coefficients::Rederived
             };
-            let t = table::table(kind, &axes, coeffs)?;
+            let t = table::table(kind.into(), &axes, coeffs)?;
             print!("{}", if csv { t.to_csv() } else { t.to_text() });
             Ok(())
         }
@@ -243,7 +251,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 ..SweepControl::default()
             };
             let signal = on_stop_signals(&control.stop);
-            let report = shearbox::sweep::run(&spec, &out, &control)?;
+            let report = shearbox::app::sweep::run(&spec, &out, &control)?;
             eprintln!(
                 "{} of {} points finished ({} runs now, {} found done) in {:.1} s; wrote {}",
                 report.finished.len(),
@@ -262,12 +270,12 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 stokes
                     .iter()
                     .any(|&s| s != stokes[0])
-                    .then_some(figures::Figure::Rheology)
+                    .then_some(Figure::Rheology)
             });
             if let Some(figure) = figure.filter(|_| !report.finished.is_empty()) {
                 let dir = figures.unwrap_or_else(|| out.clone());
-                shearbox::output::writable(&dir)?;
-                let files = figure.draw(&out, &dir).map_err(user_error)?;
+                shearbox::io::output::writable(&dir)?;
+                let files = figures::draw(figure, &out, &dir).map_err(user_error)?;
                 eprintln!("figures: {}", shown(&files));
             }
             if report.finished.len() < report.points {
@@ -304,20 +312,20 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             let signal = on_stop_signals(&control.stop);
             let (mut found, name, failed) = match what {
                 Validation::Dsmc => (
-                    shearbox::validate::dsmc(&out, &control)?,
+                    shearbox::app::validate::dsmc(&out, &control)?,
                     "dsmc.md",
                     "MD and DSMC disagree beyond the criterion (see the table)",
                 ),
                 Validation::Errors => (
-                    shearbox::validate::errors::errors(&out, &control)?,
+                    shearbox::app::validate::errors::errors(&out, &control)?,
                     "errors.md",
                     "the quoted errors do not match the scatter between seeds (see the tables)",
                 ),
             };
             if let Some(dir) = report {
-                shearbox::output::writable(&dir)?;
+                shearbox::io::output::writable(&dir)?;
                 let copy = dir.join(name);
-                shearbox::output::write_atomic(&copy, found.markdown.as_bytes()).map_err(
+                shearbox::io::output::write_atomic(&copy, found.markdown.as_bytes()).map_err(
                     |reason| RunError::Output {
                         path: copy.display().to_string(),
                         reason,
@@ -362,7 +370,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             let signal = on_stop_signals(&control.stop);
             let (found, mut files) = protocol::run(&spec, &out, &control)?;
             let dir = figures.unwrap_or_else(|| out.clone());
-            shearbox::output::writable(&dir)?;
+            shearbox::io::output::writable(&dir)?;
             files.extend(figures::critical::draw(&out, &dir).map_err(user_error)?);
             let (n, wall) = (found.ensembles.len(), found.wall_seconds);
             eprintln!("{n} ensembles in {wall:.1} s; wrote {}", shown(&files));
@@ -388,7 +396,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
         },
         Command::Plot { dir, out } => {
             let target = out.unwrap_or_else(|| dir.clone());
-            shearbox::output::writable(&target)?;
+            shearbox::io::output::writable(&target)?;
             if dir.join("critical.json").exists() {
                 let files = figures::critical::draw(&dir, &target).map_err(user_error)?;
                 eprintln!("wrote {}", shown(&files));
@@ -400,8 +408,8 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
                 .and_then(|meta| serde_json::from_value(meta["figure"].clone()).ok())
                 .flatten()
-                .unwrap_or(figures::Figure::Rheology);
-            let files = figure.draw(&dir, &target).map_err(user_error)?;
+                .unwrap_or(Figure::Rheology);
+            let files = figures::draw(figure, &dir, &target).map_err(user_error)?;
             eprintln!("wrote {}", shown(&files));
             Ok(())
         }

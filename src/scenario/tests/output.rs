@@ -20,8 +20,8 @@ fn an_output_section_reads_in_every_shape_with_the_cli_defaults() {
         assert_eq!(sc.output, expected, "{value}");
     }
     let default = Output::new("x");
-    assert_eq!(default.state_every, crate::log::DEFAULT_STATE_EVERY);
-    assert_eq!(default.scene_fps, crate::log::DEFAULT_SCENE_FPS);
+    assert_eq!(default.state_every, crate::scenario::DEFAULT_STATE_EVERY);
+    assert_eq!(default.scene_fps, crate::scenario::DEFAULT_SCENE_FPS);
     let full = parse_with(
         &with_output(
             r#"Some((mcap: "/tmp/a.mcap", state_every: 0, scene_fps: 2.5, scene_particles: Some(7),
@@ -38,7 +38,7 @@ fn an_output_section_reads_in_every_shape_with_the_cli_defaults() {
             scene_fps: 2.5,
             scene_particles: Some(7),
             collisions: true,
-            compression: crate::log::Compress::None,
+            compression: crate::scenario::Compress::None,
         })
     );
     full.validate().unwrap();

@@ -1,0 +1,87 @@
+//! Ignition and quenching as first passages of the temperature, and the critical points of the
+//! paper's figure 9 located from them (the paper's section 5; docs/physics.md §8).
+//!
+//! Near the upper critical point the quenched state of a finite homogeneous system is only
+//! metastable: a rare chain of collisions among its few fast particles can ignite the whole
+//! system after a random delay, more often the more particles there are. So "the state reached
+//! from zero variance" is not a property of `(St, phi)` alone. This module measures it as a
+//! distribution: the time at which a DSMC run's granular temperature first crosses
+//! [`crate::theory::threshold`] (upwards from rest: ignition; downwards from a large variance: quenching),
+//! over seeds, at each particle number. A critical point is then defined by a stated criterion
+//! ([`protocol`]): the volume fraction (or Stokes number) at which half the runs have crossed
+//! by the observation time, i.e. where the median first-passage time equals the observation
+//! time.
+//!
+//! What lives where: [`spec`] reads the protocol file, [`protocol`] runs the ensembles and
+//! bisections and writes the tables.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use crate::app::run::{self, RunError};
+use crate::scenario::Scenario;
+
+pub mod protocol;
+pub mod spec;
+
+/// Which way a first passage crosses the threshold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum Direction {
+    /// From below (a run from rest igniting).
+    Up,
+    /// From above (a run from a large variance quenching).
+    Down,
+}
+
+/// One run's first passage.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Passage {
+    /// Seed of the run.
+    pub seed: u64,
+    /// The sample time at which the temperature was first seen across the threshold; `None`
+    /// if it was not by `observed`.
+    pub time: Option<f64>,
+    /// How long the run was watched.
+    pub observed: f64,
+    /// Collisions executed.
+    pub collisions: u64,
+    /// Wall-clock seconds.
+    pub wall_seconds: f64,
+}
+
+/// Run DSMC scenario `sc` from its initial state, looking at the temperature every `sample`
+/// time units, until it is across `level` in direction `dir` or `until` is reached (or `stop` is
+/// set, which returns `None`).
+pub fn first_passage(
+    sc: &Scenario,
+    level: f64,
+    dir: Direction,
+    sample: f64,
+    until: f64,
+    stop: &AtomicBool,
+) -> Result<Option<Passage>, RunError> {
+    let started = Instant::now();
+    let (mut sim, _) = run::fresh_dsmc(sc)?;
+    let across = |t: f64| match dir {
+        Direction::Up => t > level,
+        Direction::Down => t < level,
+    };
+    let mut time = None;
+    while sim.now() < until {
+        let next = (sim.now() + sample).min(until);
+        if !sim.run_until(next, |_| !stop.load(Ordering::Relaxed)) {
+            return Ok(None);
+        }
+        if across(sim.temperature()) {
+            time = Some(sim.now());
+            break;
+        }
+    }
+    Ok(Some(Passage {
+        seed: sc.seed,
+        time,
+        observed: time.unwrap_or(until),
+        collisions: sim.counters().collisions,
+        wall_seconds: started.elapsed().as_secs_f64(),
+    }))
+}

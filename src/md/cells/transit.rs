@@ -1,0 +1,235 @@
+//! Cell-transit times of drag-relaxed paths (docs/physics.md §3 "cell transits").
+//!
+//! Owns when a particle next leaves its cell, and through which face. In y and z the crossing of
+//! a face is closed form, `t = -tau ln(1 - d/(tau C))`, and absent when the stopping distance
+//! `tau |C|` falls short; in x the motion is not monotone when drag and shear act together
+//! (`x'' = -C_x/tau`), so the first crossing is found by the safe-step root finder. Contract: no
+//! face is crossed before the time returned.
+
+use super::Grid;
+use crate::md::root::{Root, Sample, first_root};
+use crate::physics::trajectory::{Drag, Flow};
+use crate::{Vec3, max_num, min_num};
+
+/// Where a particle leaves its cell next.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transit {
+    /// Absolute time of the crossing.
+    pub time: f64,
+    /// Axis crossed (0 = x, 1 = y, 2 = z).
+    pub axis: u8,
+    /// Direction: +1 through the upper face, -1 through the lower.
+    pub dir: i8,
+}
+
+/// Outcome of a transit search within a window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Exit {
+    /// The particle leaves its cell.
+    Transit(Transit),
+    /// No exit before this time (window end, or a search left undecided).
+    NotBefore(f64),
+}
+
+impl Grid {
+    /// First exit from cell `c` of a particle at `(r0, c0)` at time `t0`, searched over
+    /// `[t_from, t_end]` (`t_from >= t0`).
+    pub fn exit(
+        &self,
+        flow: &Flow,
+        c: usize,
+        (r0, c0, t0): (&Vec3, &Vec3, f64),
+        t_from: f64,
+        t_end: f64,
+    ) -> Exit {
+        let (lo, hi) = self.faces(c);
+        let mut best = Exit::NotBefore(t_end);
+        for axis in [1u8, 2] {
+            let a = axis as usize;
+            let v = c0[a];
+            if v == 0.0 {
+                continue;
+            }
+            let (face, dir) = if v > 0.0 { (hi[a], 1) } else { (lo[a], -1) };
+            if let Some(dt) = monotone_crossing(flow.drag, face - r0[a], v) {
+                keep_earlier(&mut best, max_num(t0 + dt, t_from), axis, dir);
+            }
+        }
+        match x_exit(flow, (r0, c0, t0), lo.x, hi.x, t_from, best.time()) {
+            Exit::Transit(t) => keep_earlier(&mut best, max_num(t.time, t_from), 0, t.dir),
+            Exit::NotBefore(t) => {
+                if t < best.time() {
+                    best = Exit::NotBefore(t);
+                }
+            }
+        }
+        best
+    }
+}
+
+impl Exit {
+    /// The time this outcome asks to be woken at.
+    #[inline]
+    pub fn time(&self) -> f64 {
+        match *self {
+            Exit::Transit(t) => t.time,
+            Exit::NotBefore(t) => t,
+        }
+    }
+}
+
+#[inline]
+fn keep_earlier(best: &mut Exit, time: f64, axis: u8, dir: i8) {
+    let earlier = match *best {
+        Exit::Transit(t) => time < t.time,
+        Exit::NotBefore(t) => time <= t,
+    };
+    if earlier {
+        *best = Exit::Transit(Transit { time, axis, dir });
+    }
+}
+
+/// Time for a monotone coordinate with peculiar velocity `v` (no shear advection) to travel
+/// `d` (same sign as `v`, or slightly opposite by rounding), if it ever does.
+#[inline]
+fn monotone_crossing(drag: Drag, d: f64, v: f64) -> Option<f64> {
+    let ratio = d / v;
+    if ratio <= 0.0 {
+        return Some(0.0);
+    }
+    match drag {
+        Drag::None => Some(ratio),
+        Drag::Linear { tau } => {
+            let q = ratio / tau;
+            (q < 1.0).then(|| tau * neg_ln_1m(q))
+        }
+    }
+}
+
+/// `-ln(1 - q)` for `0 < q < 1`. Below `1/16`, where most transits fall (a cell is a small part
+/// of the stopping distance `tau |C|`), by the series `q + q^2/2 + ... + q^13/13`, whose rest is
+/// below `2^-55` of the sum, inline and at about half the cost of the library call.
+#[inline]
+fn neg_ln_1m(q: f64) -> f64 {
+    if q >= 0.0625 {
+        return -(-q).ln_1p();
+    }
+    let mut sum = 1.0 / 13.0;
+    for k in (1..13).rev() {
+        sum = 1.0 / f64::from(k) + q * sum;
+    }
+    q * sum
+}
+
+/// First crossing of `x = lo` or `x = hi` over `[t_from, t_end]`.
+fn x_exit(
+    flow: &Flow,
+    (r0, c0, t0): (&Vec3, &Vec3, f64),
+    lo: f64,
+    hi: f64,
+    t_from: f64,
+    t_end: f64,
+) -> Exit {
+    let vx = c0.x + flow.shear * r0.y;
+    let tau = match flow.drag {
+        Drag::None => {
+            // Straight line: constant lab velocity.
+            return if vx > 0.0 {
+                transit_or(t0 + ((hi - r0.x) / vx).max(0.0), 1, t_end)
+            } else if vx < 0.0 {
+                transit_or(t0 + ((lo - r0.x) / vx).max(0.0), -1, t_end)
+            } else {
+                Exit::NotBefore(t_end)
+            };
+        }
+        Drag::Linear { tau } => tau,
+    };
+    if flow.shear == 0.0 {
+        let (face, dir) = if c0.x > 0.0 { (hi, 1) } else { (lo, -1) };
+        return match (c0.x != 0.0)
+            .then(|| monotone_crossing(flow.drag, face - r0.x, c0.x))
+            .flatten()
+        {
+            Some(dt) => transit_or(t0 + dt, dir, t_end),
+            None => Exit::NotBefore(t_end),
+        };
+    }
+    // x'' = -C_x / tau; |C_x| is bounded on the rest of the window by the §3 bound.
+    let accel = flow.speed_bound(c0, t_end - t0) / tau;
+    let span = t_end - t0;
+    let mut earliest = Exit::NotBefore(t_end);
+    let (shear, cap) = (flow.shear.abs(), tau * std::f64::consts::E.recip());
+    for (dir, sign, face) in [(1i8, 1.0, hi), (-1i8, -1.0, lo)] {
+        // The gap to a face, `sign (face - x)`, is at least the concave `g0 - sign vx s -
+        // accel s^2 / 2` on the window, so it cannot close if that stays positive at both ends:
+        // the face behind a particle needs no search unless it can turn round in time.
+        let gap = sign * (face - r0.x);
+        if gap - sign * vx * span - 0.5 * accel * span * span > 0.0 {
+            continue;
+        }
+        let end = earliest.time();
+        let root = first_root(
+            |t| {
+                let k = flow.coefficients(t - t0);
+                let r = k.position(r0, c0);
+                let c = k.velocity(c0);
+                Sample {
+                    value: sign * (face - r.x),
+                    slope: -sign * (c.x + flow.shear * r.y),
+                    curvature_floor: move |span: f64| {
+                        // The gap's curvature is sign C_x / tau. On the span |C_x| stays below
+                        // |C_x| + |gamma| min(span, tau/e) |C_y| (as in `Flow::speed_bound`), and
+                        // its rate of change, (C_x / tau + gamma C_y) / tau, below that over tau
+                        // plus |gamma C_y|, over tau (|C_y| only decays).
+                        let swing = shear * min_num(span, cap) * c.y.abs();
+                        let cx = c.x.abs() + swing;
+                        let jerk = (cx / tau + shear * c.y.abs()) / tau;
+                        max_num(sign * c.x / tau - jerk * span, -cx / tau)
+                    },
+                }
+            },
+            t_from,
+            end,
+        );
+        match root {
+            Root::At(t) => {
+                earliest = Exit::Transit(Transit {
+                    time: t,
+                    axis: 0,
+                    dir,
+                })
+            }
+            Root::Undecided(t) => earliest = Exit::NotBefore(t),
+            Root::None => {}
+        }
+    }
+    earliest
+}
+
+#[inline]
+fn transit_or(time: f64, dir: i8, t_end: f64) -> Exit {
+    if time <= t_end {
+        Exit::Transit(Transit { time, axis: 0, dir })
+    } else {
+        Exit::NotBefore(t_end)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_series_matches_the_library_to_rounding() {
+        // Across the series' range, at its edge and past it.
+        for i in 1..=2000 {
+            let q = 0.07 * f64::from(i) / 2000.0;
+            let want = -(-q).ln_1p();
+            let got = neg_ln_1m(q);
+            assert!(
+                (got - want).abs() <= 4.0 * f64::EPSILON * want,
+                "{q}: {got} {want}"
+            );
+        }
+    }
+}

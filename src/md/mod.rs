@@ -1,0 +1,565 @@
+//! The event-driven molecular dynamics loop (docs/physics.md §2–5).
+//!
+//! Owns the system state and the order of events. Design after Smallenburg's EDMD (§11): every
+//! particle has one slot in the calendar, at the earliest of its [`Plan`]: best known contact,
+//! next cell transit, and horizon. Particles are stored at their own last-update times and
+//! propagated by the exact flight map only when they take part in an event.
+//!
+//! Two kinds of prediction keep the plan complete:
+//! - a *full* prediction scans the whole neighbourhood; it happens after a collision, when a
+//!   contact prediction turns out stale, at the horizon, and after a box-face crossing;
+//! - after an interior cell transit only the cells that have just become neighbours are scanned.
+//!
+//! The horizon is at most half an image cycle, and under drag and shear also at most the time to
+//! cover `HORIZON_SPACINGS` mean spacings at the particle's peculiar speed.
+//!
+//! A pair is skipped when its contact could only come after either particle's next full
+//! prediction (that one will find it then), so the windows searched stay short. A contact is
+//! valid only if the partner has not collided since it was predicted.
+//!
+//! Stored states change only at collisions, at box-face crossings and at bin closes, so the run is
+//! a pure function of the scenario and seed.
+//!
+//! The parts, after DynamO's split of an event-driven engine:
+//! - interactions: [`screen`] (which pairs may touch), [`predict`] (when two spheres touch, by
+//!   [`root`] finding on the drag-relaxed paths) and the collision rule of
+//!   [`crate::physics::collision`];
+//! - globals: [`cells`] (neighbourhoods and cell transits in the sliding brick);
+//! - the calendar: [`scheduler`];
+//! - the check: [`audit`] (overlaps, with parry, sharing no code with the engine).
+
+use crate::md::cells::{Exit, Grid, Neighbourhood};
+use crate::md::scheduler::{Calendar, DefaultCalendar};
+use crate::md::screen::Screen;
+use crate::measure::observe::{Bin, Observer};
+use crate::physics::boundary::SlidingBrick;
+use crate::physics::collision::{approach_speed, collide};
+use crate::physics::trajectory::{Drag, Flow};
+use crate::{Vec3, min_num};
+
+/// Under drag and shear, a particle is fully predicted again at the latest after covering this
+/// many mean interparticle spacings at its peculiar speed. Hot systems (high St) otherwise search
+/// contact windows up to half an image cycle long, in which straight lines from many neighbours
+/// come close long after the particle's next collision: each such pair costs a root search that a
+/// shorter window rejects. At St = 50 (N = 1000) 5, 10 and 20 spacings give 56.4k, 55.3k and 57.2k
+/// instructions per collision against 66.0k for the cap alone; at St = 10 the cap still rules
+/// for nearly every particle.
+const HORIZON_SPACINGS: f64 = 10.0;
+
+pub mod audit;
+pub mod cells;
+mod pass;
+pub mod predict;
+pub mod root;
+mod run;
+pub mod scheduler;
+pub mod screen;
+mod snapshot;
+use pass::Pass;
+pub use snapshot::{Snapshot, SnapshotError};
+
+/// One sphere, stored at its own last-update time.
+///
+/// Exactly one cache line: the neighbour scan reads a partner's state and its next full
+/// prediction time together, in random order, and this keeps that to one memory access.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(64))]
+pub struct Particle {
+    /// Position at time `t` (inside the primary box up to rounding).
+    pub r: Vec3,
+    /// Peculiar velocity `C = v - gamma y e_x` at time `t`.
+    pub c: Vec3,
+    /// Time of the stored state.
+    pub t: f64,
+    /// Copy of [`Plan::full_at`] of this particle's plan.
+    full_at: f64,
+}
+
+/// The best contact found for a particle since its last full prediction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Interaction {
+    /// Contact with `partner`, valid while the partner's collision count equals `stamp`.
+    Collision {
+        /// The other particle.
+        partner: u32,
+        /// The partner's collision count at prediction.
+        stamp: u32,
+    },
+    /// A contact search left undecided: predict afresh then.
+    Recheck,
+    /// No contact known.
+    Nothing,
+}
+
+/// A particle's pending events; its calendar time is the earliest of the three.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plan {
+    /// Time of `contact`.
+    pub contact_t: f64,
+    /// Best known contact.
+    pub contact: Interaction,
+    /// Time of the next cell transit (infinite if none).
+    pub transit_t: f64,
+    /// Axis (0 = x, 1 = y, 2 = z) and direction (+1, -1) of that transit.
+    pub transit: (u8, i8),
+    /// Time of the next forced full prediction.
+    pub horizon_t: f64,
+}
+
+impl Plan {
+    const EMPTY: Plan = Plan {
+        contact_t: f64::INFINITY,
+        contact: Interaction::Nothing,
+        transit_t: f64::INFINITY,
+        transit: (0, 0),
+        horizon_t: f64::INFINITY,
+    };
+
+    /// When this particle will next be fully predicted.
+    #[inline]
+    pub fn full_at(&self) -> f64 {
+        min_num(self.contact_t, self.horizon_t)
+    }
+
+    /// When this particle's next event is.
+    #[inline]
+    pub fn next(&self) -> f64 {
+        min_num(self.full_at(), self.transit_t)
+    }
+}
+
+/// The longest distance a particle's horizon covers at its peculiar speed: `HORIZON_SPACINGS`
+/// mean spacings of `n` particles under drag and shear, infinite otherwise.
+fn horizon_reach(setup: &Setup, n: usize) -> f64 {
+    if setup.bx.shear != 0.0 && setup.flow.drag != Drag::None {
+        HORIZON_SPACINGS * (setup.bx.volume() / n.max(1) as f64).cbrt()
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// What one call of [`Simulation::step`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Record {
+    /// Particles `i` and `j` collided.
+    Collision {
+        /// Time.
+        t: f64,
+        /// First particle.
+        i: usize,
+        /// Second particle.
+        j: usize,
+        /// Label `n` of the image of `j` that `i` hit: its centre is `r_j + T(n)` with
+        /// `T(n) = (ny delta + nx Lx, ny Ly, nz Lz)` at time `t` (see [`SlidingBrick::image`]).
+        image: [i32; 3],
+        /// Momentum change of `i` (unit mass); `j` received `-dp`.
+        dp: Vec3,
+    },
+    /// A virtual event (transit, recheck, or a stale prediction).
+    Virtual {
+        /// Time.
+        t: f64,
+    },
+}
+
+/// Event counters.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Counters {
+    /// All events popped from the calendar.
+    pub events: u64,
+    /// Collisions executed.
+    pub collisions: u64,
+    /// Cell transits (box-face crossings included).
+    pub transits: u64,
+    /// Rechecks (horizon ends and undecided searches).
+    pub rechecks: u64,
+    /// Collision predictions invalidated before they fired.
+    pub stale: u64,
+    /// Predicted contacts found not approaching when executed (rounding), skipped.
+    pub grazes: u64,
+}
+
+impl Counters {
+    /// Add another run's counts (replicas of one sweep point).
+    pub fn add(&mut self, other: &Counters) {
+        self.events += other.events;
+        self.collisions += other.collisions;
+        self.transits += other.transits;
+        self.rechecks += other.rechecks;
+        self.stale += other.stale;
+        self.grazes += other.grazes;
+    }
+}
+
+/// Physical and numerical setup of an MD system.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Setup {
+    /// Imposed flow and drag.
+    pub flow: Flow,
+    /// Periodic box.
+    pub bx: SlidingBrick,
+    /// Sphere diameter.
+    pub sigma: f64,
+    /// Restitution coefficient.
+    pub restitution: f64,
+    /// Cells per axis.
+    pub cells: [usize; 3],
+}
+
+/// The MD system and its event calendar.
+pub struct Simulation {
+    setup: Setup,
+    particles: Vec<Particle>,
+    grid: Grid,
+    plans: Vec<Plan>,
+    /// Collisions per particle: a contact predicted with a partner is valid while the partner's
+    /// count is unchanged.
+    collisions: Vec<u32>,
+    calendar: DefaultCalendar,
+    now: f64,
+    horizon: f64,
+    /// Under drag and shear, a particle's horizon is also at most this distance over its
+    /// peculiar speed (see [`Simulation::predict_full`]); infinite otherwise.
+    horizon_reach: f64,
+    observer: Observer,
+    counters: Counters,
+    /// Buffer for the neighbourhood of the cell being scanned.
+    hood: Neighbourhood,
+}
+
+impl Simulation {
+    /// A system at time `t0` with the given states (all stored at `t0`, inside the box).
+    pub fn new(setup: Setup, states: Vec<(Vec3, Vec3)>, t0: f64) -> Self {
+        let n = states.len();
+        let mut grid = Grid::new(&setup.bx, setup.cells, n);
+        let particles: Vec<Particle> = states
+            .into_iter()
+            .map(|(r, c)| Particle {
+                r,
+                c,
+                t: t0,
+                full_at: f64::INFINITY,
+            })
+            .collect();
+        for (p, q) in particles.iter().enumerate() {
+            let c = grid.flat(grid.locate(&q.r));
+            grid.insert(p, c);
+        }
+        let energy = particles.iter().map(|p| 0.5 * p.c.norm_squared()).sum();
+        // Across the sliding faces one image cycle takes Lx / (gamma Ly); half of it keeps the
+        // x-image search to a couple of images and the curvature bounds tight.
+        let horizon = if setup.bx.shear != 0.0 {
+            0.5 * setup.bx.l.x / (setup.bx.shear.abs() * setup.bx.l.y)
+        } else {
+            f64::INFINITY
+        };
+        let horizon_reach = horizon_reach(&setup, n);
+        let mut sim = Simulation {
+            setup,
+            particles,
+            grid,
+            plans: vec![Plan::EMPTY; n],
+            collisions: vec![0; n],
+            calendar: DefaultCalendar::with_slots(n),
+            now: t0,
+            horizon,
+            horizon_reach,
+            observer: Observer::new(setup.flow, t0, energy),
+            counters: Counters::default(),
+            hood: Neighbourhood::default(),
+        };
+        for p in 0..n {
+            sim.predict_full(p);
+        }
+        sim
+    }
+
+    /// Setup the system was built with.
+    pub fn setup(&self) -> &Setup {
+        &self.setup
+    }
+
+    /// Current time.
+    pub fn now(&self) -> f64 {
+        self.now
+    }
+
+    /// Event counters.
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// Stored particle states (each at its own time; see [`Simulation::state_at`]).
+    pub fn particles(&self) -> &[Particle] {
+        &self.particles
+    }
+
+    /// Bytes of simulation state on the heap: particles, plans, cells and calendar.
+    pub fn state_bytes(&self) -> usize {
+        self.particles.capacity() * std::mem::size_of::<Particle>()
+            + self.plans.capacity() * std::mem::size_of::<Plan>()
+            + self.collisions.capacity() * std::mem::size_of::<u32>()
+            + self.grid.heap_bytes()
+            + self.calendar.heap_bytes()
+    }
+
+    /// Time of the next pending event.
+    pub fn next_time(&mut self) -> Option<f64> {
+        self.calendar.peek().map(|(_, t)| t)
+    }
+
+    /// Position and peculiar velocity of particle `p` at time `t` (not before its stored time).
+    #[inline]
+    pub fn state_at(&self, p: usize, t: f64) -> (Vec3, Vec3) {
+        let q = &self.particles[p];
+        self.setup.flow.advance(&q.r, &q.c, t - q.t)
+    }
+
+    /// Positions of all particles at the current time.
+    pub fn positions(&self) -> Vec<Vec3> {
+        (0..self.particles.len())
+            .map(|p| self.state_at(p, self.now).0)
+            .collect()
+    }
+
+    /// Bring particle `p`'s stored state to `t`, recording its flight.
+    #[inline]
+    fn advance(&mut self, p: usize, t: f64) {
+        let q = &mut self.particles[p];
+        let dt = t - q.t;
+        if dt > 0.0 {
+            self.observer.flight(&q.c, dt);
+            let (r, c) = self.setup.flow.advance(&q.r, &q.c, dt);
+            q.r = r;
+            q.c = c;
+            q.t = t;
+        }
+    }
+
+    /// Process the next event. `None` when nothing is pending at all.
+    pub fn step(&mut self) -> Option<Record> {
+        let (p, t) = self.calendar.pop()?;
+        self.now = t;
+        self.counters.events += 1;
+        let plan = self.plans[p];
+        if plan.contact_t <= t {
+            return Some(match plan.contact {
+                Interaction::Collision { partner, stamp } => {
+                    let q = partner as usize;
+                    if self.collisions[q] != stamp {
+                        self.counters.stale += 1;
+                        self.predict_full(p);
+                        Record::Virtual { t }
+                    } else if let Some((image, dp)) = self.collide(p, q) {
+                        self.predict_full(p);
+                        self.predict_full(q);
+                        Record::Collision {
+                            t,
+                            i: p,
+                            j: q,
+                            image,
+                            dp,
+                        }
+                    } else {
+                        self.counters.grazes += 1;
+                        self.predict_full(p);
+                        self.predict_full(q);
+                        Record::Virtual { t }
+                    }
+                }
+                Interaction::Recheck | Interaction::Nothing => {
+                    self.counters.rechecks += 1;
+                    self.predict_full(p);
+                    Record::Virtual { t }
+                }
+            });
+        }
+        if plan.transit_t <= t {
+            self.counters.transits += 1;
+            let (axis, dir) = plan.transit;
+            let cell = self.grid.cell_of(p);
+            match self.grid.across(cell, axis, dir) {
+                Some(target) => {
+                    self.grid.relocate(p, target);
+                    self.predict_after_transit(p, axis, dir);
+                }
+                None => {
+                    self.advance(p, t);
+                    let mut r = self.particles[p].r;
+                    self.setup.bx.cross(&mut r, axis, dir, t);
+                    self.particles[p].r = r;
+                    let target = self.grid.flat(self.grid.locate(&r));
+                    self.grid.relocate(p, target);
+                    self.predict_full(p);
+                }
+            }
+            return Some(Record::Virtual { t });
+        }
+        self.counters.rechecks += 1;
+        self.predict_full(p);
+        Some(Record::Virtual { t })
+    }
+
+    /// Execute the contact of `p` and `q` now and return the image of `q` hit and the momentum
+    /// change of `p`; `None` (nothing done) if they are not approaching.
+    fn collide(&mut self, p: usize, q: usize) -> Option<([i32; 3], Vec3)> {
+        let t = self.now;
+        self.advance(p, t);
+        self.advance(q, t);
+        let bx = self.setup.bx;
+        let d = self.particles[p].r - self.particles[q].r;
+        let image = bx.nearest_image(&d, t);
+        let dr = d - bx.image(image, t);
+        let k = -dr / dr.norm();
+        let shear = self.setup.flow.shear;
+        let (mut ci, mut cj) = (self.particles[p].c, self.particles[q].c);
+        if approach_speed(&ci, &cj, &k, dr.y, shear) <= 0.0 {
+            return None;
+        }
+        let before = 0.5 * (ci.norm_squared() + cj.norm_squared());
+        let imp = collide(&mut ci, &mut cj, &k, dr.y, shear, self.setup.restitution);
+        let after = 0.5 * (ci.norm_squared() + cj.norm_squared());
+        self.observer.collision(&dr, &imp.dp, after - before);
+        for (i, c) in [(p, ci), (q, cj)] {
+            self.particles[i].c = c;
+            self.collisions[i] = self.collisions[i].wrapping_add(1);
+        }
+        self.counters.collisions += 1;
+        Some((image, imp.dp))
+    }
+
+    /// Predict everything for `p` afresh: transit, horizon, and contacts over the whole
+    /// neighbourhood.
+    fn predict_full(&mut self, p: usize) {
+        // Any finite horizon keeps the search complete (a pair's window ends at the first of its
+        // two full predictions, and each of those scans the whole neighbourhood again); its
+        // length only trades rechecks against wasted long searches. The stored peculiar speed
+        // stands in for the current one: it is only a scale.
+        let speed = self.particles[p].c.norm();
+        let horizon = self.now + self.horizon.min(self.horizon_reach / speed);
+        let plan = &mut self.plans[p];
+        plan.horizon_t = horizon;
+        plan.contact_t = f64::INFINITY;
+        plan.contact = Interaction::Nothing;
+        self.predict_transit(p);
+        self.scan(p, None);
+        self.reschedule(p);
+    }
+
+    /// After an interior transit across face `(axis, dir)`: the new transit, and contacts with
+    /// the cells that have just become neighbours (the rest were scanned before, with windows
+    /// that outlast the transit).
+    fn predict_after_transit(&mut self, p: usize, axis: u8, dir: i8) {
+        self.predict_transit(p);
+        let partial = self.grid.dims().iter().all(|&k| k >= 3);
+        self.scan(p, partial.then_some((axis, dir)));
+        self.reschedule(p);
+    }
+
+    fn predict_transit(&mut self, p: usize) {
+        let t = self.now;
+        let me = &self.particles[p];
+        let plan = &mut self.plans[p];
+        match self.grid.exit(
+            &self.setup.flow,
+            self.grid.cell_of(p),
+            (&me.r, &me.c, me.t),
+            t,
+            plan.horizon_t,
+        ) {
+            Exit::Transit(tr) => {
+                plan.transit_t = tr.time;
+                plan.transit = (tr.axis, tr.dir);
+            }
+            Exit::NotBefore(u) => {
+                plan.transit_t = f64::INFINITY;
+                plan.horizon_t = plan.horizon_t.min(u);
+            }
+        }
+    }
+
+    fn reschedule(&mut self, p: usize) {
+        self.particles[p].full_at = self.plans[p].full_at();
+        let next = self.plans[p].next();
+        if next.is_finite() {
+            self.calendar.schedule(p, next);
+        } else {
+            self.calendar.cancel(p);
+        }
+    }
+
+    /// Contacts of `p` with the particles of its cell's neighbourhood, improving `p`'s plan; only
+    /// the newly adjacent layer after a transit across `(axis, dir)` if `entered` is given.
+    fn scan(&mut self, p: usize, entered: Option<(u8, i8)>) {
+        let t = self.now;
+        let setup = &self.setup;
+        let me = &self.particles[p];
+        let (rp, cp) = setup.flow.advance(&me.r, &me.c, t - me.t);
+        let pass = Pass {
+            p,
+            t,
+            setup,
+            particles: &self.particles,
+            collisions: &self.collisions,
+            screen: Screen::new(&setup.flow, setup.sigma, setup.bx.l.x, &rp, &cp),
+            rp,
+            cp,
+        };
+        let grid = &self.grid;
+        let mut plan = self.plans[p];
+        let cell = grid.cell_of(p);
+        if let Some(block) = grid.interior(cell, entered) {
+            // Interior (most cells): no displacement and no x-image search, known here once for
+            // all runs, and no list of runs to fill.
+            let zero = Vec3::zeros();
+            for i in 0..3 {
+                for j in 0..block.inners() {
+                    let (first, end) = block.run(i, j);
+                    for &head in grid.heads(first, end) {
+                        for q in grid.chain(head) {
+                            pass.pair(&mut plan, q, &zero, false);
+                        }
+                    }
+                }
+            }
+            self.plans[p] = plan;
+            return;
+        }
+        let hood = &mut self.hood;
+        match entered {
+            Some((axis, dir)) => grid.new_neighbours(cell, axis, dir, hood),
+            None => grid.neighbours(cell, hood),
+        }
+        // The sliding offset (an exact but slow `fmod`) only matters for runs seen through a y
+        // image; `image_at_offset` ignores it for the others.
+        let delta = if hood.any_y_image() {
+            setup.bx.offset(t)
+        } else {
+            0.0
+        };
+        for nb in hood.runs() {
+            let shift = setup.bx.image_at_offset(nb.image, delta);
+            for &head in grid.heads(nb.first, nb.end) {
+                for q in grid.chain(head) {
+                    pass.pair(&mut plan, q, &shift, nb.any_x_image);
+                }
+            }
+        }
+        self.plans[p] = plan;
+    }
+
+    /// Close the current observation bin at the current time: every particle's flight is recorded
+    /// up to now and its stored state brought to now.
+    pub fn close_bin(&mut self) -> Bin {
+        let t = self.now;
+        for p in 0..self.particles.len() {
+            self.advance(p, t);
+        }
+        let energy = self
+            .particles
+            .iter()
+            .map(|q| 0.5 * q.c.norm_squared())
+            .sum();
+        self.observer.close(t, energy)
+    }
+}

@@ -1,0 +1,374 @@
+//! [`Blocks`]: the event calendar of short time blocks (Smallenburg's EDMD, docs/physics.md §11).
+//!
+//! Time is cut into blocks of equal width. Only the block being served is ordered, in a small
+//! binary heap; each later block within one turn of a ring is an unsorted list, and anything
+//! further ahead waits in an overflow list that is redistributed as the ring turns. Scheduling
+//! is then one push onto a short list, and the heap being sifted holds a handful of entries
+//! instead of one per particle. The block width is tuned to the event rate, so that a block
+//! holds a few events; the order served never depends on it (see [`Blocks`]).
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use super::{Calendar, Entry, Stamps, Time, debug_check_time};
+
+/// Served events per block the width is tuned for, and the band outside which it is re-tuned.
+const PER_BLOCK: f64 = 2.0;
+const RETUNE_BELOW: f64 = 0.5;
+const RETUNE_ABOVE: f64 = 8.0;
+
+/// Calendar of short time blocks with lazy deletion through per-slot stamps (as [`super::LazyHeap`]).
+///
+/// Order: an entry's block is `floor(time / width)` computed as `(time * (1 / width)) as u64`,
+/// which is monotone in `time`; so every entry of a later block is strictly later than every
+/// entry of the block being served, and serving the served block's heap in `Entry` order and
+/// then moving on gives exactly the total order of `(time, slot)`. The width only decides how
+/// the work is split, never the order.
+#[derive(Clone, Debug)]
+pub struct Blocks {
+    width: f64,
+    inverse: f64,
+    /// Absolute index of the block being served; every entry of a block up to it is in `near`.
+    current: u64,
+    near: BinaryHeap<Reverse<Entry>>,
+    /// `ring[b % len]` holds the entries of block `b` for `current < b < current + len`.
+    ring: Vec<Vec<Entry>>,
+    in_ring: usize,
+    /// Entries of blocks `current + ring.len()` and later, brought into the ring when `current`
+    /// passes a multiple of its length.
+    far: Vec<Entry>,
+    /// Smallest block in `far` (`u64::MAX` if none).
+    far_min: u64,
+    /// Generation per slot (see [`Stamps`]).
+    stamps: Stamps,
+    /// Entries held anywhere, stale ones included.
+    stored: usize,
+    tuned: bool,
+    /// Blocks moved on to and events served since the width was last checked.
+    advanced: u64,
+    served: u64,
+}
+
+impl Blocks {
+    #[inline]
+    fn block(&self, time: Time) -> u64 {
+        // Saturating: times beyond 2^64 blocks all land in the last block (in `far`).
+        (time.get() * self.inverse) as u64
+    }
+
+    #[inline]
+    fn live(&self, e: &Entry) -> bool {
+        self.stamps.live(e.slot, e.stamp)
+    }
+
+    /// File `e` under its block.
+    #[inline]
+    fn place(&mut self, e: Entry) {
+        let b = self.block(e.time);
+        if b <= self.current {
+            self.near.push(Reverse(e));
+        } else if b - self.current < self.ring.len() as u64 {
+            let mask = self.ring.len() as u64 - 1;
+            self.ring[(b & mask) as usize].push(e);
+            self.in_ring += 1;
+        } else {
+            self.far_min = self.far_min.min(b);
+            self.far.push(e);
+        }
+    }
+
+    /// Move the overflow entries that now fall within the ring's turn into it.
+    fn redistribute(&mut self) {
+        let far = std::mem::take(&mut self.far);
+        self.far_min = u64::MAX;
+        for e in far {
+            if self.live(&e) {
+                self.place(e);
+            } else {
+                self.stored -= 1;
+            }
+        }
+    }
+
+    /// Every live entry, the structure emptied.
+    fn take_live(&mut self) -> Vec<Entry> {
+        let mut all: Vec<Entry> = std::mem::take(&mut self.near)
+            .into_iter()
+            .map(|Reverse(e)| e)
+            .collect();
+        for list in &mut self.ring {
+            all.append(list);
+        }
+        all.append(&mut self.far);
+        all.retain(|e| self.stamps.live(e.slot, e.stamp));
+        self.in_ring = 0;
+        self.far_min = u64::MAX;
+        all
+    }
+
+    /// Re-file every live entry with blocks of `width`, dropping the stale ones.
+    fn rebuild(&mut self, width: f64) {
+        let all = self.take_live();
+        if width.is_finite() && width > 0.0 && (1.0 / width).is_finite() {
+            self.width = width;
+            self.inverse = 1.0 / width;
+        }
+        self.current = all.iter().map(|e| self.block(e.time)).min().unwrap_or(0);
+        self.stored = all.len();
+        for e in all {
+            self.place(e);
+        }
+        self.advanced = 0;
+        self.served = 0;
+    }
+
+    /// A width giving about `PER_BLOCK` events a block, from the pending times: `n` events
+    /// spread over a mean lead `m` come at a rate of about `n / m`.
+    fn tune(&mut self) {
+        self.tuned = true;
+        let live = self.take_live();
+        let lo = live
+            .iter()
+            .map(|e| e.time.get())
+            .fold(f64::INFINITY, f64::min);
+        let lead = live.iter().map(|e| e.time.get() - lo).sum::<f64>() / live.len().max(1) as f64;
+        let width = if lead > 0.0 {
+            PER_BLOCK * lead / live.len() as f64
+        } else {
+            self.width
+        };
+        self.stored = live.len();
+        self.far = live;
+        self.rebuild(width);
+    }
+
+    /// Drops stale entries off the served heap, moving on through the blocks as it empties, and
+    /// returns the live minimum, if any.
+    fn live_top(&mut self) -> Option<Entry> {
+        if !self.tuned {
+            self.tune();
+        }
+        loop {
+            while let Some(&Reverse(top)) = self.near.peek() {
+                if self.live(&top) {
+                    return Some(top);
+                }
+                self.near.pop();
+                self.stored -= 1;
+            }
+            if self.in_ring == 0 {
+                if self.far.is_empty() {
+                    return None;
+                }
+                // Nothing within a turn: jump to the first overflow block.
+                self.current = self.far_min;
+                self.redistribute();
+                continue;
+            }
+            self.current += 1;
+            self.advanced += 1;
+            let mask = self.ring.len() as u64 - 1;
+            // Once a turn: every overflow block comes within a turn of some multiple of the
+            // ring's length before it is reached.
+            if self.current & mask == 0 && self.current + mask >= self.far_min {
+                self.redistribute();
+            }
+            let mut list = std::mem::take(&mut self.ring[(self.current & mask) as usize]);
+            self.in_ring -= list.len();
+            for e in list.drain(..) {
+                if self.live(&e) {
+                    self.near.push(Reverse(e));
+                } else {
+                    self.stored -= 1;
+                }
+            }
+            // Keep the list's allocation for the block it will hold next.
+            self.ring[(self.current & mask) as usize] = list;
+            if self.advanced == self.ring.len() as u64 {
+                let density = self.served as f64 / self.advanced as f64;
+                if !(RETUNE_BELOW..=RETUNE_ABOVE).contains(&density) {
+                    let width = self.width * PER_BLOCK / density.max(1.0 / self.advanced as f64);
+                    self.rebuild(width);
+                } else {
+                    self.advanced = 0;
+                    self.served = 0;
+                }
+            }
+        }
+    }
+
+    /// After `slot`'s stamp wrapped: drop its buried entries by slot (see [`Stamps`]).
+    fn drop_slot(&mut self, slot: usize) {
+        let mut all = self.take_live();
+        all.retain(|e| e.slot as usize != slot);
+        self.stored = all.len();
+        self.far = all;
+        let width = self.width;
+        self.rebuild(width);
+    }
+}
+
+impl Calendar for Blocks {
+    fn with_slots(slots: usize) -> Self {
+        assert!(
+            u32::try_from(slots).is_ok(),
+            "Blocks stores slots as u32; {slots} slots do not fit"
+        );
+        Self {
+            width: 1.0,
+            inverse: 1.0,
+            current: 0,
+            near: BinaryHeap::new(),
+            ring: vec![Vec::new(); slots.max(1).next_power_of_two()],
+            in_ring: 0,
+            far: Vec::new(),
+            far_min: u64::MAX,
+            stamps: Stamps::new(slots),
+            stored: 0,
+            tuned: false,
+            advanced: 0,
+            served: 0,
+        }
+    }
+
+    fn schedule(&mut self, slot: usize, time: f64) {
+        debug_check_time(time);
+        if time == f64::INFINITY {
+            self.cancel(slot);
+            return;
+        }
+        let (stamp, wrapped) = self.stamps.renew(slot);
+        if wrapped {
+            self.drop_slot(slot);
+        }
+        self.place(Entry {
+            time: Time::new(time),
+            // Lossless: `with_slots` checked that every slot fits in `u32`.
+            slot: slot as u32,
+            stamp,
+        });
+        self.stored += 1;
+        // As in `LazyHeap`: a sweep after >= 3 * slots stale entries bounds memory at
+        // amortised O(1) per schedule.
+        if self.stored > self.stamps.pending + 3 * self.stamps.slots() {
+            let width = self.width;
+            self.rebuild(width);
+        }
+    }
+
+    fn cancel(&mut self, slot: usize) {
+        if self.stamps.end(slot) == Some(true) {
+            self.drop_slot(slot);
+        }
+    }
+
+    fn pop(&mut self) -> Option<(usize, f64)> {
+        let top = self.live_top()?;
+        self.near.pop();
+        self.stored -= 1;
+        self.served += 1;
+        if self.stamps.end(top.slot as usize) == Some(true) {
+            self.drop_slot(top.slot as usize);
+        }
+        Some((top.slot as usize, top.time.get()))
+    }
+
+    fn peek(&mut self) -> Option<(usize, f64)> {
+        self.live_top().map(|e| (e.slot as usize, e.time.get()))
+    }
+
+    fn len(&self) -> usize {
+        self.stamps.pending
+    }
+
+    fn heap_bytes(&self) -> usize {
+        let entry = std::mem::size_of::<Entry>();
+        self.near.capacity() * entry
+            + self.ring.capacity() * std::mem::size_of::<Vec<Entry>>()
+            + self.ring.iter().map(Vec::capacity).sum::<usize>() * entry
+            + self.far.capacity() * entry
+            + self.stamps.bytes()
+    }
+}
+
+#[cfg(test)]
+impl Blocks {
+    /// Entries held, stale ones included (for the memory bound in the tests).
+    pub(super) fn stored(&self) -> usize {
+        self.stored
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::md::scheduler::LazyHeap;
+    use rand::{RngExt, SeedableRng};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    /// An event loop's use of the calendar through phases whose leads differ by decades, so
+    /// that the overflow list, jumps over empty turns and re-tuning of the width all happen:
+    /// `Blocks` must serve exactly the binary heap's sequence.
+    #[test]
+    fn serves_the_heap_order_through_overflow_jumps_and_retuning() {
+        let slots = 300;
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(7);
+        let (mut blocks, mut heap) = (Blocks::with_slots(slots), LazyHeap::with_slots(slots));
+        for slot in 0..slots {
+            let t = rng.random_range(0.0..1.0);
+            blocks.schedule(slot, t);
+            heap.schedule(slot, t);
+        }
+        let (mut jumps, mut widths) = (0, std::collections::BTreeSet::new());
+        for (lo, hi) in [(-4.0, -2.0), (2.0, 4.0), (-6.0, 6.0), (-3.0, -1.0)] {
+            for _ in 0..50_000 {
+                let before = blocks.current;
+                let got = blocks.pop();
+                assert_eq!(got, heap.pop());
+                let Some((slot, now)) = got else { break };
+                jumps += usize::from(blocks.current > before + blocks.ring.len() as u64);
+                widths.insert(blocks.width.to_bits());
+                // The popped slot and a random partner are rescheduled, now and then cancelled.
+                let partner = rng.random_range(0..slots);
+                for s in [slot, partner] {
+                    if rng.random_range(0..50) == 0 {
+                        blocks.cancel(s);
+                        heap.cancel(s);
+                    } else {
+                        let t = now + 10f64.powf(rng.random_range(lo..hi));
+                        blocks.schedule(s, t);
+                        heap.schedule(s, t);
+                    }
+                }
+                assert_eq!(blocks.len(), heap.len());
+                assert!(blocks.stored() <= 4 * slots);
+            }
+        }
+        assert!(
+            jumps > 0 && widths.len() > 2,
+            "{jumps} jumps, {} widths",
+            widths.len()
+        );
+    }
+
+    #[test]
+    fn survives_stamp_wraparound() {
+        let mut blocks = Blocks::with_slots(1);
+        blocks.schedule(0, 1.0);
+        assert_eq!(blocks.pop(), Some((0, 1.0)));
+        // Both in the block being served, so the stale one stays in its heap.
+        blocks.schedule(0, 1.5);
+        blocks.schedule(0, 1.2);
+        assert_eq!(blocks.pop(), Some((0, 1.2)));
+        // The stale entry (1.5, stamp 3) is still held. Jump the idle counter to just before
+        // the wrap; after it the counter passes stamp 3 again, which must not revive that entry.
+        assert_eq!(blocks.stored(), 1);
+        blocks.stamps.of[0] = u32::MAX - 1;
+        blocks.schedule(0, 7.0);
+        blocks.schedule(0, 8.0);
+        blocks.schedule(0, 9.0);
+        assert_eq!(blocks.stamps.of[0], 3);
+        assert_eq!(blocks.pop(), Some((0, 9.0)));
+        assert_eq!(blocks.pop(), None);
+    }
+}
