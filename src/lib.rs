@@ -31,8 +31,9 @@
 //! let sc = Scenario::from_ron_str(text, "example").unwrap();
 //! sc.validate().unwrap();
 //! let outcome = run::execute(&sc, &Control::default()).unwrap();
-//! let t = outcome.summary["temperature"]["mean"].as_f64().unwrap();
-//! assert!(t > 0.0);
+//! let t = outcome.summary["temperature"].as_f64().unwrap();
+//! let t_err = outcome.summary["temperature_stderr"].as_f64().unwrap();
+//! assert!(t > 0.0 && t_err > 0.0);
 //! ```
 
 #![warn(missing_docs)]

@@ -223,7 +223,7 @@ impl Stamps {
     }
 }
 
-/// Binary heap with lazy deletion through per-slot generation stamps ([`Stamps`]).
+/// Binary heap with lazy deletion through per-slot generation stamps (`Stamps`).
 ///
 /// `schedule` is one heap push and `cancel` is O(1); entries made stale by
 /// either are discarded when they reach the top. When stale entries exceed

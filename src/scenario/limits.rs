@@ -21,7 +21,7 @@ pub const MAX_DSMC_STEPS: f64 = 1e13;
 /// `tau^2` and `1/tau^2`.
 pub const DRAG_TIME_RANGE: (f64, f64) = (1e-100, 1e100);
 /// Expected collisions above which the run command prints the expected cost first (about
-/// two minutes at [`ASSUMED_RATE`]).
+/// two minutes at `ASSUMED_RATE`).
 pub const ANNOUNCE_COLLISIONS: f64 = 1e7;
 
 /// Whether `x` is above `limit` or not a number (an overflow that went through an infinity).

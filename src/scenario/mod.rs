@@ -122,6 +122,24 @@ impl Scenario {
     /// and an optional `Scenario` name before the parentheses. Does not
     /// validate, so it reads back any [`Scenario::to_ron_string`] output; call
     /// [`Scenario::validate`] before simulating. Never panics.
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// use shearbox::scenario::{Method, Scenario};
+    ///
+    /// let text = "(method: DSMC, particles: 1000, volume_fraction: 0.01, shear_rate: 1.0,
+    ///              drag_time: 10.0, initial_temperature: 0.0, seed: 7,
+    ///              warmup: 10.0, measure: 100.0)";
+    /// let sc = Scenario::from_ron_str(text, "quenched.ron").unwrap();
+    /// sc.validate().unwrap();
+    /// assert_eq!((sc.method, sc.stokes()), (Method::DSMC, Some(10.0)));
+    ///
+    /// // A mistyped field is named, with where it is and what was meant.
+    /// let typo = text.replace("particles", "particle");
+    /// let error = Scenario::from_ron_str(&typo, "quenched.ron").unwrap_err();
+    /// assert!(error.to_string().contains("particle"));
+    /// ```
     pub fn from_ron_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
         parse(text, origin, &[], Retired::Reject)
     }

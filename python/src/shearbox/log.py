@@ -1,7 +1,7 @@
 """Reading shearbox MCAP logs with the official ``mcap`` reader.
 
-The layouts decoded here are the ones of ``src/log/encode.rs`` (``STATE_LAYOUT``,
-``COLLISION_LAYOUT``) and ``src/log/writer.rs`` (``/observables`` JSON, the ``shearbox`` and
+The layouts decoded here are the ones of ``src/io/log/encode.rs`` (``STATE_LAYOUT``,
+``COLLISION_LAYOUT``) and ``src/io/log/writer.rs`` (``/observables`` JSON, the ``shearbox`` and
 ``shearbox.end`` metadata records); each log also carries them as its schemas' text.
 """
 

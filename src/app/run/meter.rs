@@ -35,7 +35,7 @@ pub enum Halt {
     MaxEvents,
     /// Its clock stopped advancing.
     Stalled,
-    /// Its collision rate ran away ([`PILE_UP`]).
+    /// Its collision rate ran away (`PILE_UP` times the expected rate).
     PileUp,
 }
 

@@ -2,48 +2,35 @@
 //!
 //! Owns the run protocol: build the system (box from `particles` and `volume_fraction`, cells,
 //! initial state, or the final state of a previous run), warm up, measure in bins, optionally
-//! audit overlaps, show progress, stop cleanly on request, and reduce ([`summary`]) and write
+//! audit overlaps, show progress, stop cleanly on request, and reduce (`summary`) and write
 //! the results. A run stopped early still writes a summary of what it measured, marked
 //! `partial`.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64};
 
-use rand::SeedableRng;
-use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
 use crate::Vec3;
-use crate::md::audit::{self, OVERLAP_TOLERANCE};
-use crate::md::cells::Grid;
-use crate::md::{Counters, Record, Setup, Simulation};
+use crate::md::audit;
+use crate::md::{Counters, Record, Simulation};
 use crate::measure::marginal::Marginals;
 use crate::measure::observe::Phased;
-use crate::measure::report::Moments;
-use crate::physics::RADIUS;
-use crate::physics::boundary::SlidingBrick;
-use crate::physics::init::{self, InitError};
-use crate::physics::trajectory::{Drag, Flow};
+use crate::physics::init::InitError;
 use crate::scenario::{Method, Scenario};
 
+mod build;
+mod engine;
 mod files;
 mod meter;
 pub mod record;
 mod summary;
-mod system;
+pub use build::{System, build, build_from, dsmc_params, flow, fresh_dsmc, setup};
 pub use files::{RESULT_FILES, prepare_output, write_outcome};
 pub use meter::Halt;
-use meter::Meter;
 pub use record::{Tap, run_logged};
+pub use summary::summarize_any;
 pub use summary::{Outcome, summarize};
-pub use system::{System, dsmc_params, fresh_dsmc, summarize_any};
-
-/// Cell width in mean interparticle spacings (never below a diameter). Measured at phi = 0.01,
-/// St = 10, N = 10^4: 1.0 -> 1.6e4, 0.7 -> 3.3e4, 0.5 -> 3.4e4 collisions/s; narrower cells
-/// trade fewer candidate pairs for more transits.
-const CELL_WIDTH_PER_SPACING: f64 = 0.7;
-/// Events between whole-system audits under `--check` (pairs are audited at every collision).
-const AUDIT_EVERY: u64 = 20_000;
 
 /// What can stop a run.
 #[derive(Debug, thiserror::Error)]
@@ -142,11 +129,6 @@ pub trait Recorder {
     }
 }
 
-/// The recorder of an unrecorded but audited run.
-struct Silent;
-
-impl Recorder for Silent {}
-
 /// How a run shows its progress.
 #[derive(Debug, Clone, Default)]
 pub enum Progress {
@@ -172,47 +154,6 @@ pub struct Control {
     /// above [`crate::scenario::Scenario::ignition_threshold`], recording the time in
     /// [`Measurement::ignited_at`]; for quenched-state measurements, which an ignition ends.
     pub stop_on_ignition: bool,
-}
-
-/// The imposed flow and drag law of a scenario.
-pub fn flow(sc: &Scenario) -> Flow {
-    Flow {
-        shear: sc.shear_rate,
-        drag: match sc.drag_time {
-            Some(tau) => Drag::Linear { tau },
-            None => Drag::None,
-        },
-    }
-}
-
-/// Flow, box and cell grid of a scenario.
-pub fn setup(sc: &Scenario) -> Setup {
-    let sigma = 2.0 * RADIUS;
-    let n = sc.particles as f64;
-    let side = (n * 4.0 / 3.0 * std::f64::consts::PI * RADIUS.powi(3) / sc.volume_fraction).cbrt();
-    let spacing = side / n.cbrt();
-    let k = Grid::cells_for(side, sigma, CELL_WIDTH_PER_SPACING * spacing);
-    Setup {
-        flow: flow(sc),
-        bx: SlidingBrick::cube(side, sc.shear_rate),
-        sigma,
-        restitution: sc.restitution,
-        cells: [k; 3],
-    }
-}
-
-/// The scenario's initial MD system.
-pub fn build(sc: &Scenario) -> Result<Simulation, RunError> {
-    if sc.method != Method::MD {
-        return Err(RunError::Unsupported {
-            what: "this needs positions, which only method: MD has",
-        });
-    }
-    let s = setup(sc);
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(sc.seed);
-    let r = init::positions(sc.particles, s.sigma, &s.bx, &mut rng)?;
-    let c = init::velocities(sc.particles, sc.initial_temperature, &mut rng);
-    Ok(Simulation::new(s, r.into_iter().zip(c).collect(), 0.0))
 }
 
 /// The state a run ended in: enough to continue it under another scenario of the same box.
@@ -250,36 +191,6 @@ impl FinalState {
                 .collect(),
         }
     }
-}
-
-/// The system of scenario `sc` continued from `state` (as a ramp does from the previous point).
-///
-/// The continuation needs the same box (particles and volume fraction) and the same shear rate:
-/// the images' offset has slid with it since time 0 and cannot jump.
-pub fn build_from(sc: &Scenario, state: &FinalState) -> Result<Simulation, RunError> {
-    let s = setup(sc);
-    let same_box = state.particles.len() == sc.particles
-        && (state.box_side - s.bx.l.x).abs() <= 1e-12 * s.bx.l.x;
-    if !same_box {
-        return Err(RunError::Continuation {
-            reason: format!(
-                "the previous point has {} particles in a box of side {}, this one {} in a box of side {}; keep particles and volume_fraction fixed along a ramp",
-                state.particles.len(),
-                state.box_side,
-                sc.particles,
-                s.bx.l.x
-            ),
-        });
-    }
-    if state.shear_rate != sc.shear_rate {
-        return Err(RunError::Continuation {
-            reason: format!(
-                "the previous point sheared at {}, this one at {}; keep shear_rate fixed along a ramp (vary drag_time to change the Stokes number)",
-                state.shear_rate, sc.shear_rate
-            ),
-        });
-    }
-    Ok(Simulation::new(s, state.particles.clone(), state.time))
 }
 
 /// What one run measured, before reduction: the input of [`summarize`], kept on disk by sweeps
@@ -395,174 +306,15 @@ pub fn measure_resumed(
     sc: &Scenario,
     sim: &mut Simulation,
     control: &Control,
-    mut recorder: Option<&mut dyn Recorder>,
+    recorder: Option<&mut dyn Recorder>,
     from: Resumed,
 ) -> Result<Measurement, RunError> {
-    let Resumed {
-        start: t_start,
-        bin_start,
-        mut bins,
-    } = from;
-    let mut meter = Meter::new(sc, control, t_start, sim.counters().collisions);
-    let mut partial = false;
-    let mut t = bin_start;
-    let mut audited = 0u64;
-    if control.check {
-        audit_all(sim)?;
-    }
-    if let Some(r) = recorder.as_deref_mut() {
-        r.start(sim)?;
-    }
-    while t < meter.end && !partial {
-        let edge = meter.edge(t);
-        let keep_going = |s: &Simulation| {
-            let c = s.counters();
-            meter.keep_going(s.now(), c.collisions, c.events)
-        };
-        let completed = match recorder.as_deref_mut() {
-            Some(r) => run_stepwise(sim, edge, control.check, &mut audited, r, keep_going)?,
-            None if control.check => {
-                run_stepwise(sim, edge, true, &mut audited, &mut Silent, keep_going)?
-            }
-            None => sim.run_until(edge, keep_going),
-        };
-        partial = !completed;
-        let warmup = t < meter.warm_end;
-        // A stopped run leaves its system unclosed so that it can be resumed bit for bit.
-        let bin = if completed {
-            sim.close_bin()
-        } else {
-            sim.peek_bin()
-        };
-        if bin.duration() > 0.0 {
-            meter.observe_temperature(
-                Moments::of(&[&bin], sim.particles().len(), &flow(sc)).temperature(),
-            );
-            let phased = Phased { warmup, bin };
-            if let Some(r) = recorder.as_deref_mut() {
-                r.bin(sim, &phased)?;
-            }
-            bins.push(phased);
-        }
-        t = sim.now();
-        // Bins shorter than the polling period are polled at their end.
-        let c = sim.counters();
-        partial |= t < meter.end && !meter.keep_going(t, c.collisions, c.events);
-    }
-    if control.check {
-        audit_all(sim)?;
-    }
-    let started = meter.started;
-    let (stopped_by, warnings) = meter.finish(sim.counters().collisions);
-    Ok(Measurement {
-        seed: sc.seed,
-        start: t_start,
-        end: sim.now(),
-        bins,
-        counters: sim.counters(),
-        partial,
-        wall_seconds: started.elapsed().as_secs_f64(),
-        state_bytes: sim.state_bytes(),
-        dsmc: None,
-        warnings,
-        marginals: None,
-        ignited_at: None,
-        stopped_by,
-    })
-}
-
-/// Like [`Simulation::run_until`], one event at a time: each shown to `recorder`, and with
-/// `check` each collision pair audited with parry and the whole system every `AUDIT_EVERY` events.
-fn run_stepwise(
-    sim: &mut Simulation,
-    t_end: f64,
-    check: bool,
-    audited: &mut u64,
-    recorder: &mut dyn Recorder,
-    mut keep_going: impl FnMut(&Simulation) -> bool,
-) -> Result<bool, RunError> {
-    let mut polled = 0u32;
-    while let Some(next) = sim.next_time() {
-        if next > t_end {
-            break;
-        }
-        if let (false, Some((t, collisions))) = (check, recorder.quiet(sim)) {
-            let (last, going) =
-                sim.run_quietly(t.min(t_end), collisions, &mut polled, &mut keep_going);
-            if let Some(record) = last {
-                recorder.event(sim, &record)?;
-                if recorder.done() {
-                    return Ok(false);
-                }
-            }
-            if !going {
-                return Ok(false);
-            }
-            if last.is_some() {
-                continue;
-            }
-        }
-        recorder.before(sim, next)?;
-        let Some(record) = sim.step() else { break };
-        if let (true, Record::Collision { t, i, j, .. }) = (check, record) {
-            let bx = sim.setup().bx;
-            let (ri, rj) = (sim.state_at(i, t).0, sim.state_at(j, t).0);
-            audit::check_pair(
-                i,
-                j,
-                &ri,
-                &rj,
-                &bx.l,
-                bx.offset(t),
-                RADIUS,
-                OVERLAP_TOLERANCE,
-            )
-            .map_err(overlap_at(sim))?;
-        }
-        recorder.event(sim, &record)?;
-        if recorder.done() {
-            return Ok(false);
-        }
-        if check {
-            *audited += 1;
-            if (*audited).is_multiple_of(AUDIT_EVERY) {
-                audit_all(sim)?;
-            }
-        }
-        // The same polling period as `run_until`'s.
-        polled += 1;
-        if polled == 4096 {
-            polled = 0;
-            if !keep_going(sim) {
-                return Ok(false);
-            }
-        }
-    }
-    recorder.before(sim, t_end)?;
-    Ok(sim.run_until(t_end, keep_going))
-}
-
-fn audit_all(sim: &Simulation) -> Result<(), RunError> {
-    let bx = sim.setup().bx;
-    let t = sim.now();
-    audit::check_all(
-        &sim.positions(),
-        &bx.l,
-        bx.offset(t),
-        RADIUS,
-        OVERLAP_TOLERANCE,
+    engine::drive(
+        sc,
+        engine::Md::new(sc, sim, recorder, control.check),
+        control,
+        from,
     )
-    .map_err(overlap_at(sim))
-}
-
-/// Wrap an overlap found now into the error that stops the run.
-fn overlap_at(sim: &Simulation) -> impl FnOnce(audit::Overlap) -> RunError {
-    let (event, time) = (sim.counters().events, sim.now());
-    move |overlap| RunError::Overlap {
-        event,
-        time,
-        overlap,
-    }
 }
 
 /// Peak resident memory of this process, from `/proc/self/status` (Linux), in bytes.

@@ -151,6 +151,36 @@ impl<S: Sink> Recorder for Tap<S> {
 /// The log is finished (last state, an end record, summary and footer) however the run ends:
 /// completed, stopped by `control.stop`, or failed; it is then renamed to its final name.
 /// Returns the outcome and the log's path.
+///
+/// # Example
+///
+/// Log a short run, then read the log back and verify it by re-simulating every segment:
+///
+/// ```
+/// use shearbox::app::replay::{self, ReplayOptions, Resimulate};
+/// use shearbox::app::run::{self, Control};
+/// use shearbox::io::log::LogSpec;
+/// use shearbox::scenario::Scenario;
+///
+/// let text = "(method: MD, particles: 64, volume_fraction: 0.01, shear_rate: 1.0,
+///              drag_time: Some(10.0), initial_temperature: 3000.0, seed: 3,
+///              warmup: 0.0, measure: 1.0)";
+/// let sc = Scenario::from_ron_str(text, "example").unwrap();
+/// let dir = std::env::temp_dir().join(format!("shearbox-doc-log-{}", std::process::id()));
+/// std::fs::create_dir_all(&dir).unwrap();
+/// let spec = LogSpec::new(dir.join("run.mcap"));
+/// let (outcome, path) = run::run_logged(&sc, &Control::default(), &spec).unwrap();
+///
+/// let options = ReplayOptions { resimulate: Resimulate::All, threads: Some(1) };
+/// let found = replay::replay(&path, options).unwrap();
+/// assert_eq!(found.scenario, sc);
+/// assert!(found.states >= 2 && found.truncated.is_none());
+/// // A segment that did not reproduce its logged end bit for bit would have been an error.
+/// let reproduced = found.reproduced.expect("segments were re-simulated");
+/// assert_eq!(reproduced.segments.len(), reproduced.of);
+/// # assert!(outcome.summary["collisions"].as_u64().unwrap() > 0);
+/// # std::fs::remove_dir_all(&dir).unwrap();
+/// ```
 pub fn run_logged(
     sc: &Scenario,
     control: &Control,

@@ -15,7 +15,7 @@ use crate::measure::observe::Bin;
 use crate::measure::report::{self, Moments, TIMESERIES_HEADER, estimate, matrix};
 use crate::measure::stats;
 use crate::physics::trajectory::Flow;
-use crate::scenario::Scenario;
+use crate::scenario::{Method, Scenario};
 
 /// Everything a finished (or stopped) run produced.
 #[derive(Debug, Clone)]
@@ -387,5 +387,13 @@ fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurem
         summary,
         timeseries,
         distribution: marginals.map(|m| m.csv()),
+    }
+}
+
+/// Reduce runs of a scenario of either method.
+pub fn summarize_any(sc: &Scenario, runs: &[Measurement]) -> Outcome {
+    match sc.method {
+        Method::MD => summarize(sc, &super::setup(sc), runs),
+        Method::DSMC => summarize_dsmc(sc, runs),
     }
 }

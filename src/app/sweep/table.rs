@@ -98,7 +98,7 @@ const THEORY: [&str; 4] = [
     "theory_n2",
 ];
 
-/// One point's row, in [`header`]'s order.
+/// One point's row, in the header's order.
 pub fn row(sweep: &Sweep, point: usize, summary: &Value) -> Vec<String> {
     let p = &sweep.points[point];
     let mut r = vec![p.label.clone()];

@@ -245,7 +245,7 @@ impl LogFlags {
     }
 }
 
-/// Where a [`Tap`] sends what it takes from the run.
+/// Where a recorder of the run (`app::run::Tap`) sends what it takes from it.
 pub trait Sink {
     /// The state `snapshot` of a system with `setup`, in a run that started at time `origin`
     /// (to be encoded as [`encode::STATE_LAYOUT`] says).
@@ -265,13 +265,13 @@ pub trait Sink {
     fn observables(&mut self, _sim: &Simulation, _bin: &Phased) -> Result<(), LogError> {
         Ok(())
     }
-    /// Whether the sink has all it wants, so that the run may stop (see [`Recorder::done`]).
+    /// Whether the sink has all it wants, so that the run may stop (a recorder then stops the run).
     fn done(&self) -> bool {
         false
     }
 }
 
-/// When a [`Tap`] takes states, collisions and frames: the part of a [`LogSpec`] that a replay
+/// When a recorder takes states, collisions and frames: the part of a [`LogSpec`] that a replay
 /// must repeat exactly.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Schedule {

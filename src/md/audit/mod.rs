@@ -5,7 +5,7 @@
 //! Lees–Edwards image of one (its own images included), by more than a tolerance. It
 //! shares no code with the engine on purpose: the broad phase is a private uniform grid
 //! written here, with a plain distance screen, and the narrow phase is parry's generic
-//! [`query::contact`] on two [`Ball`]s. A bug in the engine's cell list or collision
+//! [`query::contact()`] on two [`Ball`]s. A bug in the engine's cell list or collision
 //! arithmetic therefore cannot hide itself by being repeated in the checker. This module is
 //! meant to stay the crate's only user of parry.
 //!
