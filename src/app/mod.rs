@@ -11,6 +11,7 @@
 //! - [`figures`]: the paper's figures from sweep results;
 //! - [`validate`]: the long validations (DSMC against MD, error bars against seed scatter);
 //! - [`signals`]: stopping cleanly on Ctrl-C and the other stop signals;
+//! - [`slurm`]: batch scripts that run a sweep's shares as a Slurm job array;
 //! - [`pool`]: the thread pools that run many runs at once.
 
 pub mod figures;
@@ -19,5 +20,6 @@ pub mod pool;
 pub mod replay;
 pub mod run;
 pub mod signals;
+pub mod slurm;
 pub mod sweep;
 pub mod validate;

@@ -44,6 +44,12 @@ pub enum OutputError {
         /// Process id recorded by the holder, if it could be read.
         holder: Option<String>,
     },
+    /// The folder holds results it cannot be shared with (another sweep's, another split).
+    #[error("{message}")]
+    Claimed {
+        /// What it holds and how to fix it, one line.
+        message: String,
+    },
 }
 
 /// An I/O error in words a user acts on: a full disk or quota is named as such.

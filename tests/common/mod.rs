@@ -55,3 +55,20 @@ pub fn json(path: &std::path::Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap()
 }
+
+/// `sweep.csv` with its wall-clock column blanked.
+pub fn sweep_table(dir: &std::path::Path) -> String {
+    let text = std::fs::read_to_string(dir.join("sweep.csv")).expect("sweep.csv written");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
+    let wall = header.iter().position(|c| *c == "wall_seconds");
+    let mut out = header.join(",") + "\n";
+    for line in lines {
+        let mut cells: Vec<&str> = line.split(',').collect();
+        if let Some(w) = wall {
+            cells[w] = "";
+        }
+        out += &(cells.join(",") + "\n");
+    }
+    out
+}

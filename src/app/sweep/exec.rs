@@ -21,10 +21,11 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
+use super::shard::{self, Shard};
 use super::{Mode, Sweep, table};
 use crate::app::pool::pool;
 use crate::app::run::{self, Control, FinalState, Measurement, Progress, RunError, System};
-use crate::io::output::write_atomic;
+use crate::io::output::{OutputError, write_atomic};
 use crate::scenario::Scenario;
 
 /// How a sweep is driven.
@@ -38,6 +39,22 @@ pub struct SweepControl {
     pub check: bool,
     /// Set from outside (Ctrl-C): running points stop and are not kept, finished ones are.
     pub stop: Arc<AtomicBool>,
+    /// Which part of the work this call does.
+    pub part: Part,
+}
+
+/// Which part of a sweep's work a call does.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Part {
+    /// Every unfinished unit, then the results (`sweep.csv`, `sweep.json`, each point's summary)
+    /// of the points finished.
+    #[default]
+    All,
+    /// Only the units of one share, writing their replica files and nothing else; the
+    /// shares of one folder run side by side.
+    Shard(Shard),
+    /// No runs: the results, written only if every unit is finished.
+    Collect,
 }
 
 /// What a sweep did.
@@ -125,7 +142,25 @@ fn output_error(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
 /// lists the finished points. An engine failure in any run stops the sweep with that error.
 pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepReport, RunError> {
     let started = Instant::now();
-    let _lock = run::prepare_output(out)?;
+    // A share locks only its own record folder, so that the shares of one folder run side by
+    // side; every unit's file is written atomically, and two tasks of one unit write the same
+    // bytes (a run is a function of its scenario).
+    let _lock = match control.part {
+        Part::Shard(s) => {
+            let folder = run::prepare_output(&out.join("shards").join(shard_name(s)))?;
+            shard::claim_folder(out, &sweep.text, &sweep.origin, false)
+                .map_err(OutputError::from)?;
+            shard::claim_count(out, s).map_err(OutputError::from)?;
+            folder
+        }
+        Part::All | Part::Collect => {
+            let folder = run::prepare_output(out)?;
+            let replace = control.part == Part::All;
+            shard::claim_folder(out, &sweep.text, &sweep.origin, replace)
+                .map_err(OutputError::from)?;
+            folder
+        }
+    };
     let mut tasks = Vec::new();
     for (p, point) in sweep.points.iter().enumerate() {
         let dir = out.join("points").join(&point.label);
@@ -141,17 +176,22 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
             });
         }
     }
+    let mine = this_part(sweep, &tasks, control.part);
     let records: Vec<Mutex<Option<ReplicaFile>>> =
         tasks.iter().map(|t| Mutex::new(t.finished())).collect();
     let skipped = records
         .iter()
-        .filter(|r| r.lock().expect("not poisoned").is_some())
+        .zip(&mine)
+        .filter(|(r, m)| {
+            (**m || control.part == Part::Collect) && r.lock().expect("not poisoned").is_some()
+        })
         .count();
     let total: u64 = tasks
         .iter()
         .zip(&records)
-        .filter(|(_, r)| r.lock().expect("not poisoned").is_none())
-        .map(|(t, _)| expected_collisions(&t.scenario))
+        .zip(&mine)
+        .filter(|((_, r), m)| **m && r.lock().expect("not poisoned").is_none())
+        .map(|((t, _), _)| expected_collisions(&t.scenario))
         .sum();
     let done = Arc::new(AtomicU64::new(0));
     let runs_done = AtomicUsize::new(0);
@@ -159,7 +199,12 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
     let cut_short: Mutex<Option<String>> = Mutex::new(None);
     let finished_all = AtomicBool::new(false);
     let (threads, pool) = pool(control.threads);
-    let to_run = tasks.len() - skipped;
+    let to_run = mine.iter().filter(|&&m| m).count()
+        - if control.part == Part::Collect {
+            0
+        } else {
+            skipped
+        };
     let run_one = |i: usize, from: Option<FinalState>| -> Option<FinalState> {
         if control.stop.load(Ordering::Relaxed) {
             return None;
@@ -224,7 +269,7 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
             pool.scope_fifo(|scope| match sweep.mode {
                 Mode::Parallel => {
                     let mut order: Vec<usize> = (0..tasks.len())
-                        .filter(|&i| records[i].lock().expect("not poisoned").is_none())
+                        .filter(|&i| mine[i] && records[i].lock().expect("not poisoned").is_none())
                         .collect();
                     order.sort_by_key(|&i| {
                         std::cmp::Reverse(expected_collisions(&tasks[i].scenario))
@@ -237,7 +282,9 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
                     }
                 }
                 Mode::Ramp => {
-                    for k in 0..sweep.replicas {
+                    let chains = (0..sweep.replicas)
+                        .filter(|&k| tasks.iter().zip(&mine).any(|(t, &m)| m && t.replica == k));
+                    for k in chains {
                         let (run_one, tasks, records) = (&run_one, &tasks, &records);
                         scope.spawn_fifo(move |_| {
                             let mut state: Option<FinalState> = None;
@@ -287,6 +334,62 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
         .into_iter()
         .map(|r| r.into_inner().expect("not poisoned"))
         .collect();
+    let missing = records.iter().filter(|r| r.is_none()).count();
+    let unfinished = cut_short
+        .into_inner()
+        .expect("not poisoned")
+        .unwrap_or_default();
+    let ran = runs_done.into_inner();
+    let complete_points = |p: usize| {
+        tasks
+            .iter()
+            .zip(&records)
+            .filter(|(t, r)| t.point == p && r.is_some())
+            .count()
+            == sweep.replicas
+    };
+    if let Part::Shard(s) = control.part {
+        // A share writes its replica files only: the results are written by the collecting
+        // step, once, when every share is done.
+        let record = json!({
+            "version": env!("CARGO_PKG_VERSION"),
+            "shard": s.to_string(),
+            "runs": mine.iter().filter(|&&m| m).count(),
+            "ran": ran,
+            "found_done": skipped,
+            "unfinished_in_folder": missing,
+            "wall_seconds": started.elapsed().as_secs_f64(),
+            "threads": threads,
+        });
+        let text = serde_json::to_string_pretty(&record).expect("plain JSON");
+        let mut folder = _lock;
+        let files = folder.commit(&[("shard.json", text.as_bytes())], &[])?;
+        return Ok(SweepReport {
+            finished: Vec::new(),
+            ran,
+            skipped,
+            points: (0..sweep.points.len())
+                .filter(|&p| complete_points(p))
+                .count(),
+            wall_seconds: started.elapsed().as_secs_f64(),
+            files,
+            unfinished,
+        });
+    }
+    if control.part == Part::Collect && missing > 0 {
+        return Ok(SweepReport {
+            finished: Vec::new(),
+            ran: 0,
+            skipped,
+            points: sweep.points.len(),
+            wall_seconds: started.elapsed().as_secs_f64(),
+            files: Vec::new(),
+            unfinished: format!(
+                "{missing} of {} runs are not finished yet (a share still running, stopped or failed; resubmit it), so nothing was collected",
+                tasks.len()
+            ),
+        });
+    }
     let mut finished = Vec::new();
     for (p, point) in sweep.points.iter().enumerate() {
         let runs: Vec<Measurement> = tasks
@@ -323,14 +426,41 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
     write_atomic(&json_path, text.as_bytes()).map_err(output_error(&json_path))?;
     Ok(SweepReport {
         finished,
-        ran: runs_done.into_inner(),
+        ran,
         skipped,
         points: sweep.points.len(),
         wall_seconds: started.elapsed().as_secs_f64(),
         files: vec![csv_path, json_path],
-        unfinished: cut_short
-            .into_inner()
-            .expect("not poisoned")
-            .unwrap_or_default(),
+        unfinished,
     })
+}
+
+/// The record folder of a share, under `shards/`.
+fn shard_name(s: Shard) -> String {
+    format!("{}-of-{}", s.index, s.count)
+}
+
+/// Which tasks this call runs: all, none (collecting), or those of one share's units (a
+/// replica in a parallel sweep, a replica's chain in a ramp), dealt by expected collisions.
+fn this_part(sweep: &Sweep, tasks: &[Task], part: Part) -> Vec<bool> {
+    match part {
+        Part::All => vec![true; tasks.len()],
+        Part::Collect => vec![false; tasks.len()],
+        Part::Shard(s) => {
+            let unit = |t: &Task| match sweep.mode {
+                Mode::Parallel => t.point * sweep.replicas + t.replica,
+                Mode::Ramp => t.replica,
+            };
+            let units = match sweep.mode {
+                Mode::Parallel => tasks.len(),
+                Mode::Ramp => sweep.replicas,
+            };
+            let mut costs = vec![0.0; units];
+            for t in tasks {
+                costs[unit(t)] += t.scenario.expected_collisions();
+            }
+            let share = shard::assign(&costs, s.count);
+            tasks.iter().map(|t| share[unit(t)] == s.index).collect()
+        }
+    }
 }

@@ -33,9 +33,10 @@ use crate::scenario::{Method, Scenario, ScenarioError};
 use crate::theory::{Coefficients, ignited};
 
 pub mod exec;
+pub mod shard;
 mod table;
 
-pub use exec::{SweepControl, SweepReport, run};
+pub use exec::{Part, SweepControl, SweepReport, run};
 pub use table::{COLUMNS, csv, row};
 
 /// Which figure a sweep draws.
@@ -130,6 +131,8 @@ pub struct Sweep {
     pub stop_on_ignition: bool,
     /// The sweep file's text, echoed into the results.
     pub text: String,
+    /// Where the text came from (the file's path), for messages.
+    pub origin: String,
 }
 
 /// Everything that can be wrong with a sweep file. Displays as one line naming the file and the
@@ -290,6 +293,7 @@ impl Sweep {
             figure: file.figure,
             stop_on_ignition: file.stop_on_ignition,
             text: text.to_owned(),
+            origin: origin.to_owned(),
         })
     }
 }

@@ -131,6 +131,27 @@ pub enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Run only the K-th of N shares of the runs (K from 0, as $SLURM_ARRAY_TASK_ID),
+        /// balanced by expected cost; shares of one folder run side by side, and the results
+        /// are written by a later --collect (or a plain rerun).
+        #[arg(
+            long,
+            value_name = "K/N",
+            conflicts_with = "collect",
+            allow_hyphen_values = true
+        )]
+        shard: Option<String>,
+        /// Run nothing: write sweep.csv, sweep.json, each point's results and the figure from
+        /// the runs in the folder, if every run is finished.
+        #[arg(long)]
+        collect: bool,
+    },
+    /// Write Slurm batch scripts into DIR/slurm/ (and with --submit, submit them): a job array
+    /// whose task K runs `sweep --shard K/N`, and a collect job after it.
+    Slurm {
+        /// What to run on the cluster.
+        #[command(subcommand)]
+        what: SlurmCommand,
     },
     /// Run a long validation (minutes, not part of `cargo test`) and write its report.
     Validate {
@@ -191,4 +212,32 @@ pub enum Validation {
     Dsmc,
     /// The quoted standard errors against the scatter between seeds at three points.
     Errors,
+}
+
+/// What `shearbox slurm` writes scripts for.
+#[derive(Subcommand)]
+pub enum SlurmCommand {
+    /// A sweep, as a job array of --tasks shares plus a collect job.
+    Sweep {
+        /// Sweep file (RON), reachable from every node.
+        sweep: PathBuf,
+        /// Output folder on a filesystem every node shares.
+        #[arg(long, default_value = "out/sweep")]
+        out: PathBuf,
+        /// Array tasks (shares of the sweep's runs).
+        #[arg(long)]
+        tasks: usize,
+        /// CPUs (threads) per task.
+        #[arg(long, default_value_t = 1)]
+        cpus_per_task: usize,
+        /// Wall-time limit per task (Slurm's syntax, e.g. 02:00:00).
+        #[arg(long)]
+        time: Option<String>,
+        /// Partition (default: the cluster's).
+        #[arg(long)]
+        partition: Option<String>,
+        /// Submit the scripts with sbatch and print the job ids.
+        #[arg(long)]
+        submit: bool,
+    },
 }

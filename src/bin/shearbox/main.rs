@@ -14,14 +14,16 @@ use shearbox::app::ignition::spec::Spec;
 use shearbox::app::replay::{self, ReplayOptions, Resimulate, export};
 use shearbox::app::run::{self, Control, Progress, RunError};
 use shearbox::app::signals::{Signals, on_stop_signals};
-use shearbox::app::sweep::{Figure, Sweep, SweepControl};
+use shearbox::app::slurm;
+use shearbox::app::sweep::shard::Shard;
+use shearbox::app::sweep::{Figure, Part, Sweep, SweepControl};
 use shearbox::io::log::{LogError, LogFlags};
 use shearbox::io::output::OutputError;
 use shearbox::scenario::{Method, Scenario};
 use shearbox::theory::table::{self, Axes};
 use shearbox::theory::{Coefficients, TheoryError};
 
-use args::{Cli, Command, Validation};
+use args::{Cli, Command, SlurmCommand, Validation};
 
 /// A failure and its exit code: 2 for the user's mistakes, 1 for the program's, 128 + n when
 /// stopped by signal n (docs/reference.md).
@@ -241,17 +243,53 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             figures,
             check,
             quiet,
+            shard,
+            collect,
         } => {
+            let part = match (shard, collect) {
+                (Some(s), _) => Part::Shard(s.parse::<Shard>().map_err(user_error)?),
+                (None, true) => Part::Collect,
+                (None, false) => Part::All,
+            };
             let spec = Sweep::load(&sweep).map_err(user_error)?;
             at_least_one(threads)?;
             let control = SweepControl {
                 threads,
                 progress: !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()),
                 check,
+                part,
                 ..SweepControl::default()
             };
             let signal = on_stop_signals(&control.stop);
             let report = shearbox::app::sweep::run(&spec, &out, &control)?;
+            if let Part::Shard(s) = part {
+                eprintln!(
+                    "share {s}: {} runs now, {} found done, in {:.1} s; {} of {} points complete in {}; wrote {}",
+                    report.ran,
+                    report.skipped,
+                    report.wall_seconds,
+                    report.points,
+                    spec.points.len(),
+                    out.display(),
+                    shown(&report.files)
+                );
+                if signal.received().is_some() || !report.unfinished.is_empty() {
+                    let (why, code) = stop_cause(&signal, &report.unfinished);
+                    return Err(Failure {
+                        message: format!(
+                            "{why}: share {s} is unfinished; rerun the same command to finish it"
+                        ),
+                        code,
+                    });
+                }
+                return Ok(());
+            }
+            if part == Part::Collect && report.files.is_empty() {
+                return Err(Failure {
+                    message: format!("{}: {}", out.display(), report.unfinished),
+                    code: 1,
+                });
+            }
             eprintln!(
                 "{} of {} points finished ({} runs now, {} found done) in {:.1} s; wrote {}",
                 report.finished.len(),
@@ -293,6 +331,47 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                     ),
                     code,
                 });
+            }
+            Ok(())
+        }
+        Command::Slurm {
+            what:
+                SlurmCommand::Sweep {
+                    sweep,
+                    out,
+                    tasks,
+                    cpus_per_task,
+                    time,
+                    partition,
+                    submit,
+                },
+        } => {
+            // Read the sweep first, so that a mistake in it is found here and not on the cluster.
+            Sweep::load(&sweep).map_err(user_error)?;
+            let request = slurm::Request {
+                tasks,
+                cpus_per_task,
+                time,
+                partition,
+            };
+            let binary = std::env::current_exe().map_err(user_error)?;
+            let (file, out) = (slurm::absolute(&sweep), slurm::absolute(&out));
+            let scripts =
+                slurm::sweep_scripts(&binary, &file, &out, &request).map_err(user_error)?;
+            let paths = slurm::write_scripts(&out, &scripts).map_err(user_error)?;
+            eprintln!("wrote {}", shown(&paths));
+            if submit {
+                let (array, collect) = slurm::submit(&paths[0], &paths[1]).map_err(user_error)?;
+                println!("{array} {collect}");
+                eprintln!(
+                    "submitted: array job {array} ({tasks} tasks), collect job {collect} after it"
+                );
+            } else {
+                eprintln!(
+                    "submit with: jobid=$(sbatch --parsable {}) && sbatch --dependency=afterany:$jobid {}",
+                    paths[0].display(),
+                    paths[1].display()
+                );
             }
             Ok(())
         }

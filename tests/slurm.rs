@@ -1,0 +1,147 @@
+//! A sweep on a real Slurm cluster (docs/cluster.md): `shearbox slurm sweep --submit` as a
+//! 4-task job array plus its collect job gives the single-machine `sweep.csv`, byte for byte
+//! apart from wall-clock fields; a cancelled task leaves the collect job refusing, and
+//! resubmitting finishes the sweep with the same table. `.ci/run` starts a one-node cluster
+//! (`tests/slurm/cluster.sh`); without a reachable Slurm the test says so and passes.
+
+mod common;
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use common::{scratch_dir, shearbox, stderr, sweep_table};
+
+const SWEEP: &str = "Sweep(
+    base: (method: MD, particles: 200, volume_fraction: 0.01, shear_rate: 1.0,
+           drag_time: Some(10.0), initial_temperature: 3000.0, seed: 1, warmup: 5.0, measure: 20.0),
+    points: [{ \"drag_time\": 5.0 }, { \"drag_time\": 7.0 }, { \"drag_time\": 10.0 },
+             { \"drag_time\": 20.0 }, { \"drag_time\": 50.0 }],
+    start: Theory,
+    replicas: 2,
+)";
+
+fn slurm_reachable() -> bool {
+    Command::new("sinfo")
+        .args(["-h", "-o", "%t"])
+        .output()
+        .is_ok_and(|o| o.status.success() && !o.stdout.is_empty())
+}
+
+fn run(cmd: &str, args: &[&str]) -> String {
+    let o = Command::new(cmd)
+        .args(args)
+        .output()
+        .expect("a Slurm command runs");
+    assert!(o.status.success(), "{cmd} {args:?}: {}", stderr(&o));
+    String::from_utf8_lossy(&o.stdout).trim().to_owned()
+}
+
+/// Wait until none of `jobs` is queued or running.
+fn wait_for(jobs: &[&str]) {
+    let started = Instant::now();
+    loop {
+        let queued = run("squeue", &["-h", "-o", "%i", "-j", &jobs.join(",")]);
+        if queued.is_empty() {
+            return;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(300),
+            "jobs {jobs:?} still queued after 300 s: {queued}"
+        );
+        std::thread::sleep(Duration::from_millis(500));
+    }
+}
+
+fn submit(file: &Path, out: &Path) -> (String, String) {
+    let o = shearbox(&[
+        "slurm",
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--tasks",
+        "4",
+        "--submit",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ids = String::from_utf8_lossy(&o.stdout).to_string();
+    let mut ids = ids.split_whitespace().map(str::to_owned);
+    (
+        ids.next().expect("array id"),
+        ids.next().expect("collect id"),
+    )
+}
+
+#[test]
+fn a_sweep_as_a_job_array_equals_the_single_machine_run() {
+    if !slurm_reachable() {
+        eprintln!("skipped: no Slurm cluster reachable (sinfo fails); .ci/run starts one");
+        return;
+    }
+    let dir = scratch_dir("slurm", "sweep");
+    let file = dir.join("sweep.ron");
+    std::fs::write(&file, SWEEP).unwrap();
+    let single = dir.join("single");
+    let o = shearbox(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        single.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let cluster = dir.join("cluster");
+    let (array, collect) = submit(&file, &cluster);
+    wait_for(&[&array, &collect]);
+    assert_eq!(sweep_table(&single), sweep_table(&cluster));
+    for k in 0..4 {
+        assert!(cluster.join(format!("shards/{k}-of-4/shard.json")).exists());
+    }
+
+    // One task cancelled before it runs: the collect job finds its runs missing and writes
+    // nothing; resubmitting runs only them.
+    let cancelled = dir.join("cancelled");
+    let o = shearbox(&[
+        "slurm",
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        cancelled.to_str().unwrap(),
+        "--tasks",
+        "4",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let scripts = cancelled.join("slurm");
+    let held = run(
+        "sbatch",
+        &[
+            "--parsable",
+            "--hold",
+            scripts.join("sweep.sbatch").to_str().unwrap(),
+        ],
+    );
+    let held = held.split(';').next().unwrap().to_owned();
+    run("scancel", &[&format!("{held}_2")]);
+    run("scontrol", &["release", &held]);
+    let after = run(
+        "sbatch",
+        &[
+            "--parsable",
+            &format!("--dependency=afterany:{held}"),
+            scripts.join("collect.sbatch").to_str().unwrap(),
+        ],
+    );
+    let after = after.split(';').next().unwrap().to_owned();
+    wait_for(&[&held, &after]);
+    let said = std::fs::read_to_string(scripts.join("collect.out")).unwrap_or_default();
+    assert!(said.contains("not finished yet"), "collect said: {said}");
+    assert!(!cancelled.join("sweep.csv").exists());
+    assert!(!cancelled.join("shards/2-of-4").exists());
+    let (array, collect) = submit(&file, &cancelled);
+    wait_for(&[&array, &collect]);
+    assert_eq!(sweep_table(&single), sweep_table(&cancelled));
+    let rerun = std::fs::read_to_string(cancelled.join("shards/0-of-4/shard.json")).unwrap();
+    assert!(rerun.contains("\"ran\": 0"), "share 0 ran again: {rerun}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
