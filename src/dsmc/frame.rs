@@ -1,4 +1,5 @@
-//! Every particle's peculiar velocity in one common free-flight frame (docs/physics.md §2, §6).
+//! Every particle's peculiar velocity in one common free-flight frame, sorted into speed classes
+//! with true bounds (docs/physics.md §2, §6).
 //!
 //! In homogeneous DSMC every particle flies for the same time under the same linear drag and
 //! shear, and the flight map `C -> decay (C - gamma t Cy e_x)` ([`Coefficients::velocity`]) is
@@ -6,18 +7,21 @@
 //! `t_ref` and gives `C_i(t) = velocity(W_i)` with the coefficients of `t - t_ref`: a flight of the
 //! whole system costs O(1) instead of O(N), and only the particles a collision touches are
 //! evaluated. The frame also keeps `sum_i W_i (x) W_i` (the system's second moment, propagated
-//! exactly by [`propagate_moments`]) and a true bound on `max_i |C_i(t)|`.
+//! exactly by [`propagate_moments`], and summed with compensation so that it stays exact to
+//! rounding over any number of collisions between rebases).
 //!
-//! The bound holds up to the frame's horizon `t_end`. With `g = gamma (t - t_ref)`,
-//! `|C_i(t)|^2 = decay^2 f_i(g)` where `f_i(g) = (W_x - g W_y)^2 + W_y^2 + W_z^2` is convex in `g`,
-//! so on `[t_ref, t_end]` it never exceeds the larger of its values at the two ends: the frame
-//! keeps `B^2 = max_i max(f_i(0), f_i(g_end))`, raised whenever a collision sets a velocity, and
-//! `max_i |C_i(t)| <= decay(t) B`.
+//! Each particle's speed is bounded up to the frame's horizon `t_end`. With
+//! `g = gamma (t - t_ref)`, `|C_i(t)|^2 = decay^2 f_i(g)` where
+//! `f_i(g) = (W_x - g W_y)^2 + W_y^2 + W_z^2` is convex in `g`, so on `[t_ref, t_end]` it never
+//! exceeds `e_i^2 = max(f_i(0), f_i(g_end))`: a function of `W_i` alone. The particles are kept
+//! sorted by the class of `e_i` ([`Classes`]), so `|C_i(t)| <= decay(t) ceiling(class)` for every
+//! member of a class, and the sum of all bounds is `decay(t)` times [`Frame::weight`].
 //!
-//! Contract: past `t_end` the bound is void and [`Frame::rebase`] (O(N)) must be called before
-//! it is used again; the velocities themselves stay exact (to a few ulps while `gamma (t - t_ref)`
+//! Contract: past `t_end` the bounds are void and [`Frame::rebase`] (O(N)) must be called before
+//! they are used again; the velocities themselves stay exact (to a few ulps while `gamma (t - t_ref)`
 //! is a few units, which the owner's horizon keeps).
 
+use super::classes::Classes;
 use crate::Vec3;
 use crate::observe::{Sym, XX, YY, ZZ, outer_sym, propagate_moments};
 use crate::trajectory::{Coefficients, Flow};
@@ -26,33 +30,56 @@ use crate::trajectory::{Coefficients, Flow};
 #[derive(Debug, Clone)]
 pub struct Frame {
     flow: Flow,
-    /// Reference velocities at `t_ref`.
+    /// Reference velocities at `t_ref`, in class order.
     w: Vec<Vec3>,
     t_ref: f64,
-    /// End of the time over which the speed bound holds.
+    /// End of the time over which the speed bounds hold.
     t_end: f64,
     /// `gamma (t_end - t_ref)`.
     g_end: f64,
-    /// `sum_i W_i (x) W_i`, updated at every collision and recomputed at every rebase.
-    sum_ww: Sym,
-    /// `B^2 = max_i max(f_i(0), f_i(g_end))`.
-    bound_sq: f64,
+    /// `sum_i W_i (x) W_i` up to the last [`Frame::fold`], recomputed at every rebase.
+    sum_ww: Compensated,
+    /// The collisions' changes of `sum_ww` since the last fold.
+    delta_ww: Sym,
+    classes: Classes,
+    /// Changes of the layout (positions of particles or weights of classes) so far.
+    layout: u64,
+    /// The lowest ceiling the ladder may have (absolute, at `t_ref`).
+    floor: f64,
+}
+
+/// How many samples ahead [`Frame::sample`] prefetches.
+const SAMPLE_AHEAD: usize = 16;
+/// Velocities summed plainly before their sum is added with compensation.
+const BLOCK: usize = 256;
+
+/// `max(f(0), f(g_end))` for reference velocity `w`.
+#[inline]
+fn ends_sq(g_end: f64, w: &Vec3) -> f64 {
+    let sheared = w.x - g_end * w.y;
+    let rest = w.y * w.y + w.z * w.z;
+    (w.x * w.x).max(sheared * sheared) + rest
 }
 
 impl Frame {
-    /// Particles with peculiar velocities `c` at time `t`; the speed bound holds for the
-    /// `horizon` chosen from the current maximum speed.
-    pub fn new(flow: Flow, c: Vec<Vec3>, t: f64, horizon: impl FnOnce(f64) -> f64) -> Self {
+    /// Particles with peculiar velocities `c` at time `t`, with a zero horizon (their bounds
+    /// are their speeds, holding at `t` only); classes have ceilings `floor 2^a`, and the ladder
+    /// never falls below `floor / 2`.
+    pub fn new(flow: Flow, c: Vec<Vec3>, t: f64, floor: f64) -> Self {
+        let n = c.len();
         let mut frame = Frame {
             flow,
             w: c,
             t_ref: t,
             t_end: t,
             g_end: 0.0,
-            sum_ww: [0.0; 6],
-            bound_sq: 0.0,
+            sum_ww: Compensated::default(),
+            delta_ww: [0.0; 6],
+            classes: Classes::new(floor, n),
+            layout: 0,
+            floor,
         };
-        frame.rebase(t, horizon);
+        frame.rebase(t, 0.0);
         frame
     }
 
@@ -72,27 +99,105 @@ impl Frame {
         self.flow.coefficients(t - self.t_ref)
     }
 
-    /// Peculiar velocity of particle `p` under the coefficients `k` of the current time.
+    /// Peculiar velocity of the particle at position `p` under the coefficients `k` of the
+    /// current time.
     #[inline]
     pub fn velocity(&self, k: &Coefficients, p: usize) -> Vec3 {
         k.velocity(&self.w[p])
     }
 
-    /// Set particle `p`'s peculiar velocity to `c` at the time of coefficients `k`.
+    /// The class of reference velocity `w`.
     #[inline]
-    pub fn set_velocity(&mut self, k: &Coefficients, p: usize, c: &Vec3) {
-        let old = self.w[p];
-        let new = k.initial_velocity(c);
-        let (a, b) = (outer_sym(&old, &old), outer_sym(&new, &new));
-        for (s, (x, y)) in self.sum_ww.iter_mut().zip(a.iter().zip(&b)) {
-            *s += y - x;
-        }
-        self.bound_sq = self.bound_sq.max(self.ends_sq(&new));
-        self.w[p] = new;
+    fn class_of(&self, w: &Vec3) -> usize {
+        self.classes.class_of(ends_sq(self.g_end, w))
     }
 
-    /// Hint that particle `p`'s velocity will be read soon: starts loading both cache lines it
-    /// may straddle. No effect on any value; a no-op off x86-64.
+    /// Ceiling (reference units) of the class of the particle at position `p`.
+    #[inline]
+    pub fn ceiling_at(&self, p: usize) -> f64 {
+        self.classes.ceiling(self.class_of(&self.w[p]))
+    }
+
+    /// Sum of every particle's class ceiling (reference units).
+    #[inline]
+    pub fn weight(&self) -> f64 {
+        self.classes.weight()
+    }
+
+    /// Ceiling of the highest class (reference units): a bound on every speed.
+    #[inline]
+    pub fn top_ceiling(&self) -> f64 {
+        self.classes.ceiling(self.classes.classes() - 1)
+    }
+
+    /// A position drawn with probability proportional to its class ceiling, from one uniform
+    /// `u` in `[0, 1)`, and that ceiling.
+    #[inline]
+    pub fn pick_weighted(&self, u: f64) -> Option<(usize, f64)> {
+        self.classes.pick_weighted(u)
+    }
+
+    /// Set the velocities of the particles at positions `pi` and `pj` (distinct) to `ci` and
+    /// `cj` at the time of coefficients `k`, and move each into its new class. Positions of
+    /// other particles may change; returns whether any class did.
+    pub fn set_pair(
+        &mut self,
+        k: &Coefficients,
+        pi: usize,
+        ci: &Vec3,
+        pj: usize,
+        cj: &Vec3,
+    ) -> bool {
+        let (old_i, old_j) = (self.w[pi], self.w[pj]);
+        // The inverse flight map with one division for both.
+        let inv = 1.0 / k.decay;
+        let back = |c: &Vec3| {
+            let (y, z) = (c.y * inv, c.z * inv);
+            Vec3::new(c.x * inv + k.shear_t * y, y, z)
+        };
+        let (new_i, new_j) = (back(ci), back(cj));
+        let terms = [
+            outer_sym(&new_i, &new_i),
+            outer_sym(&new_j, &new_j),
+            outer_sym(&old_i, &old_i),
+            outer_sym(&old_j, &old_j),
+        ];
+        for (a, d) in self.delta_ww.iter_mut().enumerate() {
+            *d += (terms[0][a] + terms[1][a]) - (terms[2][a] + terms[3][a]);
+        }
+        let (ai, aj) = (self.class_of(&old_i), self.class_of(&old_j));
+        let (bi, bj) = (self.class_of(&new_i), self.class_of(&new_j));
+        self.w[pi] = new_i;
+        self.w[pj] = new_j;
+        if ai == bi && aj == bj {
+            return false;
+        }
+        let mut pj = pj;
+        self.classes.relocate(&mut self.w, pi, ai, bi, &mut pj);
+        let mut untracked = usize::MAX;
+        self.classes
+            .relocate(&mut self.w, pj, aj, bj, &mut untracked);
+        self.classes.settle();
+        self.layout += 1;
+        true
+    }
+
+    /// A count that changes whenever a particle changes position or a class its weight: what
+    /// a weighted or uniform pick resolves to is the same while it stays.
+    #[inline]
+    pub fn layout(&self) -> u64 {
+        self.layout
+    }
+
+    /// Add the collisions' changes of the second moment, summed plainly since the last call,
+    /// to its compensated sum: called once a step, so the plain part stays small.
+    pub fn fold(&mut self) {
+        self.sum_ww.add(&self.delta_ww);
+        self.delta_ww = [0.0; 6];
+    }
+
+    /// Hint that the particle at position `p` will be read soon: starts loading both cache
+    /// lines it may straddle. No effect on any value; a no-op off x86-64.
     #[inline]
     pub fn prefetch(&self, p: usize) {
         #[cfg(target_arch = "x86_64")]
@@ -111,31 +216,17 @@ impl Frame {
         let _ = p;
     }
 
-    /// Whether the speed bound still holds at time `t`.
+    /// Whether the speed bounds still hold at time `t`.
     #[inline]
     pub fn holds_at(&self, t: f64) -> bool {
         t <= self.t_end
     }
 
-    /// Upper bound on `max_i |C_i|` at the time of coefficients `k`, which must lie within the
-    /// horizon ([`Frame::holds_at`]).
-    #[inline]
-    pub fn speed_bound(&self, k: &Coefficients) -> f64 {
-        k.decay * self.bound_sq.sqrt()
-    }
-
-    /// `max(f(0), f(g_end))` for reference velocity `w`.
-    #[inline]
-    fn ends_sq(&self, w: &Vec3) -> f64 {
-        let sheared = w.x - self.g_end * w.y;
-        let rest = w.y * w.y + w.z * w.z;
-        (w.x * w.x).max(sheared * sheared) + rest
-    }
-
     /// `sum_i C_i (x) C_i` at the time of coefficients `k`.
     #[inline]
     pub fn second_moment(&self, k: &Coefficients) -> Sym {
-        propagate_moments(k, &self.sum_ww)
+        let (s, d) = (self.sum_ww.value(), self.delta_ww);
+        propagate_moments(k, &std::array::from_fn(|a| s[a] + d[a]))
     }
 
     /// Peculiar kinetic energy `sum_i C_i^2 / 2` at the time of coefficients `k`.
@@ -145,28 +236,45 @@ impl Frame {
     }
 
     /// Re-express every velocity at time `t` (which becomes the reference time), recompute the
-    /// running sums exactly, and let the speed bound hold for the `horizon` chosen from the
-    /// current maximum speed.
-    pub fn rebase(&mut self, t: f64, horizon: impl FnOnce(f64) -> f64) {
+    /// second moment, and let the speed bounds hold for `horizon` from `t`: the ladder's base
+    /// follows the common decay (doubled whenever it falls below half the floor), so a particle
+    /// changes class only when the shear turned its velocity, and the re-sort mostly reads.
+    pub fn rebase(&mut self, t: f64, horizon: f64) {
         let k = self.coefficients(t);
-        self.sum_ww = [0.0; 6];
-        let mut max_sq = 0.0f64;
-        for w in &mut self.w {
-            *w = k.velocity(w);
-            for (s, x) in self.sum_ww.iter_mut().zip(outer_sym(w, w)) {
-                *s += x;
-            }
-            max_sq = max_sq.max(w.norm_squared());
+        let mut base = self.classes.base() * k.decay;
+        while base < 0.5 * self.floor {
+            base *= 2.0;
         }
+        self.classes.set_base(base);
         self.t_ref = t;
-        let h = horizon(max_sq.sqrt());
-        self.t_end = t + h;
-        self.g_end = self.flow.shear * h;
-        self.bound_sq = if self.g_end == 0.0 {
-            max_sq
+        self.t_end = t + horizon;
+        // Without shear `f_i` is constant, and an endless horizon must not make 0 * inf.
+        self.g_end = if self.flow.shear == 0.0 {
+            0.0
         } else {
-            self.w.iter().map(|w| self.ends_sq(w)).fold(0.0, f64::max)
+            self.flow.shear * horizon
         };
+        let g_end = self.g_end;
+        let mut sum = Compensated::default();
+        let mut class = vec![0u16; self.w.len()];
+        // Plain sums over short blocks, compensated between blocks: as exact as compensating
+        // every term, at the cost of a plain sum.
+        for (ws, cs) in self.w.chunks_mut(BLOCK).zip(class.chunks_mut(BLOCK)) {
+            let mut block = [0.0; 6];
+            for (w, c) in ws.iter_mut().zip(cs) {
+                *w = k.velocity(w);
+                for (s, x) in block.iter_mut().zip(outer_sym(w, w)) {
+                    *s += x;
+                }
+                // Any f64 speed, even infinite, is in a class below 1100.
+                *c = self.classes.class_of(ends_sq(g_end, w)) as u16;
+            }
+            sum.add(&block);
+        }
+        self.sum_ww = sum;
+        self.delta_ww = [0.0; 6];
+        self.layout += 1;
+        self.classes.sort(&mut self.w, &mut class);
     }
 
     /// Replace every velocity by `fly(C_i(now))`, its value at `later` (a flight the common map
@@ -177,7 +285,7 @@ impl Frame {
         now: f64,
         later: f64,
         mut fly: impl FnMut(&Vec3) -> Vec3,
-        horizon: impl FnOnce(f64) -> f64,
+        horizon: f64,
     ) {
         let k = self.coefficients(now);
         for w in &mut self.w {
@@ -187,15 +295,64 @@ impl Frame {
         self.rebase(later, horizon);
     }
 
-    /// Every peculiar velocity at time `t`.
+    /// Every peculiar velocity at time `t`, in the frame's (class) order.
     pub fn velocities(&self, t: f64) -> Vec<Vec3> {
         let k = self.coefficients(t);
         self.w.iter().map(|w| k.velocity(w)).collect()
     }
 
+    /// The peculiar velocities at time `t` of `m` particles, a systematic sample with offset
+    /// `u` in `[0, 1)`: positions `floor((s + u) N / m)`. Every particle is in it with probability
+    /// exactly `m / N`, and since positions run through the classes in order the sample is
+    /// stratified by speed. All of them if `m >= N`.
+    pub fn sample(&self, t: f64, m: usize, u: f64) -> Vec<Vec3> {
+        let n = self.len();
+        if m >= n {
+            return self.velocities(t);
+        }
+        let k = self.coefficients(t);
+        let stride = n as f64 / m as f64;
+        let at = |s: usize| (((s as f64 + u) * stride) as usize).min(n - 1);
+        (0..m)
+            .map(|s| {
+                // The positions are too far apart for the hardware to see the pattern.
+                self.prefetch(at((s + SAMPLE_AHEAD).min(m - 1)));
+                k.velocity(&self.w[at(s)])
+            })
+            .collect()
+    }
+
     /// Bytes of heap state.
     pub fn state_bytes(&self) -> usize {
         self.w.capacity() * std::mem::size_of::<Vec3>()
+            + self.classes.classes() * 2 * std::mem::size_of::<f64>()
+    }
+}
+
+/// A sum of symmetric tensors with Neumaier's compensation: its error stays a few ulps of the
+/// largest partial sum however many terms are added and taken away.
+#[derive(Debug, Clone, Copy, Default)]
+struct Compensated {
+    sum: Sym,
+    carry: Sym,
+}
+
+impl Compensated {
+    #[inline]
+    fn add(&mut self, x: &Sym) {
+        for ((s, c), &v) in self.sum.iter_mut().zip(&mut self.carry).zip(x) {
+            let t = *s + v;
+            *c += if s.abs() >= v.abs() {
+                (*s - t) + v
+            } else {
+                (v - t) + *s
+            };
+            *s = t;
+        }
+    }
+
+    fn value(&self) -> Sym {
+        std::array::from_fn(|a| self.sum[a] + self.carry[a])
     }
 }
 
@@ -205,40 +362,85 @@ mod tests {
     use crate::trajectory::Drag;
 
     #[test]
-    fn frame_velocities_match_individual_flights() {
+    fn frame_velocities_match_individual_flights_and_classes_bound_them() {
         let flow = Flow {
             shear: 1.0,
             drag: Drag::Linear { tau: 4.0 },
         };
-        let c0 = vec![Vec3::new(1.0, -2.0, 0.5), Vec3::new(-0.3, 0.7, 2.0)];
-        let mut frame = Frame::new(flow, c0.clone(), 1.0, |_| 2.0);
-        let k = frame.coefficients(1.6);
-        for (p, c) in c0.iter().enumerate() {
-            let direct = flow.advance(&Vec3::zeros(), c, 0.6).1;
-            assert!((frame.velocity(&k, p) - direct).norm() < 1e-14);
-        }
-        // The bound holds at every time up to the horizon, by convexity, and is void after it.
+        let c0: Vec<Vec3> = (0..40)
+            .map(|p| {
+                let s = p as f64;
+                Vec3::new(
+                    (1.3 * s).sin(),
+                    (0.7 * s).cos() * 2f64.powi(p % 7 - 3),
+                    0.1 * s,
+                )
+            })
+            .collect();
+        let mut frame = Frame::new(flow, c0.clone(), 1.0, 0.01);
+        frame.rebase(1.0, 2.0);
+        // Flights are exact, and every speed stays under its class ceiling times the decay at
+        // every time up to the horizon, by convexity.
+        let mut flown: Vec<(Vec3, f64)> = Vec::new();
         for step in 0..=100 {
             let t = 1.0 + 0.02 * step as f64;
             let k = frame.coefficients(t);
-            let max = c0
-                .iter()
-                .map(|c| flow.advance(&Vec3::zeros(), c, t - 1.0).1.norm())
-                .fold(0.0, f64::max);
             assert!(frame.holds_at(t));
-            assert!(frame.speed_bound(&k) >= max * (1.0 - 1e-15), "t = {t}");
+            for p in 0..frame.len() {
+                let c = frame.velocity(&k, p);
+                assert!(
+                    c.norm() <= k.decay * frame.ceiling_at(p),
+                    "t = {t}, p = {p}"
+                );
+            }
+            if step == 30 {
+                flown = (0..frame.len())
+                    .map(|p| (frame.velocity(&k, p), frame.velocity(&k, p).norm()))
+                    .collect();
+            }
+        }
+        let mut speeds: Vec<f64> = c0
+            .iter()
+            .map(|c| flow.advance(&Vec3::zeros(), c, 0.6).1.norm())
+            .collect();
+        let mut framed: Vec<f64> = flown.iter().map(|f| f.1).collect();
+        speeds.sort_by(f64::total_cmp);
+        framed.sort_by(f64::total_cmp);
+        for (a, b) in speeds.iter().zip(&framed) {
+            assert!((a - b).abs() < 1e-14 * (1.0 + a));
         }
         assert!(!frame.holds_at(3.0 + 1e-12));
-        // A velocity set mid-flight flies on from there, and the sums follow it.
-        let kick = Vec3::new(3.0, 1.0, -1.0);
-        frame.set_velocity(&k, 1, &kick);
+        // A pair set mid-flight flies on from there, moves class, and the sums follow it.
+        let k = frame.coefficients(1.6);
+        let (fast, slow) = (Vec3::new(30.0, 1.0, -1.0), Vec3::zeros());
+        assert!(frame.set_pair(&k, 3, &fast, 4, &slow));
         let k2 = frame.coefficients(2.5);
-        let direct = flow.advance(&Vec3::zeros(), &kick, 0.9).1;
-        assert!((frame.velocity(&k2, 1) - direct).norm() < 1e-13);
+        let direct = flow.advance(&Vec3::zeros(), &fast, 0.9).1;
+        let found = (0..frame.len()).find(|&p| (frame.velocity(&k2, p) - direct).norm() < 1e-12);
+        let top = found.expect("the fast particle is still there");
+        assert_eq!(frame.ceiling_at(top), frame.top_ceiling());
         let energy = frame.energy(&k2);
-        frame.rebase(2.5, |_| 1.0);
+        let direct_energy: f64 = (0..frame.len())
+            .map(|p| 0.5 * frame.velocity(&k2, p).norm_squared())
+            .sum();
+        assert!((energy - direct_energy).abs() < 1e-13 * energy);
+        frame.rebase(2.5, 1.0);
         let k3 = frame.coefficients(2.5);
         assert!((frame.energy(&k3) - energy).abs() < 1e-13 * energy);
-        assert!((frame.velocity(&k3, 1) - direct).norm() < 1e-13);
+        let weight: f64 = (0..frame.len()).map(|p| frame.ceiling_at(p)).sum();
+        assert!((frame.weight() - weight).abs() < 1e-12 * weight);
+    }
+
+    #[test]
+    fn compensated_sums_lose_nothing_to_cancellation() {
+        let mut s = Compensated::default();
+        let big = [1e16, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let one = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        s.add(&big);
+        for _ in 0..1000 {
+            s.add(&one);
+        }
+        s.add(&big.map(|v| -v));
+        assert_eq!(s.value()[0], 1000.0);
     }
 }

@@ -8,40 +8,57 @@
 //! [`crate::collision`] and are recorded by the same [`Observer`] as MD's, so kinetic and
 //! collisional stress and the exact energy identity of §5 are measured identically.
 //!
-//! Collisions are Bird's no-time-counter scheme with a strict majorant. Per step,
-//! `M = chi (N/2) n sigma^2 (4 pi) g_max dt` candidates (the fraction carried to the next step);
-//! each picks two distinct particles `i`, `j` and a uniform unit vector `k` (from `i` to `j`),
-//! forms `g = C_i - C_j + du` with `du = -gamma sigma k_y e_x`, and is accepted with probability
-//! `max(g.k, 0) / g_max`. Candidates and acceptances come from two independent random streams,
-//! so candidates are drawn ahead and their velocities fetched before they are needed
-//! ([`draws`]). `g_max = 2 max|C| + |gamma| sigma / 2` bounds `|g.k|` because
-//! `|du.k| = |gamma| sigma |k_x k_y| <= |gamma| sigma / 2`; `max|C|` is bounded by the frame after
-//! the flight, and when a collision raises it the bound and the step's remaining candidates are
-//! raised together, so the majorant stays true. A candidate with `g.k > g_max` would mean a defect:
-//! it is counted in [`Counters::majorant_violations`] and reported, never silent. `chi` is 1 for
-//! the Boltzmann equation, or the Carnahan–Starling contact value `g(sigma)` to compare with MD at
+//! Collisions are Bird's no-time-counter scheme with a majorant that follows the speed
+//! distribution ([`collide`]): particles are sorted into geometric speed classes whose ceilings
+//! bound them over the frame's horizon ([`classes`], [`frame`]), and candidates are drawn in two
+//! channels, one in proportion to the pair's speed bounds with its impact direction from the
+//! cosine lobe of the relative velocity, one uniform with its direction from the lobe of the
+//! shear-induced approach speed. The candidate rate is then
+//! `chi n sigma^2 (pi sum_i B_i + 2 pi s N)` instead of `chi (N/2) n sigma^2 4 pi g_max` with
+//! `g_max` set by the fastest particle, and each pair still collides at exactly its Boltzmann rate
+//! `chi n sigma^2 (g.k)^+ / (N - 1)`. Candidates and acceptances come from two independent random
+//! streams, so candidates are drawn ahead and their velocities fetched before they are needed
+//! ([`draws`]). A candidate whose relative speed exceeds its bound would mean a defect: it is
+//! counted in [`Counters::majorant_violations`] and reported, never silent. `chi` is 1 for the
+//! Boltzmann equation, or the Carnahan–Starling contact value `g(sigma)` to compare with MD at
 //! finite `phi` (`enskog: true`).
+//!
+//! The velocity distributions of a run are histograms of a systematic sample of at most
+//! [`SAMPLE`] particles per bin ([`Dsmc::sample_velocities`]), so a bin's end costs O(1) in `N`
+//! beyond that sample.
 //!
 //! Nonlinear drag (docs/physics.md §7) has no closed-form flight: each particle flies by the
 //! second-order [`nonlinear_flight`], at O(N) per half step, and the drag dissipation is recorded
 //! flight by flight so the energy identity still holds to rounding.
 
-use rand::RngExt;
+use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
 use crate::Vec3;
-use crate::collision::{approach_speed, collide};
 use crate::observe::{Bin, Observer, Sym, XX, YY, ZZ, flight_integral};
 use crate::trajectory::{Drag, Flow, nonlinear_drag_factor};
 
+pub mod classes;
+pub mod collide;
 pub mod draws;
 pub mod frame;
 pub mod step;
 
-use draws::{Candidate, Candidates, acceptance_stream};
+use collide::Rates;
+use draws::{Candidates, acceptance_stream};
 use frame::Frame;
 use step::{SAFETY, Scales, WARN_ABOVE};
+
+/// Most particles whose velocities a bin's end samples for the distributions
+/// ([`Dsmc::sample_velocities`]).
+pub const SAMPLE: usize = 1 << 16;
+/// The ladder's lowest class ceiling, as a fraction of the shear channel's mean approach speed
+/// `|gamma| sigma / (3 pi)`: the slow particles' bounds then add at most `1/64` to the
+/// candidates.
+const FLOOR_OF_SHEAR: f64 = 1.0 / 32.0;
+/// Without shear, the lowest class ceiling as a fraction of the initial largest speed.
+const FLOOR_OF_SPEED: f64 = 1.0 / (1u64 << 20) as f64;
 
 /// The frame's horizon spans about this many candidates per particle, so that its O(N) rebase
 /// costs a few per cent of the candidates' work.
@@ -163,10 +180,13 @@ pub struct Dsmc {
     frame: Frame,
     now: f64,
     candidates: Candidates,
-    /// Uniform numbers deciding which candidates collide.
+    /// Uniform numbers deciding which candidates collide, and their directions.
     acceptance: Xoshiro256PlusPlus,
+    /// Offsets of the bins' velocity samples.
+    sampling: Xoshiro256PlusPlus,
     observer: Observer,
-    /// Candidates owed to the next step (NTC's fractional remainder).
+    /// Collision clock time owed to the next step (NTC's fractional remainder, as time because
+    /// the candidate rate changes).
     carry: f64,
     counters: Counters,
 }
@@ -182,17 +202,20 @@ impl Dsmc {
         t: f64,
         seed: u64,
     ) -> Result<(Self, Vec<String>), TimeStepError> {
-        let n = c.len();
-        let frame = Frame::new(params.flow, c, t, |speed| horizon(&params, speed));
+        let lowest = floor(&params, &c);
+        let frame = Frame::new(params.flow, c, t, lowest);
         let k = frame.coefficients(t);
         let energy = frame.energy(&k);
+        let mut sampling = Xoshiro256PlusPlus::seed_from_u64(seed);
+        sampling.long_jump();
         let sim = Dsmc {
             params,
             observer: Observer::new(params.flow, t, energy),
             frame,
             now: t,
-            candidates: Candidates::new(seed, n),
+            candidates: Candidates::new(seed),
             acceptance: acceptance_stream(seed),
+            sampling,
             carry: 0.0,
             counters: Counters::default(),
         };
@@ -244,9 +267,18 @@ impl Dsmc {
         self.counters
     }
 
-    /// Every peculiar velocity now.
+    /// Every peculiar velocity now (in no particular order: particles are exchangeable).
     pub fn velocities(&self) -> Vec<Vec3> {
         self.frame.velocities(self.now)
+    }
+
+    /// The peculiar velocities now of a systematic sample of `min(N, SAMPLE)` particles
+    /// ([`Frame::sample`]), with a fresh random offset each call: every particle is in it with
+    /// the same probability, so histograms of the samples estimate the distribution without bias,
+    /// at a cost in O(SAMPLE) whatever `N`.
+    pub fn sample_velocities(&mut self) -> Vec<Vec3> {
+        let u = self.sampling.random::<f64>();
+        self.frame.sample(self.now, SAMPLE, u)
     }
 
     /// Granular temperature `<C.C>/3` now.
@@ -314,14 +346,21 @@ impl Dsmc {
 
     /// Close the current observation bin now.
     pub fn close_bin(&mut self) -> Bin {
-        self.rebase();
         let energy = self.frame.energy(&self.frame.coefficients(self.now));
         self.observer.close(self.now, energy)
     }
 
+    /// The horizon a frame rebased now gets, from the candidate rate now.
+    fn horizon(&self) -> f64 {
+        let n = self.len().max(1);
+        let decay = self.frame.coefficients(self.now).decay;
+        let rate = Rates::new(&self.params, n, decay).total(self.frame.weight());
+        horizon(&self.params, rate / n as f64)
+    }
+
     fn rebase(&mut self) {
-        let params = self.params;
-        self.frame.rebase(self.now, |speed| horizon(&params, speed));
+        let h = self.horizon();
+        self.frame.rebase(self.now, h);
         self.counters.rebases += 1;
     }
 
@@ -334,9 +373,10 @@ impl Dsmc {
         if let (Some(ratio), Drag::Linear { tau }) =
             (self.params.nonlinear_drag, self.params.flow.drag)
         {
-            let (shear, params) = (self.params.flow.shear, self.params);
+            let shear = self.params.flow.shear;
             let mut integral = [0.0; 6];
             let mut loss = 0.0;
+            let h_frame = self.horizon();
             self.frame.advance_each(
                 self.now,
                 self.now + h,
@@ -348,7 +388,7 @@ impl Dsmc {
                     loss += lost;
                     c1
                 },
-                |speed| horizon(&params, speed),
+                h_frame,
             );
             self.counters.rebases += 1;
             self.observer.nonlinear_flights(&integral, loss);
@@ -358,60 +398,6 @@ impl Dsmc {
                 .flight_of_moments(&self.frame.second_moment(&k), h);
         }
         self.now += h;
-    }
-
-    /// The collisions of one step of length `dt`, all at the current time.
-    fn collide_all(&mut self, dt: f64) {
-        let n = self.len();
-        if n < 2 {
-            return;
-        }
-        let p = self.params;
-        let (gamma, sigma) = (p.flow.shear, p.sigma);
-        let shear_term = 0.5 * gamma.abs() * sigma;
-        // Candidates per unit majorant: chi (N/2) n sigma^2 (4 pi) dt.
-        let per_g =
-            p.chi * 0.5 * n as f64 * p.density() * sigma * sigma * 4.0 * std::f64::consts::PI * dt;
-        if !self.frame.holds_at(self.now) {
-            self.rebase();
-        }
-        let k = self.frame.coefficients(self.now);
-        let mut g_max = 2.0 * self.frame.speed_bound(&k) + shear_term;
-        if g_max <= 0.0 {
-            return;
-        }
-        let mut budget = self.carry + per_g * g_max;
-        while budget >= 1.0 {
-            budget -= 1.0;
-            self.counters.candidates += 1;
-            let Candidate { i, j, k: kv } = self.candidates.next(&self.frame);
-            let mut ci = self.frame.velocity(&k, i);
-            let mut cj = self.frame.velocity(&k, j);
-            let dy = -sigma * kv.y;
-            let gk = approach_speed(&ci, &cj, &kv, dy, gamma);
-            if gk <= 0.0 {
-                continue;
-            }
-            if gk > g_max {
-                self.counters.majorant_violations += 1;
-            } else if self.acceptance.random::<f64>() * g_max >= gk {
-                continue;
-            }
-            let before = ci.norm_squared() + cj.norm_squared();
-            let imp = collide(&mut ci, &mut cj, &kv, dy, gamma, p.restitution);
-            let after = ci.norm_squared() + cj.norm_squared();
-            self.observer
-                .collision(&(-sigma * kv), &imp.dp, 0.5 * (after - before));
-            self.frame.set_velocity(&k, i, &ci);
-            self.frame.set_velocity(&k, j, &cj);
-            self.counters.collisions += 1;
-            let raised = 2.0 * self.frame.speed_bound(&k) + shear_term;
-            if raised > g_max {
-                budget *= raised / g_max;
-                g_max = raised;
-            }
-        }
-        self.carry = budget;
     }
 }
 
@@ -435,13 +421,26 @@ pub fn nonlinear_flight(gamma: f64, tau: f64, ratio: f64, c: &Vec3, h: f64) -> (
     (flow.coefficients(h).velocity(c), integral, loss)
 }
 
-/// How long a frame rebased now keeps its speed bound: about [`CANDIDATES_PER_REBASE`]
-/// candidates per particle at the current majorant (from the largest speed `speed`), and never
-/// longer than [`MAX_SHEAR_AGE`] shear times or [`MAX_DECAY_AGE`] drag times.
-fn horizon(p: &Params, speed: f64) -> f64 {
-    let g_max = 2.0 * speed + 0.5 * p.flow.shear.abs() * p.sigma;
-    let per_particle_rate =
-        p.chi * 0.5 * p.density() * p.sigma * p.sigma * 4.0 * std::f64::consts::PI * g_max;
+/// The ladder's lowest class ceiling for the initial velocities `c`: a small fraction of the
+/// shear channel's mean approach speed, or without shear of the largest speed (any positive
+/// value is exact; this one keeps the slow particles' share of the candidates small).
+fn floor(p: &Params, c: &[Vec3]) -> f64 {
+    let s = p.flow.shear.abs() * p.sigma / (3.0 * std::f64::consts::PI);
+    if s > 0.0 {
+        return FLOOR_OF_SHEAR * s;
+    }
+    let fastest = c.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    if fastest > 0.0 {
+        FLOOR_OF_SPEED * fastest
+    } else {
+        1.0
+    }
+}
+
+/// How long a frame rebased now keeps its speed bounds: about [`CANDIDATES_PER_REBASE`]
+/// candidates per particle at the current candidate rate per particle, and never longer than
+/// [`MAX_SHEAR_AGE`] shear times or [`MAX_DECAY_AGE`] drag times.
+fn horizon(p: &Params, per_particle_rate: f64) -> f64 {
     let mut longest = f64::INFINITY;
     if p.flow.shear != 0.0 {
         longest = MAX_SHEAR_AGE / p.flow.shear.abs();

@@ -1,13 +1,16 @@
 //! Exact checks of the DSMC system: determinism, the energy identity, exact decay without shear,
-//! the equilibrium collision rate, and a true majorant.
+//! the equilibrium collision rate, true bounds on states built to break them, and agreement
+//! with the single-majorant scheme the class majorant replaced.
 
 use super::*;
+use crate::collision::{approach_speed, collide};
 use crate::init;
 use crate::report::Moments;
 use rand::SeedableRng;
+use std::f64::consts::PI;
 
-fn system(phi: f64, gamma: f64, tau: Option<f64>, t0: f64, n: usize, seed: u64) -> Dsmc {
-    let params = Params {
+fn params(phi: f64, gamma: f64, tau: Option<f64>) -> Params {
+    Params {
         flow: Flow {
             shear: gamma,
             drag: tau.map_or(Drag::None, |tau| Drag::Linear { tau }),
@@ -18,20 +21,35 @@ fn system(phi: f64, gamma: f64, tau: Option<f64>, t0: f64, n: usize, seed: u64) 
         chi: 1.0,
         time_step: None,
         nonlinear_drag: None,
-    };
+    }
+}
+
+fn system(phi: f64, gamma: f64, tau: Option<f64>, t0: f64, n: usize, seed: u64) -> Dsmc {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let c = init::velocities(n, t0, &mut rng);
-    Dsmc::new(params, c, 0.0, seed).expect("automatic step").0
+    Dsmc::new(params(phi, gamma, tau), c, 0.0, seed)
+        .expect("automatic step")
+        .0
 }
 
 #[test]
 fn same_seed_same_bits() {
-    let run = || {
-        let mut s = system(0.01, 1.0, Some(10.0), 2000.0, 500, 3);
-        s.run_until(5.0, |_| true);
-        (s.velocities(), s.close_bin())
-    };
-    assert_eq!(run(), run());
+    // Ignited, and quenched from rest, where collisions move particles across many classes.
+    for (t0, phi, t) in [(2000.0, 0.01, 5.0), (0.0, 0.005, 200.0)] {
+        let run = || {
+            let mut s = system(phi, 1.0, Some(10.0), t0, 500, 3);
+            s.run_until(t, |_| true);
+            (
+                s.velocities(),
+                s.close_bin(),
+                s.counters(),
+                s.sample_velocities(),
+            )
+        };
+        let (a, b) = (run(), run());
+        assert!(a.2.collisions > 100, "{:?}", a.2);
+        assert_eq!(a, b);
+    }
 }
 
 #[test]
@@ -160,4 +178,230 @@ fn energy_identity_holds_under_nonlinear_drag() {
         // At T ~ 1000, Re_p ~ 5 and f_D ~ 1.4: the dissipation is not the linear one.
         assert!(bin.dissipation(&flow) > 1.2 * linear, "bin {b}");
     }
+}
+
+/// Every particle's speed under its class bound now, which must be within the horizon.
+fn assert_bounded(s: &Dsmc) {
+    assert!(s.frame.holds_at(s.now));
+    let k = s.frame.coefficients(s.now);
+    for p in 0..s.len() {
+        let c = s.frame.velocity(&k, p).norm();
+        assert!(c <= k.decay * s.frame.ceiling_at(p), "particle at {p}: {c}");
+    }
+}
+
+/// `steps` steps of `dt`, checking every bound after each step's collisions.
+fn step_checked(s: &mut Dsmc, dt: f64, steps: usize) {
+    for _ in 0..steps {
+        s.fly(0.5 * dt);
+        s.collide_all(dt);
+        assert_bounded(s);
+        s.fly(0.5 * dt);
+    }
+}
+
+#[test]
+fn one_fast_particle_among_slow_ones_stays_bounded() {
+    // 4000 particles at rest and one at ~1000 gamma a: it sits alone in the top class, every
+    // candidate it joins is bounded by its ceiling, and the slow ones it hits jump many classes.
+    let mut c = vec![Vec3::zeros(); 4000];
+    c[17] = Vec3::new(600.0, -700.0, 300.0);
+    let mut s = Dsmc::new(params(0.01, 1.0, Some(10.0)), c, 0.0, 5)
+        .unwrap()
+        .0;
+    step_checked(&mut s, 0.05, 400);
+    let counted = s.counters();
+    assert!(counted.collisions > 200, "{counted:?}");
+    assert_eq!(counted.majorant_violations, 0);
+    let fast = s.velocities().iter().filter(|c| c.norm() > 1.0).count();
+    assert!(fast > 50, "{fast} particles were hit hard");
+}
+
+#[test]
+fn a_collision_that_lifts_a_particle_across_classes_keeps_the_bounds_true() {
+    // Three particles, one fast and two at rest: every collision moves a particle by many
+    // classes within a step, up or down, and the step's remaining candidates are rescaled.
+    let mut total = Counters::default();
+    let mut lifted = 0;
+    for seed in 0..20 {
+        let c = vec![Vec3::new(50.0, 20.0, -10.0), Vec3::zeros(), Vec3::zeros()];
+        let mut s = Dsmc::new(params(0.3, 1.0, Some(10.0)), c, 0.0, seed)
+            .unwrap()
+            .0;
+        let floor = s.frame.ceiling_at(1);
+        step_checked(&mut s, 0.02, 500);
+        lifted += s
+            .velocities()
+            .iter()
+            .filter(|c| c.norm() > 64.0 * floor)
+            .count();
+        total.add(&s.counters());
+    }
+    assert!(total.collisions > 100, "{total:?}");
+    assert!(lifted > 20, "{lifted}");
+    assert_eq!(total.majorant_violations, 0);
+}
+
+/// The single-majorant scheme the class majorant replaced: per step
+/// `chi (N/2) n sigma^2 4 pi g_max dt` candidates, uniform pairs and directions, accepted with
+/// `(g.k)^+ / g_max`, `g_max = 2 max|C| + |gamma| sigma / 2` (from the top class ceiling) raised
+/// with the remaining candidates whenever a collision raises it.
+struct Single {
+    candidates: Xoshiro256PlusPlus,
+    acceptance: Xoshiro256PlusPlus,
+    carry: f64,
+}
+
+impl Single {
+    fn new(seed: u64) -> Self {
+        Single {
+            candidates: Xoshiro256PlusPlus::seed_from_u64(seed),
+            acceptance: draws::acceptance_stream(seed),
+            carry: 0.0,
+        }
+    }
+
+    /// [`Dsmc::run_until`] with this scheme's collisions.
+    fn run_until(&mut self, s: &mut Dsmc, t: f64) {
+        let span = t - s.now;
+        let steps = (span / s.step_length().unwrap()).ceil().max(1.0) as usize;
+        let dt = span / steps as f64;
+        let start = s.now;
+        for k in 0..steps {
+            s.fly(0.5 * dt);
+            self.collide_all(s, dt);
+            let end = if k + 1 == steps {
+                t
+            } else {
+                start + (k + 1) as f64 * dt
+            };
+            s.fly(end - s.now);
+        }
+    }
+
+    fn collide_all(&mut self, s: &mut Dsmc, dt: f64) {
+        let n = s.len();
+        if !s.frame.holds_at(s.now) {
+            s.rebase();
+        }
+        let p = s.params;
+        let (gamma, sigma) = (p.flow.shear, p.sigma);
+        let per_g = p.chi * 0.5 * n as f64 * p.density() * sigma * sigma * 4.0 * PI * dt;
+        let k = s.frame.coefficients(s.now);
+        let g_of = |s: &Dsmc| 2.0 * k.decay * s.frame.top_ceiling() + 0.5 * gamma.abs() * sigma;
+        let mut g_max = g_of(s);
+        let mut budget = self.carry + per_g * g_max;
+        while budget >= 1.0 {
+            budget -= 1.0;
+            s.counters.candidates += 1;
+            let i = self.candidates.random_range(0..n);
+            let mut j = self.candidates.random_range(0..n - 1);
+            if j >= i {
+                j += 1;
+            }
+            let kv = draws::unit_vector(&mut self.candidates);
+            let (mut ci, mut cj) = (s.frame.velocity(&k, i), s.frame.velocity(&k, j));
+            let gk = approach_speed(&ci, &cj, &kv, -sigma * kv.y, gamma);
+            if gk <= 0.0 {
+                continue;
+            }
+            if gk > g_max {
+                s.counters.majorant_violations += 1;
+            } else if self.acceptance.random::<f64>() * g_max >= gk {
+                continue;
+            }
+            let before = ci.norm_squared() + cj.norm_squared();
+            let imp = collide(&mut ci, &mut cj, &kv, -sigma * kv.y, gamma, p.restitution);
+            let after = ci.norm_squared() + cj.norm_squared();
+            s.observer
+                .collision(&(-sigma * kv), &imp.dp, 0.5 * (after - before));
+            s.frame.set_pair(&k, i, &ci, j, &cj);
+            s.counters.collisions += 1;
+            let raised = g_of(s);
+            if raised > g_max {
+                budget *= raised / g_max;
+                g_max = raised;
+            }
+        }
+        s.frame.fold();
+        self.carry = budget;
+    }
+}
+
+/// Per seed, with either scheme: the collision rate, the kinetic `P_xx`, `P_xy`, `P_yy` over
+/// `[0, t]`, and the fraction of particles faster than `tail` at `t`.
+fn observed(start: impl Fn(u64) -> Dsmc, t: f64, tail: f64, single: bool, seed: u64) -> [f64; 5] {
+    let mut s = start(seed);
+    if single {
+        Single::new(seed ^ 0xABCD).run_until(&mut s, t);
+    } else {
+        s.run_until(t, |_| true);
+    }
+    assert_eq!(s.counters().majorant_violations, 0);
+    let bin = s.close_bin();
+    let m = Moments::of(&[&bin], s.len(), &s.params().flow);
+    let fast = s.velocities().iter().filter(|c| c.norm() > tail).count();
+    [
+        m.collision_rate,
+        m.kinetic[XX],
+        m.kinetic[crate::observe::XY],
+        m.kinetic[YY],
+        fast as f64 / s.len() as f64,
+    ]
+}
+
+/// Both schemes over `seeds` seeds agree on every observable within 4 combined standard
+/// errors of their seed-to-seed scatter.
+fn schemes_agree(start: impl Fn(u64) -> Dsmc + Copy, t: f64, tail: f64, seeds: u64) {
+    let stats = |single: bool| {
+        let runs: Vec<[f64; 5]> = (0..seeds)
+            .map(|seed| observed(start, t, tail, single, 100 + seed))
+            .collect();
+        let m = seeds as f64;
+        std::array::from_fn::<_, 5, _>(|q| {
+            let mean = runs.iter().map(|r| r[q]).sum::<f64>() / m;
+            let var = runs.iter().map(|r| (r[q] - mean).powi(2)).sum::<f64>() / (m - 1.0);
+            (mean, (var / m).sqrt())
+        })
+    };
+    let (classes, single) = (stats(false), stats(true));
+    let names = ["collision rate", "P_xx", "P_xy", "P_yy", "tail"];
+    for ((name, a), b) in names.iter().zip(classes).zip(single) {
+        let err = (a.1 * a.1 + b.1 * b.1).sqrt();
+        assert!(
+            (a.0 - b.0).abs() < 4.0 * err,
+            "{name}: classes {} +- {}, single {} +- {}",
+            a.0,
+            a.1,
+            b.0,
+            b.1
+        );
+        assert!(
+            err < 0.1 * a.0.abs(),
+            "{name}: too noisy to compare ({a:?}, {b:?})"
+        );
+    }
+}
+
+#[test]
+fn class_and_single_majorants_agree_in_the_quenched_state() {
+    // From rest, St = 5: the heavy-tailed state, with its fast particles counted at the end
+    // (at St = 10 the ignited state also exists, and a run of 5000 particles ignites by itself
+    // about once in 70 runs of 200 time units, with either scheme).
+    schemes_agree(
+        |seed| system(5e-4, 1.0, Some(5.0), 0.0, 5000, seed),
+        200.0,
+        0.3,
+        10,
+    );
+}
+
+#[test]
+fn class_and_single_majorants_agree_in_the_ignited_state() {
+    schemes_agree(
+        |seed| system(0.01, 1.0, Some(10.0), 3000.0, 1000, seed),
+        5.0,
+        150.0,
+        8,
+    );
 }

@@ -168,7 +168,7 @@ fn measure_dsmc(sc: &Scenario, sim: &mut Dsmc, control: &Control) -> Measurement
             meter.observe_temperature(sim.temperature());
             bins.push(Phased { warmup, bin });
             if !warmup {
-                marginals.add(&sim.velocities());
+                marginals.add(&sim.sample_velocities());
             }
         }
         t = sim.now();
