@@ -186,12 +186,13 @@ impl Classes {
     /// per particle out of place, so an almost sorted system costs one read of `class`.
     pub fn sort(&mut self, w: &mut [Vec3], class: &mut [u16]) {
         let mut counts = vec![0usize; self.classes()];
-        for &a in class.iter() {
-            let a = a as usize;
+        // Counted by runs of equal classes: an almost sorted system is long runs.
+        for run in class.chunk_by(|a, b| a == b) {
+            let a = run[0] as usize;
             if counts.len() <= a {
                 counts.resize(a + 1, 0);
             }
-            counts[a] += 1;
+            counts[a] += run.len();
         }
         let k = counts.len();
         self.start.clear();
@@ -202,17 +203,19 @@ impl Classes {
         self.set_ceilings(k);
         let mut next: Vec<usize> = self.start[..k].to_vec();
         for a in 0..k {
-            let end = self.start[a + 1];
-            while next[a] < end {
-                let c = class[next[a]] as usize;
+            let (mut p, end) = (next[a], self.start[a + 1]);
+            while p < end {
+                let c = class[p] as usize;
                 if c == a {
-                    next[a] += 1;
+                    p += 1;
                 } else {
-                    w.swap(next[a], next[c]);
-                    class.swap(next[a], next[c]);
+                    // Classes below `a` are complete, so `c > a`.
+                    w.swap(p, next[c]);
+                    class.swap(p, next[c]);
                     next[c] += 1;
                 }
             }
+            next[a] = p;
         }
         self.trim();
         self.reweigh();

@@ -44,12 +44,17 @@ pub struct Frame {
     classes: Classes,
     /// Changes of the layout (positions of particles or weights of classes) so far.
     layout: u64,
+    /// Each particle's class during a rebase (scratch kept between rebases so that its pages
+    /// are not faulted in afresh each time).
+    scratch: Vec<u16>,
     /// The lowest ceiling the ladder may have (absolute, at `t_ref`).
     floor: f64,
 }
 
-/// How many samples ahead [`Frame::sample`] prefetches.
-const SAMPLE_AHEAD: usize = 16;
+/// Consecutive positions a sample takes at a time ([`Frame::sample`]): 192 bytes.
+pub const RUN: usize = 8;
+/// How many runs ahead [`Frame::sample`] prefetches.
+const SAMPLE_AHEAD: usize = 8;
 /// Velocities summed plainly before their sum is added with compensation.
 const BLOCK: usize = 256;
 
@@ -77,6 +82,7 @@ impl Frame {
             delta_ww: [0.0; 6],
             classes: Classes::new(floor, n),
             layout: 0,
+            scratch: Vec::new(),
             floor,
         };
         frame.rebase(t, 0.0);
@@ -256,7 +262,8 @@ impl Frame {
         };
         let g_end = self.g_end;
         let mut sum = Compensated::default();
-        let mut class = vec![0u16; self.w.len()];
+        let mut class = std::mem::take(&mut self.scratch);
+        class.resize(self.w.len(), 0);
         // Plain sums over short blocks, compensated between blocks: as exact as compensating
         // every term, at the cost of a plain sum.
         for (ws, cs) in self.w.chunks_mut(BLOCK).zip(class.chunks_mut(BLOCK)) {
@@ -275,6 +282,7 @@ impl Frame {
         self.delta_ww = [0.0; 6];
         self.layout += 1;
         self.classes.sort(&mut self.w, &mut class);
+        self.scratch = class;
     }
 
     /// Replace every velocity by `fly(C_i(now))`, its value at `later` (a flight the common map
@@ -301,30 +309,39 @@ impl Frame {
         self.w.iter().map(|w| k.velocity(w)).collect()
     }
 
-    /// The peculiar velocities at time `t` of `m` particles, a systematic sample with offset
-    /// `u` in `[0, 1)`: positions `floor((s + u) N / m)`. Every particle is in it with probability
-    /// exactly `m / N`, and since positions run through the classes in order the sample is
-    /// stratified by speed. All of them if `m >= N`.
+    /// The peculiar velocities at time `t` of about `m` particles (`m` rounded down to whole
+    /// runs of [`RUN`], at least one run): a systematic sample of runs of consecutive positions,
+    /// run `s` starting at `floor((s + u) N / B)` for `B` runs and offset `u` in `[0, 1)`,
+    /// wrapping past the end. Every particle is in it with probability exactly `B RUN / N` (the
+    /// starts are a lattice of spacing `N / B > RUN` with a uniform offset), and since positions
+    /// run through the classes in order the sample is stratified by speed. Runs, not single
+    /// positions, because a position costs a cache and TLB miss in a large system and a run
+    /// shares them. All of them if `m >= N`.
     pub fn sample(&self, t: f64, m: usize, u: f64) -> Vec<Vec3> {
         let n = self.len();
-        if m >= n {
+        let runs = (m / RUN).max(1);
+        if runs * RUN >= n {
             return self.velocities(t);
         }
         let k = self.coefficients(t);
-        let stride = n as f64 / m as f64;
-        let at = |s: usize| (((s as f64 + u) * stride) as usize).min(n - 1);
-        (0..m)
-            .map(|s| {
-                // The positions are too far apart for the hardware to see the pattern.
-                self.prefetch(at((s + SAMPLE_AHEAD).min(m - 1)));
-                k.velocity(&self.w[at(s)])
-            })
-            .collect()
+        let stride = n as f64 / runs as f64;
+        let start = |s: usize| (((s as f64 + u) * stride) as usize).min(n - 1);
+        let mut out = Vec::with_capacity(runs * RUN);
+        for s in 0..runs {
+            // The runs are too far apart for the hardware to see the pattern.
+            let ahead = start((s + SAMPLE_AHEAD).min(runs - 1));
+            self.prefetch(ahead);
+            self.prefetch((ahead + RUN - 1) % n);
+            let first = start(s);
+            out.extend((first..first + RUN).map(|p| k.velocity(&self.w[p % n])));
+        }
+        out
     }
 
     /// Bytes of heap state.
     pub fn state_bytes(&self) -> usize {
         self.w.capacity() * std::mem::size_of::<Vec3>()
+            + self.scratch.capacity() * std::mem::size_of::<u16>()
             + self.classes.classes() * 2 * std::mem::size_of::<f64>()
     }
 }
@@ -429,6 +446,35 @@ mod tests {
         assert!((frame.energy(&k3) - energy).abs() < 1e-13 * energy);
         let weight: f64 = (0..frame.len()).map(|p| frame.ceiling_at(p)).sum();
         assert!((frame.weight() - weight).abs() < 1e-12 * weight);
+    }
+
+    #[test]
+    fn samples_hold_every_particle_equally_often() {
+        let flow = Flow {
+            shear: 1.0,
+            drag: Drag::None,
+        };
+        // Distinct speeds over many classes, so each particle is known by its velocity.
+        let n = 103;
+        let c: Vec<Vec3> = (0..n)
+            .map(|p| Vec3::new(1.1f64.powi(p), 0.0, 0.0))
+            .collect();
+        let frame = Frame::new(flow, c, 0.0, 0.5);
+        let offsets = 20_000;
+        let mut seen = vec![0usize; n as usize];
+        for q in 0..offsets {
+            let sample = frame.sample(0.0, 2 * RUN, (q as f64 + 0.5) / offsets as f64);
+            assert_eq!(sample.len(), 2 * RUN);
+            for v in sample {
+                seen[(v.x.ln() / 1.1f64.ln()).round() as usize] += 1;
+            }
+        }
+        let share = (2 * RUN) as f64 / n as f64;
+        for (p, &k) in seen.iter().enumerate() {
+            let f = k as f64 / offsets as f64;
+            assert!((f - share).abs() < 2e-3, "particle {p}: {f} vs {share}");
+        }
+        assert_eq!(frame.sample(0.0, 200, 0.3).len(), n as usize);
     }
 
     #[test]

@@ -64,8 +64,10 @@ const FLOOR_OF_SPEED: f64 = 1.0 / (1u64 << 20) as f64;
 /// costs a few per cent of the candidates' work.
 const CANDIDATES_PER_REBASE: f64 = 4.0;
 /// Longest frame horizon, in shear times `gamma (t - t_ref)`: the inverse flight map's rounding
-/// grows with it.
-const MAX_SHEAR_AGE: f64 = 4.0;
+/// grows with it (a velocity's round trip by about `g` ulps, the propagated second moment by
+/// about `g^2`, 10^-14 at 8), and so do the speed bounds of a sheared particle. A quenched
+/// state's candidates are so few that this cap alone sets how often the O(N) rebase runs.
+const MAX_SHEAR_AGE: f64 = 8.0;
 /// Longest frame horizon in drag times (keeps `1/decay` far from overflow).
 const MAX_DECAY_AGE: f64 = 20.0;
 /// Steps between polls of the caller's stop condition.
