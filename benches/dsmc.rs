@@ -1,6 +1,7 @@
-//! The DSMC hot path: collision candidates per second on one core, in the
-//! ignited and the quenched state and at N = 10^6, and the state's bytes per particle; and the
-//! velocity sampling of `marginal` (values per second, histogram bytes), done at every bin end.
+//! The DSMC hot path: collision candidates per second on one core, in the ignited and the
+//! quenched state and at N = 10^6, with the acceptance and the state's bytes per particle; and
+//! what every bin end does for the distributions: sample at most `dsmc::SAMPLE` velocities and
+//! add them to the `marginal` histograms (values per second, histogram bytes).
 //!
 //! Each case is warmed up to its steady state first; every timed iteration then runs the same
 //! stretch of simulated time from that state, so its throughput is the candidates an untimed
@@ -51,6 +52,12 @@ fn candidates(c: &mut Criterion) {
             5.0,
             0.02,
         ),
+        (
+            "quenched phi=5e-4 N=1e6",
+            system(1_000_000, 5e-4, 0.0),
+            100.0,
+            8.0,
+        ),
     ];
     let mut group = c.benchmark_group("dsmc");
     group
@@ -59,12 +66,18 @@ fn candidates(c: &mut Criterion) {
     for (name, mut sim, warmup, stretch) in cases {
         sim.run_until(warmup, |_| true);
         let mut pilot = sim.clone();
-        let (c0, start) = (pilot.counters().candidates, Instant::now());
+        let (c0, k0, start) = (
+            pilot.counters().candidates,
+            pilot.counters().collisions,
+            Instant::now(),
+        );
         pilot.run_until(pilot.now() + stretch, |_| true);
         let drawn = pilot.counters().candidates - c0;
+        let collided = pilot.counters().collisions - k0;
         eprintln!(
-            "{name}: {:.3e} candidates/s ({drawn} in one stretch of {stretch}); state {} bytes/particle",
+            "{name}: {:.3e} candidates/s ({drawn} in one stretch of {stretch}, {:.1}% accepted); state {} bytes/particle",
             drawn as f64 / start.elapsed().as_secs_f64(),
+            100.0 * collided as f64 / drawn as f64,
             pilot.state_bytes() / pilot.len()
         );
         group.throughput(Throughput::Elements(drawn));
@@ -87,8 +100,11 @@ fn candidates(c: &mut Criterion) {
     group.finish();
 }
 
-/// One snapshot of a quenched state's velocities added to the marginal histograms.
+/// One bin end's distribution work in a quenched state: the sample of a million particles, and
+/// a snapshot of ten thousand added to the marginal histograms.
 fn marginals(c: &mut Criterion) {
+    let mut large = system(1_000_000, 5e-4, 0.0);
+    large.run_until(100.0, |_| true);
     let mut sim = system(10_000, 5e-4, 0.0);
     sim.run_until(300.0, |_| true);
     let velocities = sim.velocities();
@@ -100,6 +116,10 @@ fn marginals(c: &mut Criterion) {
             .sum::<usize>();
     println!("marginal histograms: {bytes} bytes, whatever N");
     let mut group = c.benchmark_group("marginal");
+    group.throughput(Throughput::Elements(large.sample_velocities().len() as u64));
+    group.bench_function("sample N=1e6 quenched", |b| {
+        b.iter(|| large.sample_velocities())
+    });
     group.throughput(Throughput::Elements(3 * velocities.len() as u64));
     group.bench_function("add N=1e4 quenched", |b| b.iter(|| m.add(&velocities)));
     group.finish();

@@ -1,6 +1,7 @@
 //! DSMC against independent references (docs/physics.md §6, §10) and against MD, and its command
 //! line: the quenched collision rate, MD-vs-DSMC agreement in the ignited state, the re-derived
-//! quenched asymptote, and refused time steps and options.
+//! quenched asymptote, the class majorant's acceptance and memory at a million particles, and
+//! refused time steps and options.
 
 use serde_json::Value;
 use shearbox::run::{self, Control};
@@ -17,6 +18,11 @@ fn get(s: &Value, key: &str) -> f64 {
     s[key]
         .as_f64()
         .unwrap_or_else(|| panic!("{key} missing: {s}"))
+}
+
+/// Collisions per candidate of a DSMC summary.
+fn acceptance(s: &Value) -> f64 {
+    get(&s["dsmc"], "collisions") / get(&s["dsmc"], "candidates")
 }
 
 #[test]
@@ -39,6 +45,26 @@ fn quenched_collision_rate_is_smoluchowskis() {
         "rate {rate} vs {expected}"
     );
     assert_eq!(s["dsmc"]["majorant_violations"], 0);
+    assert!(get(&s, "energy_identity_residual").abs() < 1e-12);
+    // Slow pairs are drawn from the shear lobe: almost every candidate collides.
+    assert!(acceptance(&s) > 0.8, "{}", acceptance(&s));
+}
+
+#[test]
+fn a_million_quenched_particles_accept_most_candidates_in_26_bytes_each() {
+    // St = 10 from rest: a heavy tail whose fastest particle would set a single majorant. The
+    // class majorant keeps most candidates, the state is the velocities and a class per
+    // particle, and each bin samples 65536 of the million for the distributions.
+    let sc = scenario(
+        "(method: DSMC, particles: 1000000, volume_fraction: 0.0005, shear_rate: 1.0,
+          drag_time: Some(10.0), initial_temperature: 0.0, seed: 13, warmup: 0.0, measure: 20.0)",
+    );
+    let s = summary(&sc);
+    assert!(get(&s, "collisions") > 10_000.0, "{s}");
+    assert!(acceptance(&s) > 0.5, "{}", acceptance(&s));
+    assert_eq!(s["dsmc"]["majorant_violations"], 0);
+    assert!(get(&s, "state_bytes_per_particle") <= 26.01, "{s}");
+    assert_eq!(s["distribution"]["values"], 200 * 65536);
     assert!(get(&s, "energy_identity_residual").abs() < 1e-12);
 }
 
@@ -100,6 +126,7 @@ fn ignited_md_and_enskog_dsmc_agree() {
         );
     }
     assert_eq!(dsmc["dsmc"]["majorant_violations"], 0);
+    assert!(acceptance(&dsmc) > 0.3, "{}", acceptance(&dsmc));
 }
 
 #[test]

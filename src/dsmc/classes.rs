@@ -6,7 +6,8 @@
 //! `e <= base`, class `a >= 1` holds `base 2^(a-1) < e <= base 2^a` (up to a relative margin
 //! [`SAFE`]), so [`Classes::ceiling`]`(a) = base 2^a` bounds every member's speed and is at most
 //! twice it. Because the class is recomputed from the velocity alone, no index map is stored:
-//! the state is the velocities (24 bytes a particle) and `K + 1` segment starts.
+//! the state is the velocities (24 bytes a particle) and `K + 1` segment starts (the frame adds
+//! 2 bytes a particle of scratch for the rebase).
 //!
 //! A particle whose class changes is moved by swapping it across the segment boundaries
 //! between its old and new class, one swap per class crossed ([`Classes::relocate`]); the
