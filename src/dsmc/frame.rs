@@ -130,8 +130,9 @@ impl Frame {
         self.classes.weight()
     }
 
-    /// Ceiling of the highest class (reference units): a bound on every speed.
-    #[inline]
+    /// Ceiling of the highest class (reference units): a bound on every speed, which the tests'
+    /// single-majorant reference scheme needs.
+    #[cfg(test)]
     pub fn top_ceiling(&self) -> f64 {
         self.classes.ceiling(self.classes.classes() - 1)
     }
