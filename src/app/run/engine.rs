@@ -359,7 +359,7 @@ impl Engine for Dsmc<'_> {
 
     fn binned(&mut self, phased: &Phased) -> Result<(), RunError> {
         if !phased.warmup {
-            self.marginals.add(&self.sim.velocities());
+            self.marginals.add(&self.sim.sample_velocities());
         }
         Ok(())
     }
