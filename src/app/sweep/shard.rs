@@ -11,8 +11,6 @@
 use std::path::Path;
 use std::str::FromStr;
 
-use crate::io::output::write_atomic;
-
 /// The file in a sweep's folder that records the sweep file its results belong to.
 pub const SWEEP_FILE: &str = "sweep.ron";
 /// The file in a sweep's folder that records how many shares its tasks split it into.
@@ -136,6 +134,17 @@ pub fn imbalance(costs: &[f64], share: &[usize], count: usize) -> f64 {
     load.iter().cloned().fold(0.0, f64::max) / mean
 }
 
+/// Write a record file whole, as the other tasks of a folder may do at the same moment: each
+/// writes its own temporary file (named by its process) and renames it into place, so the
+/// record is always one writer's whole text.
+fn record(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let name = path.file_name().unwrap_or_default().to_string_lossy();
+    let tmp = path.with_file_name(format!(".{name}.{}.partial", std::process::id()));
+    std::fs::write(&tmp, bytes)
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .inspect_err(|_| drop(std::fs::remove_file(&tmp)))
+}
+
 /// Check that `dir` holds results of the sweep file `text` (shown as `file`) or none, and
 /// record it there if it holds none yet; with `replace`, record it in any case (a plain sweep
 /// may follow an edited file: it reruns the points that changed, and a split of the old file
@@ -155,14 +164,14 @@ pub fn claim_folder(dir: &Path, text: &str, file: &str, replace: bool) -> Result
     match recorded {
         Some(recorded) if recorded != text && replace => {
             let _ = std::fs::remove_file(dir.join(SHARDS_FILE));
-            write_atomic(&path, text.as_bytes()).map_err(|e| ShardError::Io {
+            record(&path, text.as_bytes()).map_err(|e| ShardError::Io {
                 path: path.display().to_string(),
                 reason: e.to_string(),
             })
         }
         Some(recorded) if recorded != text => Err(other()),
         Some(_) if path.exists() => Ok(()),
-        _ => write_atomic(&path, text.as_bytes()).map_err(|e| ShardError::Io {
+        _ => record(&path, text.as_bytes()).map_err(|e| ShardError::Io {
             path: path.display().to_string(),
             reason: e.to_string(),
         }),
@@ -195,7 +204,7 @@ pub fn claim_count(dir: &Path, shard: Shard) -> Result<(), ShardError> {
         return Ok(());
     }
     let text = serde_json::json!({ "shares": shard.count }).to_string();
-    write_atomic(&path, text.as_bytes()).map_err(io)
+    record(&path, text.as_bytes()).map_err(io)
 }
 
 #[cfg(test)]
