@@ -6,17 +6,7 @@
 mod common;
 use std::path::Path;
 
-use common::{scratch_dir, shearbox, stderr, sweep_table as table};
-
-/// A reduced figures 1–2 sweep: five Stokes numbers, two replicas each, about a second each.
-const PARALLEL: &str = "Sweep(
-    base: (method: MD, particles: 200, volume_fraction: 0.01, shear_rate: 1.0,
-           drag_time: Some(10.0), initial_temperature: 3000.0, seed: 1, warmup: 5.0, measure: 20.0),
-    points: [{ \"drag_time\": 5.0 }, { \"drag_time\": 7.0 }, { \"drag_time\": 10.0 },
-             { \"drag_time\": 20.0 }, { \"drag_time\": 50.0 }],
-    start: Theory,
-    replicas: 2,
-)";
+use common::{FIG12_SMALL as PARALLEL, scratch_dir, shearbox, stderr, sweep_table as table};
 
 /// A DSMC ramp in drag time: each replica's chain is one unit.
 const RAMP: &str = "Sweep(

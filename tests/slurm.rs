@@ -9,16 +9,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::{scratch_dir, shearbox, stderr, sweep_table};
-
-const SWEEP: &str = "Sweep(
-    base: (method: MD, particles: 200, volume_fraction: 0.01, shear_rate: 1.0,
-           drag_time: Some(10.0), initial_temperature: 3000.0, seed: 1, warmup: 5.0, measure: 20.0),
-    points: [{ \"drag_time\": 5.0 }, { \"drag_time\": 7.0 }, { \"drag_time\": 10.0 },
-             { \"drag_time\": 20.0 }, { \"drag_time\": 50.0 }],
-    start: Theory,
-    replicas: 2,
-)";
+use common::{FIG12_SMALL as SWEEP, scratch_dir, shearbox, stderr, sweep_table};
 
 fn slurm_reachable() -> bool {
     Command::new("sinfo")

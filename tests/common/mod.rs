@@ -72,3 +72,13 @@ pub fn sweep_table(dir: &std::path::Path) -> String {
     }
     out
 }
+
+/// A reduced figures 1–2 sweep: five Stokes numbers, two replicas each, about a second each.
+pub const FIG12_SMALL: &str = "Sweep(
+    base: (method: MD, particles: 200, volume_fraction: 0.01, shear_rate: 1.0,
+           drag_time: Some(10.0), initial_temperature: 3000.0, seed: 1, warmup: 5.0, measure: 20.0),
+    points: [{ \"drag_time\": 5.0 }, { \"drag_time\": 7.0 }, { \"drag_time\": 10.0 },
+             { \"drag_time\": 20.0 }, { \"drag_time\": 50.0 }],
+    start: Theory,
+    replicas: 2,
+)";
