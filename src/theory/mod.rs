@@ -21,6 +21,7 @@
 
 pub mod balance;
 pub mod composite;
+pub mod growth;
 pub mod ignited;
 pub mod nonlinear;
 pub mod poly;

@@ -22,6 +22,8 @@ pub enum TableKind {
     Critical,
     /// Ignited state with nonlinear drag (6.2), section 6.
     Nonlinear,
+    /// Growth rate of a hot minority in the quenched state ([`super::growth`]).
+    Growth,
 }
 
 impl TableKind {
@@ -33,6 +35,7 @@ impl TableKind {
             TableKind::Roots => "roots",
             TableKind::Critical => "critical",
             TableKind::Nonlinear => "nonlinear",
+            TableKind::Growth => "growth",
         }
     }
 
@@ -44,6 +47,7 @@ impl TableKind {
             TableKind::Roots => ("10", "1e-4:1e-1:log31"),
             TableKind::Critical => ("", "1e-7:3e-2:log25"),
             TableKind::Nonlinear => ("10", "1e-4:1e-1:log31"),
+            TableKind::Growth => ("3:20:18", "1e-3"),
         }
     }
 }
@@ -262,6 +266,15 @@ pub fn table(kind: TableKind, axes: &Axes, coeffs: Coefficients) -> Result<Table
             ),
             &["St", "phi", "T", "lambda", "mu_ratio", "N1", "N2", "T_unstable"][..],
         ),
+        TableKind::Growth => (
+            format!(
+                "growth rate of a hot minority in the quenched state, the Boltzmann equation linearized about a cold bath ({} populations of {} followed for {} shear times each)",
+                super::growth::POPULATIONS,
+                super::growth::POPULATION,
+                super::growth::DURATION
+            ),
+            &["St", "phi", "lambda", "lambda_stderr", "mean_speed"][..],
+        ),
     };
     let mut rows = Vec::new();
     for &st in &sts {
@@ -269,6 +282,11 @@ pub fn table(kind: TableKind, axes: &Axes, coeffs: Coefficients) -> Result<Table
             rows.push(row(kind, st, phi, density_ratio, coeffs)?);
         }
     }
+    let set = if kind == TableKind::Growth {
+        "lambda in units of the shear rate, mean_speed in units of gamma / (n pi sigma^2)"
+    } else {
+        set
+    };
     Ok(Table {
         title: format!("{title}; {set}; paper units"),
         header: header.iter().map(|h| h.to_string()).collect(),
@@ -354,6 +372,10 @@ fn row(
                 None => r.resize(8, nan),
             }
             r
+        }
+        TableKind::Growth => {
+            let g = super::growth::rate(st, phi);
+            vec![st, phi, g.rate, g.stderr, g.mean_speed]
         }
     })
 }

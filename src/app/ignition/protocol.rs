@@ -85,19 +85,24 @@ pub struct Ensemble {
     pub particles: usize,
     /// The temperature threshold used.
     pub level: f64,
+    /// How long runs that had not crossed were watched.
+    pub watched: f64,
     /// One per seed.
     pub passages: Vec<Passage>,
 }
 
 impl Ensemble {
-    /// Fraction of runs that crossed by time `t`.
-    pub fn fraction_by(&self, t: f64) -> f64 {
+    /// Fraction of runs that crossed by time `t`; `None` past the time they were watched.
+    pub fn fraction_by(&self, t: f64) -> Option<f64> {
+        if t > self.watched {
+            return None;
+        }
         let n = self
             .passages
             .iter()
             .filter(|p| p.time.is_some_and(|x| x <= t))
             .count();
-        n as f64 / self.passages.len() as f64
+        Some(n as f64 / self.passages.len() as f64)
     }
 
     /// The `q`-quantile of the passage time (the lower of the two middle runs for an even
@@ -175,6 +180,8 @@ struct Case<'a> {
     grid: &'a [f64],
     particles: &'a [usize],
     seeds: u64,
+    /// Observation times, ascending.
+    times: &'a [f64],
 }
 
 impl Case<'_> {
@@ -190,8 +197,8 @@ impl Case<'_> {
     /// ignited by `t_obs`, or, going up in St from the quenching side, fewer than half quenched.
     fn past(&self, e: &Ensemble, t_obs: f64) -> bool {
         match self.dir {
-            Direction::Up => e.fraction_by(t_obs) >= 0.5,
-            Direction::Down => e.fraction_by(t_obs) < 0.5,
+            Direction::Up => e.fraction_by(t_obs) >= Some(0.5),
+            Direction::Down => e.fraction_by(t_obs) < Some(0.5),
         }
     }
 
@@ -221,16 +228,21 @@ impl Runner<'_> {
         phi: f64,
         n: usize,
         seeds: u64,
+        watch: f64,
     ) -> Result<Option<&Ensemble>, ProtocolError> {
         let known = |e: &Ensemble| {
-            e.dir == dir && e.stokes == st && e.volume_fraction == phi && e.particles == n
+            e.dir == dir
+                && e.stokes == st
+                && e.volume_fraction == phi
+                && e.particles == n
+                && e.watched == watch
         };
         if let Some(k) = self.ensembles.iter().position(known) {
             return Ok(Some(&self.ensembles[k]));
         }
         let spec = self.spec;
         let scenarios = (0..seeds)
-            .map(|k| spec.run(dir, st, phi, n, k))
+            .map(|k| spec.run(dir, st, phi, n, k, watch))
             .collect::<Result<Vec<_>, _>>()?;
         let level = scenarios[0]
             .ignition_threshold()
@@ -238,14 +250,7 @@ impl Runner<'_> {
         let passages: Vec<Option<Passage>> = scenarios
             .par_iter()
             .map(|sc| {
-                let p = first_passage(
-                    sc,
-                    level,
-                    dir,
-                    spec.sample_interval,
-                    spec.watch(),
-                    &self.stop,
-                );
+                let p = first_passage(sc, level, dir, spec.sample_interval, watch, &self.stop);
                 let d = self.done.fetch_add(1, Ordering::Relaxed) + 1;
                 if let Some(b) = &self.bar {
                     b.set_position(d as u64);
@@ -263,6 +268,7 @@ impl Runner<'_> {
             volume_fraction: phi,
             particles: n,
             level,
+            watched: watch,
             passages,
         });
         Ok(self.ensembles.last())
@@ -277,10 +283,11 @@ impl Runner<'_> {
         t_obs: f64,
     ) -> Result<Option<Critical>, ProtocolError> {
         let (dir, seeds, grid) = (case.dir, case.seeds, case.grid);
+        let watch = super::spec::watch(case.times);
         let mut first_past = None;
         for (k, &x) in grid.iter().enumerate() {
             let (st, phi) = case.at(x);
-            let Some(e) = self.ensemble(dir, st, phi, n, seeds)? else {
+            let Some(e) = self.ensemble(dir, st, phi, n, seeds, watch)? else {
                 return Ok(None);
             };
             if case.past(e, t_obs) {
@@ -305,7 +312,7 @@ impl Runner<'_> {
         for _ in 0..self.spec.bisection_steps {
             let m = case.mid(lo, hi);
             let (st, phi) = case.at(m);
-            let Some(e) = self.ensemble(dir, st, phi, n, seeds)? else {
+            let Some(e) = self.ensemble(dir, st, phi, n, seeds, watch)? else {
                 return Ok(None);
             };
             if case.past(e, t_obs) {
@@ -339,6 +346,7 @@ pub fn run(
             grid: &u.volume_fractions,
             particles: &u.particles,
             seeds: u.seeds.unwrap_or(spec.seeds),
+            times: spec.times(&u.observation_times),
         })
         .chain(spec.lower.iter().map(|l| Case {
             dir: Direction::Down,
@@ -346,13 +354,14 @@ pub fn run(
             grid: &l.stokes,
             particles: &l.particles,
             seeds: l.seeds.unwrap_or(spec.seeds),
+            times: spec.times(&l.observation_times),
         }))
         .collect();
     // At most the whole grid and every bisection, per case and particle number.
     let estimate: usize = cases
         .iter()
         .map(|c| {
-            let ensembles = c.grid.len() + spec.observation_times.len() * spec.bisection_steps;
+            let ensembles = c.grid.len() + c.times.len() * spec.bisection_steps;
             c.particles.len() * ensembles * c.seeds as usize
         })
         .sum();
@@ -378,7 +387,7 @@ pub fn run(
     pool.install(|| -> Result<(), ProtocolError> {
         for case in &cases {
             for &n in case.particles {
-                for &t_obs in &spec.observation_times {
+                for &t_obs in case.times {
                     match runner.locate(case, n, t_obs)? {
                         Some(c) => critical.push(c),
                         None => {
@@ -420,6 +429,21 @@ fn opt(x: Option<f64>) -> String {
 pub const CRITICAL_HEADER: &str =
     "case,fixed,particles,observation_time,stokes,volume_fraction,below,above,st3_phi,note\n";
 
+/// Every observation time of the protocol and its cases, ascending, each once.
+fn every_time(spec: &Spec) -> Vec<f64> {
+    let own = spec.upper.iter().map(|u| &u.observation_times);
+    let own = own.chain(spec.lower.iter().map(|l| &l.observation_times));
+    let mut times: Vec<f64> = own
+        .flatten()
+        .chain(std::iter::once(&spec.observation_times))
+        .flatten()
+        .copied()
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    times
+}
+
 fn write(spec: &Spec, o: &Outcome, out: &Path) -> Result<Vec<PathBuf>, ProtocolError> {
     let mut runs = String::from(
         "case,stokes,volume_fraction,particles,threshold,seed,passage_time,observed,collisions,wall_seconds\n",
@@ -427,7 +451,8 @@ fn write(spec: &Spec, o: &Outcome, out: &Path) -> Result<Vec<PathBuf>, ProtocolE
     let mut ensembles = String::from(
         "case,stokes,volume_fraction,particles,threshold,seeds,crossed,first_quartile,median,third_quartile",
     );
-    for t in &spec.observation_times {
+    let times = every_time(spec);
+    for t in &times {
         let _ = write!(ensembles, ",crossed_by_{t}");
     }
     ensembles.push('\n');
@@ -461,8 +486,8 @@ fn write(spec: &Spec, o: &Outcome, out: &Path) -> Result<Vec<PathBuf>, ProtocolE
             opt(e.quantile(0.5)),
             opt(e.quantile(0.75))
         );
-        for &t in &spec.observation_times {
-            let _ = write!(ensembles, ",{}", e.fraction_by(t));
+        for &t in &times {
+            let _ = write!(ensembles, ",{}", opt(e.fraction_by(t)));
         }
         ensembles.push('\n');
     }

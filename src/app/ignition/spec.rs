@@ -49,6 +49,10 @@ pub struct Upper {
     /// Runs per ensemble for this case, instead of the protocol's `seeds`.
     #[serde(default)]
     pub seeds: Option<u64>,
+    /// Observation times for this case, instead of the protocol's (its runs are watched until
+    /// the longest of them).
+    #[serde(default)]
+    pub observation_times: Option<Vec<f64>>,
 }
 
 /// Quenching from a large variance at one volume fraction.
@@ -64,6 +68,9 @@ pub struct Lower {
     /// Runs per ensemble for this case, instead of the protocol's `seeds`.
     #[serde(default)]
     pub seeds: Option<u64>,
+    /// Observation times for this case, instead of the protocol's.
+    #[serde(default)]
+    pub observation_times: Option<Vec<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -173,21 +180,31 @@ impl Spec {
                 "must be in 1..=1024 (for the protocol and every case)",
             ));
         }
-        let times = &file.observation_times;
-        if times.is_empty()
-            || times.iter().any(|t| !(t.is_finite() && *t > 0.0))
-            || times.windows(2).any(|w| w[0] >= w[1])
-        {
-            return Err(field(
-                "observation_times",
-                "must be positive, finite and strictly ascending, e.g. [300.0, 1000.0]",
-            ));
-        }
-        if !(file.sample_interval > 0.0 && file.sample_interval <= times[0]) {
-            return Err(field(
-                "sample_interval",
-                "must be positive and no longer than the shortest observation time",
-            ));
+        let lists = std::iter::once(("observation_times".to_owned(), &file.observation_times))
+            .chain(file.upper.iter().enumerate().filter_map(|(k, u)| {
+                let t = u.observation_times.as_ref()?;
+                Some((format!("upper[{k}].observation_times"), t))
+            }))
+            .chain(file.lower.iter().enumerate().filter_map(|(k, l)| {
+                let t = l.observation_times.as_ref()?;
+                Some((format!("lower[{k}].observation_times"), t))
+            }));
+        for (name, times) in lists {
+            if times.is_empty()
+                || times.iter().any(|t| !(t.is_finite() && *t > 0.0))
+                || times.windows(2).any(|w| w[0] >= w[1])
+            {
+                return Err(field(
+                    &name,
+                    "must be positive, finite and strictly ascending, e.g. [300.0, 1000.0]",
+                ));
+            }
+            if !(file.sample_interval > 0.0 && file.sample_interval <= times[0]) {
+                return Err(field(
+                    "sample_interval",
+                    &format!("must be positive and no longer than the shortest of `{name}`"),
+                ));
+            }
         }
         if file.bisection_steps > 20 {
             return Err(field("bisection_steps", "must be at most 20"));
@@ -235,28 +252,31 @@ impl Spec {
         };
         // Every grid value must make a valid scenario; bisection stays inside the grid's range.
         for u in &spec.upper {
+            let watch = watch(spec.times(&u.observation_times));
             for &n in &u.particles {
                 for &phi in &u.volume_fractions {
-                    spec.run(Direction::Up, u.stokes, phi, n, 0)?;
+                    spec.run(Direction::Up, u.stokes, phi, n, 0, watch)?;
                 }
             }
         }
         for l in &spec.lower {
+            let watch = watch(spec.times(&l.observation_times));
             for &n in &l.particles {
                 for &st in &l.stokes {
-                    spec.run(Direction::Down, st, l.volume_fraction, n, 0)?;
+                    spec.run(Direction::Down, st, l.volume_fraction, n, 0, watch)?;
                 }
             }
         }
         Ok(spec)
     }
 
-    /// The longest observation time: how long a run that has not crossed is watched.
-    pub fn watch(&self) -> f64 {
-        *self.observation_times.last().expect("validated non-empty")
+    /// A case's observation times: its own, or the protocol's.
+    pub fn times<'a>(&'a self, own: &'a Option<Vec<f64>>) -> &'a [f64] {
+        own.as_deref().unwrap_or(&self.observation_times)
     }
 
-    /// The scenario of run `k` (seed `base seed + k`) at `(st, phi)` with `n` particles: from
+    /// The scenario of run `k` (seed `base seed + k`) at `(st, phi)` with `n` particles, watched
+    /// until `watch`: from
     /// rest for [`Direction::Up`], and for [`Direction::Down`] from twice the ignited moment
     /// theory's temperature at `max(st, ST_IGNITED_FLOOR)` (above the ignited state wherever it
     /// exists, and a large variance where it does not).
@@ -267,6 +287,7 @@ impl Spec {
         phi: f64,
         n: usize,
         k: u64,
+        watch: f64,
     ) -> Result<Scenario, SpecError> {
         let gamma = self.scenario.shear_rate;
         let t0 = match dir {
@@ -283,9 +304,14 @@ impl Spec {
             format!("seed={}", self.scenario.seed.wrapping_add(k)),
             format!("initial_temperature={t0:?}"),
             "warmup=0.0".to_owned(),
-            format!("measure={:?}", self.watch()),
+            format!("measure={watch:?}"),
         ];
         Scenario::from_ron_with(&self.base, &self.origin, &overrides)
             .map_err(|e| SpecError::Scenario(Box::new(e)))
     }
+}
+
+/// The longest of a list of observation times: how long a run that has not crossed is watched.
+pub fn watch(times: &[f64]) -> f64 {
+    *times.last().expect("validated non-empty")
 }

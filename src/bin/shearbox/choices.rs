@@ -69,6 +69,9 @@ mirror! {
         Critical,
         /// Ignited state with nonlinear drag (6.2), section 6.
         Nonlinear,
+        /// Growth rate of a hot minority in the quenched state (the Boltzmann equation
+        /// linearized about a cold bath, by Monte Carlo).
+        Growth,
     }
 }
 
