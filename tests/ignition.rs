@@ -185,3 +185,52 @@ fn bad_protocols_are_refused_with_one_line() {
         assert!(!out.exists(), "case {k}: nothing is written");
     }
 }
+
+#[test]
+fn an_interrupted_protocol_stops_within_a_look_and_writes_what_it_has() {
+    let dir = scratch_dir("ignition", "interrupt");
+    let spec = dir.join("p.ron");
+    // Quenched runs watched for 10^6 time units in looks of 5: each look is far shorter than
+    // the engine's polling period, and a run takes minutes.
+    std::fs::write(
+        &spec,
+        "Critical(
+            base: (method: DSMC, particles: 20000, volume_fraction: 0.0001, shear_rate: 1.0,
+                   drag_time: Some(10.0), initial_temperature: 0.0, seed: 1, warmup: 0.0,
+                   measure: 1.0),
+            seeds: 2,
+            sample_interval: 5.0,
+            observation_times: [1000000.0],
+            upper: [(stokes: 10.0, particles: [20000], volume_fractions: [0.0001, 0.01])],
+        )",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_shearbox"))
+        .args(["critical", spec.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let sent = std::time::Instant::now();
+    let killed = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if sent.elapsed().as_secs() > 20 {
+            let _ = child.kill();
+            panic!("still running 20 s after Ctrl-C");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    assert_eq!(status.code(), Some(130));
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("critical.json")).unwrap())
+            .unwrap();
+    assert_eq!(meta["partial"], true);
+}

@@ -127,7 +127,6 @@ impl Classes {
     }
 
     /// The first position of class `a` and one past its last.
-    #[cfg(test)]
     pub fn segment(&self, a: usize) -> (usize, usize) {
         (self.start[a], self.start[a + 1])
     }

@@ -304,6 +304,24 @@ impl Frame {
         self.rebase(later, horizon);
     }
 
+    /// The largest peculiar speed at time `t` (within the horizon). A class's ceiling times the
+    /// decay bounds its members' speeds, so the classes are read from the top down only until
+    /// that bound falls below the largest speed found: a few of the fastest particles, not N.
+    pub fn max_speed(&self, t: f64) -> f64 {
+        let k = self.coefficients(t);
+        let mut best: f64 = 0.0;
+        for a in (0..self.classes.classes()).rev() {
+            if self.classes.ceiling(a) * k.decay < best {
+                break;
+            }
+            let (from, to) = self.classes.segment(a);
+            for w in &self.w[from..to] {
+                best = best.max(k.velocity(w).norm());
+            }
+        }
+        best
+    }
+
     /// Every peculiar velocity at time `t`, in the frame's (class) order.
     pub fn velocities(&self, t: f64) -> Vec<Vec3> {
         let k = self.coefficients(t);

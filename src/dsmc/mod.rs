@@ -289,6 +289,11 @@ impl Dsmc {
         (q[XX] + q[YY] + q[ZZ]) / (3.0 * self.len() as f64)
     }
 
+    /// The largest peculiar speed `max |C|` now, reading only the fastest classes.
+    pub fn max_speed(&self) -> f64 {
+        self.frame.max_speed(self.now)
+    }
+
     /// Bytes of heap state.
     pub fn state_bytes(&self) -> usize {
         self.frame.state_bytes()

@@ -33,6 +33,27 @@ fn system(phi: f64, gamma: f64, tau: Option<f64>, t0: f64, n: usize, seed: u64) 
 }
 
 #[test]
+fn the_largest_speed_from_the_top_classes_is_the_largest_of_all() {
+    for (t0, phi, gamma, until) in [
+        (2000.0, 0.01, 1.0, 5.0),
+        (0.0, 0.002, 1.0, 300.0),
+        (0.0, 0.002, 1.0, 301.7),
+        (50.0, 0.01, 0.0, 3.3),
+    ] {
+        let mut s = system(phi, gamma, Some(10.0), t0, 3000, 5);
+        let mut looks = 0;
+        while s.now() < until {
+            let t = (s.now() + 0.37).min(until);
+            s.run_until(t, |_| true);
+            let all = s.velocities().iter().map(|c| c.norm()).fold(0.0, f64::max);
+            assert_eq!(s.max_speed(), all, "t0 {t0} at t = {}", s.now());
+            looks += 1;
+        }
+        assert!(looks > 5 && s.counters().collisions > 100);
+    }
+}
+
+#[test]
 fn same_seed_same_bits() {
     // Ignited, and quenched from rest, where collisions move particles across many classes.
     for (t0, phi, t) in [(2000.0, 0.01, 5.0), (0.0, 0.005, 200.0)] {

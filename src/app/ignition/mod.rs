@@ -47,7 +47,24 @@ pub struct Passage {
     pub collisions: u64,
     /// Wall-clock seconds.
     pub wall_seconds: f64,
+    /// The state the run sat in before crossing, from the looks after [`SETTLE`] drag times:
+    /// the mean temperature and the median of the largest peculiar speed `max |C|` (`None` if
+    /// the run crossed before).
+    pub before: Option<Settled>,
 }
+
+/// The state a run sat in before its passage ([`Passage::before`]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Settled {
+    /// Mean temperature.
+    pub temperature: f64,
+    /// Median of `max |C|` over the looks.
+    pub max_speed: f64,
+}
+
+/// Drag times after which a run from rest has formed its quenched state (the paper's
+/// figure 7: the temperature settles within a few drag times).
+pub const SETTLE: f64 = 5.0;
 
 /// Run DSMC scenario `sc` from its initial state, looking at the temperature every `sample`
 /// time units, until it is across `level` in direction `dir` or `until` is reached (or `stop` is
@@ -66,22 +83,39 @@ pub fn first_passage(
         Direction::Up => t > level,
         Direction::Down => t < level,
     };
+    let settled = SETTLE * sc.drag_time.unwrap_or(0.0);
+    let (mut temps, mut speeds) = (Vec::new(), Vec::new());
     let mut time = None;
     while sim.now() < until {
         let next = (sim.now() + sample).min(until);
-        if !sim.run_until(next, |_| !stop.load(Ordering::Relaxed)) {
+        // Checked here as well: a look's span can be shorter than the engine's polling period.
+        let going = || !stop.load(Ordering::Relaxed);
+        if !going() || !sim.run_until(next, |_| going()) {
             return Ok(None);
         }
-        if across(sim.temperature()) {
+        let t = sim.temperature();
+        if across(t) {
             time = Some(sim.now());
             break;
         }
+        if sim.now() >= settled {
+            temps.push(t);
+            speeds.push(sim.max_speed());
+        }
     }
+    let before = (!temps.is_empty()).then(|| {
+        speeds.sort_by(f64::total_cmp);
+        Settled {
+            temperature: temps.iter().sum::<f64>() / temps.len() as f64,
+            max_speed: speeds[(speeds.len() - 1) / 2],
+        }
+    });
     Ok(Some(Passage {
         seed: sc.seed,
         time,
         observed: time.unwrap_or(until),
         collisions: sim.counters().collisions,
         wall_seconds: started.elapsed().as_secs_f64(),
+        before,
     }))
 }

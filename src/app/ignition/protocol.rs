@@ -10,7 +10,8 @@
 //!   from a large variance have quenched by `t_obs`, bisected in `St` the same way.
 //!
 //! Output folder:
-//! - `runs.csv`: every run (case, parameters, seed, passage time or empty, time watched);
+//! - `runs.csv`: every run (case, parameters, seed, passage time or empty, time watched, and
+//!   the mean temperature and median `max |C|` of the state it sat in before, [`super::Settled`]);
 //! - `ensembles.csv`: per ensemble, the quartiles of the passage time (censored runs count as
 //!   later than any) and the fraction crossed by each observation time;
 //! - `critical.csv`: each critical point with its final bracket (empty where the grid does
@@ -446,7 +447,7 @@ fn every_time(spec: &Spec) -> Vec<f64> {
 
 fn write(spec: &Spec, o: &Outcome, out: &Path) -> Result<Vec<PathBuf>, ProtocolError> {
     let mut runs = String::from(
-        "case,stokes,volume_fraction,particles,threshold,seed,passage_time,observed,collisions,wall_seconds\n",
+        "case,stokes,volume_fraction,particles,threshold,seed,passage_time,observed,collisions,wall_seconds,settled_temperature,settled_max_speed\n",
     );
     let mut ensembles = String::from(
         "case,stokes,volume_fraction,particles,threshold,seeds,crossed,first_quartile,median,third_quartile",
@@ -461,7 +462,7 @@ fn write(spec: &Spec, o: &Outcome, out: &Path) -> Result<Vec<PathBuf>, ProtocolE
         for p in &e.passages {
             let _ = writeln!(
                 runs,
-                "{case},{},{},{},{},{},{},{},{},{}",
+                "{case},{},{},{},{},{},{},{},{},{},{},{}",
                 e.stokes,
                 e.volume_fraction,
                 e.particles,
@@ -470,7 +471,9 @@ fn write(spec: &Spec, o: &Outcome, out: &Path) -> Result<Vec<PathBuf>, ProtocolE
                 opt(p.time),
                 p.observed,
                 p.collisions,
-                p.wall_seconds
+                p.wall_seconds,
+                opt(p.before.map(|b| b.temperature)),
+                opt(p.before.map(|b| b.max_speed))
             );
         }
         let crossed = e.passages.iter().filter(|p| p.time.is_some()).count();
