@@ -207,7 +207,12 @@ fn an_interrupted_protocol_stops_within_a_look_and_writes_what_it_has() {
     .unwrap();
     let out = dir.join("out");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_shearbox"))
-        .args(["critical", spec.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args([
+            "critical",
+            spec.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
@@ -230,7 +235,57 @@ fn an_interrupted_protocol_stops_within_a_look_and_writes_what_it_has() {
     };
     assert_eq!(status.code(), Some(130));
     let meta: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("critical.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(out.join("critical.json")).unwrap()).unwrap();
     assert_eq!(meta["partial"], true);
+}
+
+#[test]
+fn a_limit_protocol_draws_the_critical_point_against_n_and_t_obs() {
+    let dir = scratch_dir("ignition", "limit");
+    let spec = dir.join("p.ron");
+    std::fs::write(
+        &spec,
+        "Critical(
+            base: (method: DSMC, particles: 100, volume_fraction: 0.001, shear_rate: 1.0,
+                   drag_time: Some(10.0), initial_temperature: 0.0, seed: 1, warmup: 0.0,
+                   measure: 1.0),
+            seeds: 8,
+            sample_interval: 5.0,
+            observation_times: [100.0, 300.0],
+            bisection_steps: 1,
+            upper: [(stokes: 10.0, particles: [100, 300, 1000],
+                     volume_fractions: [2e-4, 4e-4, 8e-4, 1.6e-3, 3.2e-3, 6.4e-3])],
+            figure: Limit,
+        )",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = shearbox(&[
+        "critical",
+        spec.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["critical-limit.png", "critical-limit.svg"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    assert!(!out.join("fig9.png").exists());
+    let md = std::fs::read_to_string(out.join("critical-limit.md")).unwrap();
+    // Six critical points (three N, two t_obs), one fit over them, the settled state of each N.
+    let rows = |prefix: &str| md.lines().filter(|l| l.starts_with(prefix)).count();
+    assert_eq!(rows("| 10 | 100 | "), 2, "{md}");
+    assert!(
+        md.contains("| 10 | 6 | -0."),
+        "one falling fit over six points: {md}"
+    );
+    assert_eq!(rows("| 10 | 2.0000e-4 |"), 3, "{md}");
+    // The quenched state's fastest particle is faster in a larger system.
+    let speeds: Vec<f64> = md
+        .lines()
+        .filter(|l| l.starts_with("| 10 | 2.0000e-4 |"))
+        .map(|l| l.split('|').nth(6).unwrap().trim().parse().unwrap())
+        .collect();
+    assert!(speeds.windows(2).all(|w| w[0] < w[1]), "{speeds:?}");
 }

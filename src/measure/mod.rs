@@ -7,6 +7,7 @@
 //!   their error bars;
 //! - [`stats`]: the error-bar estimators (block averages, autocorrelation times, calibration).
 
+pub mod fit;
 pub mod marginal;
 pub mod observe;
 pub mod report;

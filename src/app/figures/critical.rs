@@ -14,6 +14,7 @@ use plotters::chart::SeriesLabelPosition;
 use plotters::style::RGBColor;
 
 use super::{FigureError, PRINTED, SERIES, Table, write_table};
+use crate::app::ignition::spec::{Figure, Spec};
 use crate::io::plot::{self, Curve, Marks, Panel};
 use crate::theory::{Coefficients, composite};
 
@@ -32,8 +33,34 @@ struct Point {
     bracket: (f64, f64),
 }
 
-/// Draw figure 9 from the `shearbox critical` output in `dir` into `out`.
+/// Draw the figure the protocol of the `shearbox critical` output in `dir` asks for (its
+/// `figure` field, echoed in `critical.json`) into `out`.
 pub fn draw(dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
+    let path = dir.join("critical.json");
+    let shown = path.display().to_string();
+    let text = std::fs::read_to_string(&path).map_err(|e| FigureError::Unreadable {
+        path: shown.clone(),
+        reason: e.to_string(),
+    })?;
+    let malformed = |problem: String| FigureError::Malformed {
+        path: shown.clone(),
+        problem,
+    };
+    let meta: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| malformed(e.to_string()))?;
+    let protocol = meta["protocol"]
+        .as_str()
+        .ok_or_else(|| malformed("no `protocol` text".into()))?;
+    let spec = Spec::from_ron_str(protocol, &shown)
+        .map_err(|e| malformed(format!("its protocol: {e}")))?;
+    match spec.figure {
+        Figure::Diagram => diagram(dir, out),
+        Figure::Limit => super::limit::draw(dir, out),
+    }
+}
+
+/// Draw figure 9 from the `shearbox critical` output in `dir` into `out`.
+fn diagram(dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
     let critical = Table::from_path(&dir.join("critical.csv"))?;
     let ensembles = Table::from_path(&dir.join("ensembles.csv"))?;
     let (case, particles, t_obs) = (

@@ -20,6 +20,7 @@ use crate::theory::{Coefficients, ignited};
 
 pub mod critical;
 pub mod distributions;
+pub mod limit;
 pub mod quenched;
 pub mod states;
 

@@ -18,6 +18,9 @@
 //!     // give its own `seeds`.
 //!     lower: [(volume_fraction: 1e-3, particles: [1000], stokes: [4.0, 4.5, 5.0, 5.5],
 //!              seeds: Some(4))],
+//!     // A case may also give its own `observation_times`. The figure drawn: `Diagram`
+//!     // (figure 9, the default) or `Limit` (against N and t_obs).
+//!     figure: Diagram,
 //! )
 //! ```
 //!
@@ -87,6 +90,20 @@ struct File<'a> {
     upper: Vec<Upper>,
     #[serde(default)]
     lower: Vec<Lower>,
+    #[serde(default)]
+    figure: Figure,
+}
+
+/// Which figure the results are drawn as.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+pub enum Figure {
+    /// The paper's figure 9: the critical points in the `(phi, St)` plane
+    /// ([`crate::app::figures::critical`]).
+    #[default]
+    Diagram,
+    /// The upper critical point against the particle number and the observation time, towards
+    /// the Boltzmann limit ([`crate::app::figures::limit`]).
+    Limit,
 }
 
 fn four() -> usize {
@@ -114,6 +131,8 @@ pub struct Spec {
     pub upper: Vec<Upper>,
     /// Quenching cases.
     pub lower: Vec<Lower>,
+    /// The figure drawn from the results.
+    pub figure: Figure,
 }
 
 /// Everything that can be wrong with a protocol file; displays as one line naming the file and
@@ -249,6 +268,7 @@ impl Spec {
             bisection_steps: file.bisection_steps,
             upper: file.upper,
             lower: file.lower,
+            figure: file.figure,
         };
         // Every grid value must make a valid scenario; bisection stays inside the grid's range.
         for u in &spec.upper {
