@@ -34,7 +34,7 @@ pub fn line(points: &[(f64, f64)]) -> Option<Line> {
     let (sxx, sxy) = points.iter().fold((0.0, 0.0), |(a, b), p| {
         (a + (p.0 - mx).powi(2), b + (p.0 - mx) * (p.1 - my))
     });
-    if !(sxx > 0.0) {
+    if sxx.is_nan() || sxx <= 0.0 {
         return None;
     }
     let slope = sxy / sxx;
