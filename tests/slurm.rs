@@ -1,7 +1,9 @@
-//! A sweep on a real Slurm cluster (docs/cluster.md): `shearbox slurm sweep --submit` as a
-//! 4-task job array plus its collect job gives the single-machine `sweep.csv`, byte for byte
-//! apart from wall-clock fields; a cancelled task leaves the collect job refusing, and
-//! resubmitting finishes the sweep with the same table. `.ci/run` starts a one-node cluster
+//! A sweep and a critical-point protocol on a real Slurm cluster (docs/cluster.md):
+//! `shearbox slurm sweep|critical --submit` as a 4-task job array plus its collect job gives the
+//! single-machine tables, byte for byte apart from wall-clock fields. A cancelled sweep task
+//! leaves the collect job refusing, and resubmitting finishes the sweep with the same table; a
+//! cancelled protocol task delays nothing (the other tasks do its runs), and resubmitting it
+//! runs nothing. `.ci/run` starts a one-node cluster
 //! (`tests/slurm/cluster.sh`); without a reachable Slurm the test says so and passes.
 
 mod common;
@@ -9,7 +11,9 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::{FIG12_SMALL as SWEEP, scratch_dir, shearbox, stderr, sweep_table};
+use common::{
+    FIG9_SMALL, FIG12_SMALL as SWEEP, critical_tables, scratch_dir, shearbox, stderr, sweep_table,
+};
 
 fn slurm_reachable() -> bool {
     Command::new("sinfo")
@@ -44,9 +48,13 @@ fn wait_for(jobs: &[&str]) {
 }
 
 fn submit(file: &Path, out: &Path) -> (String, String) {
+    submit_work("sweep", file, out)
+}
+
+fn submit_work(work: &str, file: &Path, out: &Path) -> (String, String) {
     let o = shearbox(&[
         "slurm",
-        "sweep",
+        work,
         file.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
@@ -134,5 +142,72 @@ fn a_sweep_as_a_job_array_equals_the_single_machine_run() {
     assert_eq!(sweep_table(&single), sweep_table(&cancelled));
     let rerun = std::fs::read_to_string(cancelled.join("shards/0-of-4/shard.json")).unwrap();
     assert!(rerun.contains("\"ran\": 0"), "share 0 ran again: {rerun}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_protocol_as_a_job_array_equals_the_single_machine_run() {
+    if !slurm_reachable() {
+        eprintln!("skipped: no Slurm cluster reachable (sinfo fails); .ci/run starts one");
+        return;
+    }
+    let dir = scratch_dir("slurm", "critical");
+    let file = dir.join("p.ron");
+    std::fs::write(&file, FIG9_SMALL).unwrap();
+    let single = dir.join("single");
+    let o = shearbox(&[
+        "critical",
+        file.to_str().unwrap(),
+        "--out",
+        single.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    // Task 1 is cancelled before it starts; the others do its runs, and the collect job
+    // finds every stage finished.
+    let cluster = dir.join("cluster");
+    let o = shearbox(&[
+        "slurm",
+        "critical",
+        file.to_str().unwrap(),
+        "--out",
+        cluster.to_str().unwrap(),
+        "--tasks",
+        "4",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let scripts = cluster.join("slurm");
+    let script = |name: &str| scripts.join(name).to_str().unwrap().to_owned();
+    let held = run(
+        "sbatch",
+        &["--parsable", "--hold", &script("critical.sbatch")],
+    );
+    let held = held.split(';').next().unwrap().to_owned();
+    run("scancel", &[&format!("{held}_1")]);
+    run("scontrol", &["release", &held]);
+    let after = run(
+        "sbatch",
+        &[
+            "--parsable",
+            &format!("--dependency=afterany:{held}"),
+            &script("collect.sbatch"),
+        ],
+    );
+    let after = after.split(';').next().unwrap().to_owned();
+    wait_for(&[&held, &after]);
+    assert_eq!(critical_tables(&single), critical_tables(&cluster));
+
+    // Resubmitted, the whole array finds nothing left to run.
+    let (array, collect) = submit_work("critical", &file, &cluster);
+    wait_for(&[&array, &collect]);
+    for k in 0..4 {
+        let said = std::fs::read_to_string(scripts.join(format!("task-{k}.out"))).unwrap();
+        assert!(
+            said.contains(&format!("share {k}/4: 0 runs")),
+            "task {k}: {said}"
+        );
+    }
+    assert_eq!(critical_tables(&single), critical_tables(&cluster));
     std::fs::remove_dir_all(&dir).unwrap();
 }

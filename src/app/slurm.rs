@@ -1,15 +1,36 @@
-//! Slurm batch scripts for a sweep (`shearbox slurm sweep`, docs/cluster.md): a job array
-//! whose task `K` runs share `K/N` of the sweep ([`crate::app::sweep::shard`]), and a collect job
-//! that writes the results once the array has ended, however its tasks ended. A killed or failed
-//! task loses only its unfinished runs: resubmitting the array runs those and nothing else.
+//! Slurm batch scripts for a sweep or a critical-point protocol (`shearbox slurm sweep|critical`,
+//! docs/cluster.md): a job array whose task `K` runs share `K/N` of the work
+//! ([`crate::app::sweep::shard`], [`crate::app::ignition::shard`]), and a collect job that writes
+//! the results once the array has ended, however its tasks ended. A killed or failed task loses
+//! only its unfinished runs: resubmitting the array runs those and nothing else.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use crate::io::output::{OutputError, write_atomic};
 
-/// The array script's file name under `DIR/slurm/`.
+/// The array script's file name under `DIR/slurm/` for a sweep.
 pub const ARRAY_SCRIPT: &str = "sweep.sbatch";
+/// The array script's file name under `DIR/slurm/` for a critical-point protocol.
+pub const CRITICAL_SCRIPT: &str = "critical.sbatch";
+
+/// What the scripts run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Work {
+    /// `shearbox sweep`.
+    Sweep,
+    /// `shearbox critical`.
+    Critical,
+}
+
+impl Work {
+    fn command(self) -> &'static str {
+        match self {
+            Work::Sweep => "sweep",
+            Work::Critical => "critical",
+        }
+    }
+}
 /// The collect script's file name under `DIR/slurm/`.
 pub const COLLECT_SCRIPT: &str = "collect.sbatch";
 
@@ -68,6 +89,17 @@ pub fn sweep_scripts(
     out: &Path,
     request: &Request,
 ) -> Result<[(&'static str, String); 2], SlurmError> {
+    scripts(binary, Work::Sweep, file, out, request)
+}
+
+/// The two scripts for `work` on the file `file` into `out`, run by the binary `binary`.
+pub fn scripts(
+    binary: &Path,
+    work: Work,
+    file: &Path,
+    out: &Path,
+    request: &Request,
+) -> Result<[(&'static str, String); 2], SlurmError> {
     if request.tasks == 0 || request.cpus_per_task == 0 {
         return Err(SlurmError::Request(
             "--tasks and --cpus-per-task must be at least 1".to_owned(),
@@ -102,20 +134,25 @@ pub fn sweep_scripts(
         h + "set -euo pipefail\n"
     };
     let (bin, sweep, dir) = (quoted(binary), quoted(file), quoted(out));
+    let cmd = work.command();
     let array = header(
-        "shearbox-sweep",
+        &format!("shearbox-{cmd}"),
         &format!("#SBATCH --array=0-{}\n", request.tasks - 1),
         "task-%a.out",
         request.cpus_per_task,
     ) + &format!(
-        "# Share K of {n} of the sweep's runs; a share rerun skips its finished runs.\nexec {bin} sweep {sweep} --out {dir} --shard \"$SLURM_ARRAY_TASK_ID/{n}\" --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --quiet\n",
+        "# Share K of {n} of the runs; a share rerun skips its finished runs.\nexec {bin} {cmd} {sweep} --out {dir} --shard \"$SLURM_ARRAY_TASK_ID/{n}\" --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --quiet\n",
         n = request.tasks
     );
     let collect = header("shearbox-collect", "", "collect.out", 1)
         + &format!(
-            "# Writes sweep.csv, sweep.json and the figure once every run is finished (exit 1 otherwise).\nexec {bin} sweep {sweep} --out {dir} --collect --quiet\n"
+            "# Writes the tables and the figure once every run is finished (exit 1 otherwise).\nexec {bin} {cmd} {sweep} --out {dir} --collect --quiet\n"
         );
-    Ok([(ARRAY_SCRIPT, array), (COLLECT_SCRIPT, collect)])
+    let name = match work {
+        Work::Sweep => ARRAY_SCRIPT,
+        Work::Critical => CRITICAL_SCRIPT,
+    };
+    Ok([(name, array), (COLLECT_SCRIPT, collect)])
 }
 
 /// Write `scripts` into `DIR/slurm/`; returns their paths.

@@ -58,7 +58,12 @@ pub fn json(path: &std::path::Path) -> serde_json::Value {
 
 /// `sweep.csv` with its wall-clock column blanked.
 pub fn sweep_table(dir: &std::path::Path) -> String {
-    let text = std::fs::read_to_string(dir.join("sweep.csv")).expect("sweep.csv written");
+    csv_without_wall_clock(&dir.join("sweep.csv"))
+}
+
+/// A CSV file's text with its `wall_seconds` column emptied.
+pub fn csv_without_wall_clock(path: &std::path::Path) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
     let wall = header.iter().position(|c| *c == "wall_seconds");
@@ -82,3 +87,28 @@ pub const FIG12_SMALL: &str = "Sweep(
     start: Theory,
     replicas: 2,
 )";
+
+/// A reduced figure 9 protocol (the base of `scenarios/fig9.ron`, two particle numbers at
+/// St = 10, one quenching case): 17 ensembles, a few seconds.
+pub const FIG9_SMALL: &str = "Critical(
+    base: (method: DSMC, particles: 1000, volume_fraction: 0.001, shear_rate: 1.0,
+           drag_time: Some(10.0), initial_temperature: 0.0, seed: 9, warmup: 0.0, measure: 1.0),
+    seeds: 4,
+    sample_interval: 5.0,
+    observation_times: [100.0, 300.0],
+    bisection_steps: 2,
+    upper: [(stokes: 10.0, particles: [100, 300],
+             volume_fractions: [0.0002, 0.0004, 0.0008, 0.0016, 0.0032, 0.0064])],
+    lower: [(volume_fraction: 0.001, particles: [100], stokes: [4.0, 5.0, 6.0], seeds: Some(2))],
+)";
+
+/// The tables of a `shearbox critical` folder, apart from wall-clock fields.
+pub fn critical_tables(dir: &std::path::Path) -> String {
+    ["critical.csv", "ensembles.csv"]
+        .iter()
+        .map(|f| std::fs::read_to_string(dir.join(f)).expect("table written"))
+        .chain(std::iter::once(csv_without_wall_clock(
+            &dir.join("runs.csv"),
+        )))
+        .collect()
+}

@@ -21,7 +21,9 @@ use std::time::Instant;
 use crate::app::run::{self, RunError};
 use crate::scenario::Scenario;
 
+pub mod plan;
 pub mod protocol;
+pub mod shard;
 pub mod spec;
 
 /// Which way a first passage crosses the threshold.
@@ -34,7 +36,7 @@ pub enum Direction {
 }
 
 /// One run's first passage.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Passage {
     /// Seed of the run.
     pub seed: u64,
@@ -54,7 +56,7 @@ pub struct Passage {
 }
 
 /// The state a run sat in before its passage ([`Passage::before`]).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Settled {
     /// Mean temperature.
     pub temperature: f64,

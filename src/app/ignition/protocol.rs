@@ -28,10 +28,12 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde_json::json;
 
+use super::plan::{self, Key};
 use super::spec::{Spec, SpecError};
 use super::{Direction, Passage, first_passage};
 use crate::app::run::RunError;
 use crate::io::output::write_atomic;
+use crate::scenario::Scenario;
 
 /// How the protocol is driven.
 #[derive(Debug, Clone, Default)]
@@ -53,6 +55,9 @@ pub enum ProtocolError {
     /// A run.
     #[error(transparent)]
     Run(#[from] RunError),
+    /// The output folder belongs to another protocol or another split.
+    #[error("{0}")]
+    Claimed(String),
     /// The output folder.
     #[error("cannot write {path}: {reason}; choose another --out")]
     Output {
@@ -171,162 +176,8 @@ pub struct Outcome {
     pub threads: usize,
 }
 
-/// One case of the protocol: a fixed parameter, a grid of the other, and how the criterion
-/// reads an ensemble.
-struct Case<'a> {
-    dir: Direction,
-    /// St for ignition, phi for quenching.
-    fixed: f64,
-    /// phi for ignition, St for quenching, ascending.
-    grid: &'a [f64],
-    particles: &'a [usize],
-    seeds: u64,
-    /// Observation times, ascending.
-    times: &'a [f64],
-}
-
-impl Case<'_> {
-    /// `(St, phi)` at grid value `x`.
-    fn at(&self, x: f64) -> (f64, f64) {
-        match self.dir {
-            Direction::Up => (self.fixed, x),
-            Direction::Down => (x, self.fixed),
-        }
-    }
-
-    /// Whether an ensemble lies past the critical point (upwards along the grid): at least half
-    /// ignited by `t_obs`, or, going up in St from the quenching side, fewer than half quenched.
-    fn past(&self, e: &Ensemble, t_obs: f64) -> bool {
-        match self.dir {
-            Direction::Up => e.fraction_by(t_obs) >= Some(0.5),
-            Direction::Down => e.fraction_by(t_obs) < Some(0.5),
-        }
-    }
-
-    /// The bisection's midpoint: geometric in phi, arithmetic in St.
-    fn mid(&self, a: f64, b: f64) -> f64 {
-        match self.dir {
-            Direction::Up => (a * b).sqrt(),
-            Direction::Down => 0.5 * (a + b),
-        }
-    }
-}
-
-struct Runner<'a> {
-    spec: &'a Spec,
-    ensembles: Vec<Ensemble>,
-    done: AtomicUsize,
-    stop: Arc<AtomicBool>,
-    bar: Option<indicatif::ProgressBar>,
-}
-
-impl Runner<'_> {
-    /// The ensemble at `(st, phi, n)`, run unless already known; `None` if stopped.
-    fn ensemble(
-        &mut self,
-        dir: Direction,
-        st: f64,
-        phi: f64,
-        n: usize,
-        seeds: u64,
-        watch: f64,
-    ) -> Result<Option<&Ensemble>, ProtocolError> {
-        let known = |e: &Ensemble| {
-            e.dir == dir
-                && e.stokes == st
-                && e.volume_fraction == phi
-                && e.particles == n
-                && e.watched == watch
-        };
-        if let Some(k) = self.ensembles.iter().position(known) {
-            return Ok(Some(&self.ensembles[k]));
-        }
-        let spec = self.spec;
-        let scenarios = (0..seeds)
-            .map(|k| spec.run(dir, st, phi, n, k, watch))
-            .collect::<Result<Vec<_>, _>>()?;
-        let level = scenarios[0]
-            .ignition_threshold()
-            .expect("validated: sheared, with drag");
-        let passages: Vec<Option<Passage>> = scenarios
-            .par_iter()
-            .map(|sc| {
-                let p = first_passage(sc, level, dir, spec.sample_interval, watch, &self.stop);
-                let d = self.done.fetch_add(1, Ordering::Relaxed) + 1;
-                if let Some(b) = &self.bar {
-                    b.set_position(d as u64);
-                    b.set_message(format!("St = {st}, phi = {phi:e}, N = {n}"));
-                }
-                p
-            })
-            .collect::<Result<_, _>>()?;
-        let Some(passages) = passages.into_iter().collect::<Option<Vec<_>>>() else {
-            return Ok(None);
-        };
-        self.ensembles.push(Ensemble {
-            dir,
-            stokes: st,
-            volume_fraction: phi,
-            particles: n,
-            level,
-            watched: watch,
-            passages,
-        });
-        Ok(self.ensembles.last())
-    }
-
-    /// The critical point of `case` with `n` particles for observation time `t_obs`; `None` if
-    /// stopped.
-    fn locate(
-        &mut self,
-        case: &Case<'_>,
-        n: usize,
-        t_obs: f64,
-    ) -> Result<Option<Critical>, ProtocolError> {
-        let (dir, seeds, grid) = (case.dir, case.seeds, case.grid);
-        let watch = super::spec::watch(case.times);
-        let mut first_past = None;
-        for (k, &x) in grid.iter().enumerate() {
-            let (st, phi) = case.at(x);
-            let Some(e) = self.ensemble(dir, st, phi, n, seeds, watch)? else {
-                return Ok(None);
-            };
-            if case.past(e, t_obs) {
-                first_past = Some(k);
-                break;
-            }
-        }
-        let make = |bracket, note| Critical {
-            dir,
-            fixed: case.fixed,
-            particles: n,
-            observation_time: t_obs,
-            bracket,
-            note,
-        };
-        let k = match first_past {
-            None => return Ok(Some(make(None, "beyond the grid's last value"))),
-            Some(0) => return Ok(Some(make(None, "before the grid's first value"))),
-            Some(k) => k,
-        };
-        let (mut lo, mut hi) = (grid[k - 1], grid[k]);
-        for _ in 0..self.spec.bisection_steps {
-            let m = case.mid(lo, hi);
-            let (st, phi) = case.at(m);
-            let Some(e) = self.ensemble(dir, st, phi, n, seeds, watch)? else {
-                return Ok(None);
-            };
-            if case.past(e, t_obs) {
-                hi = m;
-            } else {
-                lo = m;
-            }
-        }
-        Ok(Some(make(Some((lo, hi)), "")))
-    }
-}
-
-/// Run the protocol and write its tables into `out` (also when stopped early).
+/// Run the protocol stage by stage ([`super::plan`]) and write its tables into `out` (also when
+/// stopped early: then the finished stages).
 pub fn run(
     spec: &Spec,
     out: &Path,
@@ -338,36 +189,8 @@ pub fn run(
         path: out.display().to_string(),
         reason,
     })?;
-    let cases: Vec<Case<'_>> = spec
-        .upper
-        .iter()
-        .map(|u| Case {
-            dir: Direction::Up,
-            fixed: u.stokes,
-            grid: &u.volume_fractions,
-            particles: &u.particles,
-            seeds: u.seeds.unwrap_or(spec.seeds),
-            times: spec.times(&u.observation_times),
-        })
-        .chain(spec.lower.iter().map(|l| Case {
-            dir: Direction::Down,
-            fixed: l.volume_fraction,
-            grid: &l.stokes,
-            particles: &l.particles,
-            seeds: l.seeds.unwrap_or(spec.seeds),
-            times: spec.times(&l.observation_times),
-        }))
-        .collect();
-    // At most the whole grid and every bisection, per case and particle number.
-    let estimate: usize = cases
-        .iter()
-        .map(|c| {
-            let ensembles = c.grid.len() + c.times.len() * spec.bisection_steps;
-            c.particles.len() * ensembles * c.seeds as usize
-        })
-        .sum();
     let bar = control.progress.then(|| {
-        let b = indicatif::ProgressBar::new(estimate as u64);
+        let b = indicatif::ProgressBar::new(plan::most_runs(spec) as u64);
         b.set_style(
             indicatif::ProgressStyle::with_template(
                 "{spinner} [{elapsed_precise}] {wide_bar} {pos}/~{len} runs, {per_sec}, ETA {eta}, {msg}",
@@ -376,36 +199,40 @@ pub fn run(
         );
         b
     });
-    let mut runner = Runner {
-        spec,
-        ensembles: Vec::new(),
-        done: AtomicUsize::new(0),
-        stop: control.stop.clone(),
-        bar,
-    };
-    let mut critical = Vec::new();
+    let done = AtomicUsize::new(0);
+    let mut known: Vec<Ensemble> = Vec::new();
     let mut partial = false;
-    pool.install(|| -> Result<(), ProtocolError> {
-        for case in &cases {
-            for &n in case.particles {
-                for &t_obs in case.times {
-                    match runner.locate(case, n, t_obs)? {
-                        Some(c) => critical.push(c),
-                        None => {
-                            partial = true;
-                            return Ok(());
-                        }
-                    }
+    let mut stage = 0;
+    let critical = loop {
+        let next = plan::plan(spec, &known);
+        if next.needed.is_empty() {
+            break next.critical;
+        }
+        if let Some(b) = &bar {
+            b.set_message(format!("stage {stage}: {} ensembles", next.needed.len()));
+        }
+        let found = pool.install(|| {
+            run_stage(spec, &next.needed, &control.stop, |_| {
+                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+                if let Some(b) = &bar {
+                    b.set_position(d as u64);
                 }
+            })
+        })?;
+        match found {
+            Some(ensembles) => known.extend(ensembles),
+            None => {
+                partial = true;
+                break next.critical;
             }
         }
-        Ok(())
-    })?;
-    if let Some(b) = runner.bar.take() {
+        stage += 1;
+    };
+    if let Some(b) = bar {
         b.finish_and_clear();
     }
     let outcome = Outcome {
-        ensembles: runner.ensembles,
+        ensembles: known,
         critical,
         partial,
         wall_seconds: started.elapsed().as_secs_f64(),
@@ -413,6 +240,90 @@ pub fn run(
     };
     let files = write(spec, &outcome, out)?;
     Ok((outcome, files))
+}
+
+/// The scenario of run `seed` of ensemble `key`, and the threshold it is judged by.
+pub fn scenario(spec: &Spec, key: &Key, seed: u64) -> Result<(Scenario, f64), ProtocolError> {
+    let sc = spec.run(
+        key.dir,
+        key.stokes,
+        key.volume_fraction,
+        key.particles,
+        seed,
+        key.watch,
+    )?;
+    let level = sc
+        .ignition_threshold()
+        .expect("validated: sheared, with drag");
+    Ok((sc, level))
+}
+
+/// Run one run of ensemble `key`; `None` if stopped.
+pub fn run_one(
+    spec: &Spec,
+    key: &Key,
+    seed: u64,
+    stop: &AtomicBool,
+) -> Result<Option<Passage>, ProtocolError> {
+    let (sc, level) = scenario(spec, key, seed)?;
+    Ok(first_passage(
+        &sc,
+        level,
+        key.dir,
+        spec.sample_interval,
+        key.watch,
+        stop,
+    )?)
+}
+
+/// Every run of the ensembles `keys`, in parallel on the current pool; `None` if stopped.
+/// `each` is called as each run ends.
+fn run_stage(
+    spec: &Spec,
+    keys: &[Key],
+    stop: &AtomicBool,
+    each: impl Fn(&Passage) + Sync,
+) -> Result<Option<Vec<Ensemble>>, ProtocolError> {
+    let runs: Vec<(usize, u64)> = keys
+        .iter()
+        .enumerate()
+        .flat_map(|(i, k)| (0..k.seeds).map(move |s| (i, s)))
+        .collect();
+    let passages: Vec<Option<Passage>> = runs
+        .par_iter()
+        .map(|&(i, s)| {
+            let p = run_one(spec, &keys[i], s, stop)?;
+            if let Some(p) = &p {
+                each(p);
+            }
+            Ok(p)
+        })
+        .collect::<Result<_, ProtocolError>>()?;
+    let Some(passages) = passages.into_iter().collect::<Option<Vec<_>>>() else {
+        return Ok(None);
+    };
+    let mut passages = passages.into_iter();
+    keys.iter()
+        .map(|k| {
+            let runs: Vec<Passage> = passages.by_ref().take(k.seeds as usize).collect();
+            ensemble(spec, k, runs)
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(Some)
+}
+
+/// The ensemble of `key` from its runs, in seed order.
+pub fn ensemble(spec: &Spec, key: &Key, passages: Vec<Passage>) -> Result<Ensemble, ProtocolError> {
+    let (_, level) = scenario(spec, key, 0)?;
+    Ok(Ensemble {
+        dir: key.dir,
+        stokes: key.stokes,
+        volume_fraction: key.volume_fraction,
+        particles: key.particles,
+        level,
+        watched: key.watch,
+        passages,
+    })
 }
 
 fn name(dir: Direction) -> &'static str {
@@ -445,7 +356,7 @@ fn every_time(spec: &Spec) -> Vec<f64> {
     times
 }
 
-fn write(spec: &Spec, o: &Outcome, out: &Path) -> Result<Vec<PathBuf>, ProtocolError> {
+pub(super) fn write(spec: &Spec, o: &Outcome, out: &Path) -> Result<Vec<PathBuf>, ProtocolError> {
     let mut runs = String::from(
         "case,stokes,volume_fraction,particles,threshold,seed,passage_time,observed,collisions,wall_seconds,settled_temperature,settled_max_speed\n",
     );

@@ -290,6 +290,11 @@ impl Spec {
         Ok(spec)
     }
 
+    /// Where the protocol was read from, as shown in messages.
+    pub fn origin(&self) -> &str {
+        &self.origin
+    }
+
     /// A case's observation times: its own, or the protocol's.
     pub fn times<'a>(&'a self, own: &'a Option<Vec<f64>>) -> &'a [f64] {
         own.as_deref().unwrap_or(&self.observation_times)

@@ -38,15 +38,19 @@ pub enum ShardError {
         /// What is wrong with it.
         why: &'static str,
     },
-    /// The folder holds results of another sweep file.
+    /// The folder holds results of another sweep or protocol file.
     #[error(
-        "{dir} holds the results of another sweep file (its {SWEEP_FILE} differs from {file}); choose another --out, or remove that folder to start over"
+        "{dir} holds the results of another {kind} file (its {record} differs from {file}); choose another --out, or remove that folder to start over"
     )]
     OtherSweep {
         /// The folder.
         dir: String,
-        /// The sweep file given now.
+        /// The file given now.
         file: String,
+        /// What kind of file: `sweep` or `protocol`.
+        kind: &'static str,
+        /// The record file in the folder.
+        record: &'static str,
     },
     /// Tasks of one folder disagree on the number of shares.
     #[error(
@@ -151,15 +155,36 @@ fn record(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 /// is forgotten). A folder written before the record existed is recognised by the sweep text
 /// in its `sweep.json`.
 pub fn claim_folder(dir: &Path, text: &str, file: &str, replace: bool) -> Result<(), ShardError> {
-    let path = dir.join(SWEEP_FILE);
+    claim_record(
+        dir,
+        ("sweep", SWEEP_FILE, "sweep.json"),
+        text,
+        file,
+        replace,
+    )
+}
+
+/// [`claim_folder`] for any kind of file: `(kind, record, results)` name the kind (`sweep`), the
+/// record file (`sweep.ron`) and the results file whose `kind` field holds the text in a folder
+/// written before records existed (`sweep.json`).
+pub fn claim_record(
+    dir: &Path,
+    (kind, name, results): (&'static str, &'static str, &str),
+    text: &str,
+    file: &str,
+    replace: bool,
+) -> Result<(), ShardError> {
+    let path = dir.join(name);
     let other = || ShardError::OtherSweep {
         dir: dir.display().to_string(),
         file: file.to_owned(),
+        kind,
+        record: name,
     };
     let recorded = std::fs::read_to_string(&path).ok().or_else(|| {
-        let meta = std::fs::read_to_string(dir.join("sweep.json")).ok()?;
+        let meta = std::fs::read_to_string(dir.join(results)).ok()?;
         let value: serde_json::Value = serde_json::from_str(&meta).ok()?;
-        value["sweep"].as_str().map(str::to_owned)
+        value[kind].as_str().map(str::to_owned)
     });
     match recorded {
         Some(recorded) if recorded != text && replace => {

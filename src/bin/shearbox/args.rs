@@ -147,7 +147,8 @@ pub enum Command {
         collect: bool,
     },
     /// Write Slurm batch scripts into DIR/slurm/ (and with --submit, submit them): a job array
-    /// whose task K runs `sweep --shard K/N`, and a collect job after it.
+    /// whose task K runs `sweep --shard K/N` or `critical --shard K/N`, and a collect job after
+    /// it.
     Slurm {
         /// What to run on the cluster.
         #[command(subcommand)]
@@ -187,6 +188,20 @@ pub enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Run only the K-th of N shares of each stage's runs (K from 0, as
+        /// $SLURM_ARRAY_TASK_ID), going through the stages as they finish; shares of one folder
+        /// run side by side, and the tables are written by a later --collect.
+        #[arg(
+            long,
+            value_name = "K/N",
+            conflicts_with = "collect",
+            allow_hyphen_values = true
+        )]
+        shard: Option<String>,
+        /// Run nothing: write the tables and the figure from the runs in the folder, if every
+        /// stage is finished.
+        #[arg(long)]
+        collect: bool,
     },
     /// Print a shipped scenario, sweep or protocol file (NAME as listed without it, e.g.
     /// `quickstart` or `fig1-2`); write it to a file with `> NAME.ron` and run it.
@@ -225,6 +240,30 @@ pub enum SlurmCommand {
         #[arg(long, default_value = "out/sweep")]
         out: PathBuf,
         /// Array tasks (shares of the sweep's runs).
+        #[arg(long)]
+        tasks: usize,
+        /// CPUs (threads) per task.
+        #[arg(long, default_value_t = 1)]
+        cpus_per_task: usize,
+        /// Wall-time limit per task (Slurm's syntax, e.g. 02:00:00).
+        #[arg(long)]
+        time: Option<String>,
+        /// Partition (default: the cluster's).
+        #[arg(long)]
+        partition: Option<String>,
+        /// Submit the scripts with sbatch and print the job ids.
+        #[arg(long)]
+        submit: bool,
+    },
+    /// A critical-point protocol, as a job array of --tasks shares of every stage plus a
+    /// collect job.
+    Critical {
+        /// Protocol file (RON), reachable from every node.
+        protocol: PathBuf,
+        /// Output folder on a filesystem every node shares.
+        #[arg(long, default_value = "out/critical")]
+        out: PathBuf,
+        /// Array tasks (shares of each stage's runs).
         #[arg(long)]
         tasks: usize,
         /// CPUs (threads) per task.

@@ -334,8 +334,8 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             }
             Ok(())
         }
-        Command::Slurm {
-            what:
+        Command::Slurm { what } => {
+            let (work, file, out, tasks, cpus_per_task, time, partition, submit) = match what {
                 SlurmCommand::Sweep {
                     sweep,
                     out,
@@ -344,10 +344,36 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                     time,
                     partition,
                     submit,
-                },
-        } => {
-            // Read the sweep first, so that a mistake in it is found here and not on the cluster.
-            Sweep::load(&sweep).map_err(user_error)?;
+                } => {
+                    // Read the file first, so that a mistake in it is found here and not on the
+                    // cluster.
+                    Sweep::load(&sweep).map_err(user_error)?;
+                    let w = slurm::Work::Sweep;
+                    (w, sweep, out, tasks, cpus_per_task, time, partition, submit)
+                }
+                SlurmCommand::Critical {
+                    protocol,
+                    out,
+                    tasks,
+                    cpus_per_task,
+                    time,
+                    partition,
+                    submit,
+                } => {
+                    Spec::load(&protocol).map_err(user_error)?;
+                    let w = slurm::Work::Critical;
+                    (
+                        w,
+                        protocol,
+                        out,
+                        tasks,
+                        cpus_per_task,
+                        time,
+                        partition,
+                        submit,
+                    )
+                }
+            };
             let request = slurm::Request {
                 tasks,
                 cpus_per_task,
@@ -355,9 +381,9 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 partition,
             };
             let binary = std::env::current_exe().map_err(user_error)?;
-            let (file, out) = (slurm::absolute(&sweep), slurm::absolute(&out));
+            let (file, out) = (slurm::absolute(&file), slurm::absolute(&out));
             let scripts =
-                slurm::sweep_scripts(&binary, &file, &out, &request).map_err(user_error)?;
+                slurm::scripts(&binary, work, &file, &out, &request).map_err(user_error)?;
             let paths = slurm::write_scripts(&out, &scripts).map_err(user_error)?;
             eprintln!("wrote {}", shown(&paths));
             if submit {
@@ -438,7 +464,13 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             figures,
             threads,
             quiet,
+            shard,
+            collect,
         } => {
+            let shard = shard
+                .map(|s| s.parse::<Shard>())
+                .transpose()
+                .map_err(user_error)?;
             let spec = Spec::load(&protocol).map_err(user_error)?;
             at_least_one(threads)?;
             let control = protocol::Control {
@@ -447,7 +479,43 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 ..Default::default()
             };
             let signal = on_stop_signals(&control.stop);
-            let (found, mut files) = protocol::run(&spec, &out, &control)?;
+            if let Some(s) = shard {
+                let r = shearbox::app::ignition::shard::run_share(&spec, &out, s, &control)?;
+                eprintln!(
+                    "share {s}: {} runs in {} stages; {}",
+                    r.ran,
+                    r.stages,
+                    if r.stopped {
+                        "stopped"
+                    } else {
+                        "no stage is left: collect with --collect"
+                    }
+                );
+                if r.stopped {
+                    let (why, code) = stop_cause(&signal, UNFINISHED);
+                    return Err(Failure {
+                        message: format!(
+                            "{why}: share {s} is unfinished; rerun the same command to finish it"
+                        ),
+                        code,
+                    });
+                }
+                return Ok(());
+            }
+            let (found, mut files) = if collect {
+                let threads = threads.unwrap_or(1);
+                match shearbox::app::ignition::shard::collect(&spec, &out, threads)? {
+                    Ok(done) => done,
+                    Err(unfinished) => {
+                        return Err(Failure {
+                            message: format!("{}: {unfinished}", out.display()),
+                            code: 1,
+                        });
+                    }
+                }
+            } else {
+                protocol::run(&spec, &out, &control)?
+            };
             let dir = figures.unwrap_or_else(|| out.clone());
             shearbox::io::output::writable(&dir)?;
             files.extend(figures::critical::draw(&out, &dir).map_err(user_error)?);
