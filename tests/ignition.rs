@@ -251,7 +251,7 @@ fn a_limit_protocol_draws_the_critical_point_against_n_and_t_obs() {
                    measure: 1.0),
             seeds: 8,
             sample_interval: 5.0,
-            observation_times: [100.0, 300.0],
+            observation_times: [100.0, 300.0, 1000.0],
             bisection_steps: 1,
             upper: [(stokes: 10.0, particles: [100, 300, 1000],
                      volume_fractions: [2e-4, 4e-4, 8e-4, 1.6e-3, 3.2e-3, 6.4e-3])],
@@ -273,13 +273,11 @@ fn a_limit_protocol_draws_the_critical_point_against_n_and_t_obs() {
     }
     assert!(!out.join("fig9.png").exists());
     let md = std::fs::read_to_string(out.join("critical-limit.md")).unwrap();
-    // Six critical points (three N, two t_obs), one fit over them, the settled state of each N.
+    // Nine critical points (three N, three t_obs), two fits over the six with t_obs >= 300,
+    // the settled state of each N.
     let rows = |prefix: &str| md.lines().filter(|l| l.starts_with(prefix)).count();
-    assert_eq!(rows("| 10 | 100 | "), 2, "{md}");
-    assert!(
-        md.contains("| 10 | 6 | -0."),
-        "one falling fit over six points: {md}"
-    );
+    assert_eq!(rows("| 10 | 100 | "), 3, "{md}");
+    assert_eq!(rows("| 10 | 6 | "), 2, "{md}");
     assert_eq!(rows("| 10 | 2.0000e-4 |"), 3, "{md}");
     // The quenched state's fastest particle is faster in a larger system.
     let speeds: Vec<f64> = md

@@ -1,5 +1,5 @@
-//! Straight-line fits by ordinary least squares, with the standard errors of the slope and the
-//! intercept from the residual scatter (the points' own errors are not assumed known).
+//! Straight-line and plane fits by ordinary least squares, with the standard errors of the
+//! coefficients from the residual scatter (the points' own errors are not assumed known).
 
 /// A fitted line `y = intercept + slope x`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,6 +58,45 @@ pub fn line(points: &[(f64, f64)]) -> Option<Line> {
     })
 }
 
+/// A fitted plane `z = c[0] + c[1] x + c[2] y`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plane {
+    /// Coefficients.
+    pub c: [f64; 3],
+    /// Their standard errors (NaN with fewer than four points).
+    pub stderr: [f64; 3],
+    /// Root-mean-square residual with `n - 3` degrees of freedom.
+    pub residual: f64,
+    /// Number of points.
+    pub points: usize,
+}
+
+/// The least-squares plane through `(x, y, z)` points; `None` if `x`, `y` and 1 are not
+/// independent over them.
+pub fn plane(points: &[(f64, f64, f64)]) -> Option<Plane> {
+    let mut a = nalgebra::Matrix3::<f64>::zeros();
+    let mut b = nalgebra::Vector3::<f64>::zeros();
+    for &(x, y, z) in points {
+        let r = nalgebra::Vector3::new(1.0, x, y);
+        a += r * r.transpose();
+        b += r * z;
+    }
+    let inv = a.try_inverse()?;
+    let c = inv * b;
+    let ss: f64 = points
+        .iter()
+        .map(|&(x, y, z)| (z - c[0] - c[1] * x - c[2] * y).powi(2))
+        .sum();
+    let n = points.len();
+    let var = if n > 3 { ss / (n - 3) as f64 } else { f64::NAN };
+    Some(Plane {
+        c: [c[0], c[1], c[2]],
+        stderr: [0, 1, 2].map(|i| (var * inv[(i, i)]).sqrt()),
+        residual: var.sqrt(),
+        points: n,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -97,5 +136,23 @@ mod tests {
             (quoted / scatter - 1.0).abs() < 0.05,
             "{quoted} vs {scatter}"
         );
+    }
+
+    #[test]
+    fn a_plane_is_recovered_and_a_line_is_its_special_case() {
+        let pts: Vec<(f64, f64, f64)> = (0..12)
+            .map(|k| {
+                let (x, y) = (k as f64, ((k * 7) % 5) as f64);
+                (x, y, 0.5 - 0.2 * x + 1.5 * y)
+            })
+            .collect();
+        let p = plane(&pts).unwrap();
+        for (got, want) in p.c.iter().zip([0.5, -0.2, 1.5]) {
+            assert!((got - want).abs() < 1e-12, "{:?}", p.c);
+        }
+        assert!(p.residual < 1e-12);
+        // y all equal: x and y are not independent of the constant.
+        let flat: Vec<(f64, f64, f64)> = (0..5).map(|k| (k as f64, 1.0, k as f64)).collect();
+        assert!(plane(&flat).is_none());
     }
 }

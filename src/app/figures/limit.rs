@@ -23,6 +23,11 @@ use crate::io::plot::{self, Curve, Marks, Panel};
 use crate::measure::fit::{self, Line};
 use crate::theory::{Coefficients, composite, growth};
 
+/// The shortest observation time in the fits: shorter ones mostly measure the ignition time's
+/// floor (a run from rest takes 50–100 time units to form its quenched state and run away, even
+/// far past the critical point), not the waiting time the scaling form describes.
+pub const FIT_FROM: f64 = 300.0;
+
 /// Stokes numbers of the growth-rate panel.
 const GROWTH_STOKES: [f64; 10] = [4.0, 5.0, 5.5, 6.0, 7.0, 8.0, 10.0, 12.0, 15.0, 20.0];
 
@@ -72,7 +77,7 @@ pub fn draw(dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
         .map(|&st| {
             let pts: Vec<(f64, f64)> = points
                 .iter()
-                .filter(|p| p.st == st)
+                .filter(|p| p.st == st && p.t_obs >= FIT_FROM)
                 .map(|p| ((p.particles * p.t_obs).ln(), p.x().ln()))
                 .collect();
             (st, fit::line(&pts))
@@ -118,8 +123,8 @@ fn critical_points(t: &Table) -> Result<Vec<Point>, FigureError> {
         .collect())
 }
 
-/// Per `(St, N)`, the settled state at the lowest volume fraction that `N` was run at: the
-/// first grid value, the same for every N.
+/// Per `(St, N)`, the settled state at the lowest volume fraction that `N` was run at (the
+/// first grid value of its case).
 fn settled(t: &Table) -> Result<Vec<Settled>, FigureError> {
     let case = t.text("case")?;
     let (st, phi, n) = (
@@ -335,7 +340,7 @@ fn tables(
         );
     }
     s.push_str(
-        "\nFits of `ln x_c = a + b ln(N t_obs)` (standard errors from the residuals):\n\n| St | points | b | a | rms residual of ln x_c |\n|---|---|---|---|---|\n",
+        "\nFits of `ln x_c = a + b ln(N t_obs)` over `t_obs >= 300` (standard errors from the residuals):\n\n| St | points | b | a | rms residual of ln x_c |\n|---|---|---|---|---|\n",
     );
     for (st, line) in fits {
         if let Some(l) = line {
@@ -343,6 +348,23 @@ fn tables(
                 s,
                 "| {st} | {} | {:.4} ± {:.4} | {:.3} ± {:.3} | {:.3} |",
                 l.points, l.slope, l.slope_stderr, l.intercept, l.intercept_stderr, l.residual
+            );
+        }
+    }
+    s.push_str(
+        "\nFits of `ln x_c = a + b_N ln N + b_t ln t_obs`, N and t_obs apart, over `t_obs >= 300` (equal exponents: the critical point depends on N t_obs alone):\n\n| St | points | b_N | b_t | rms residual of ln x_c |\n|---|---|---|---|---|\n",
+    );
+    for (st, _) in fits {
+        let pts: Vec<(f64, f64, f64)> = points
+            .iter()
+            .filter(|p| p.st == *st && p.t_obs >= FIT_FROM)
+            .map(|p| (p.particles.ln(), p.t_obs.ln(), p.x().ln()))
+            .collect();
+        if let Some(f) = fit::plane(&pts) {
+            let _ = writeln!(
+                s,
+                "| {st} | {} | {:.4} ± {:.4} | {:.4} ± {:.4} | {:.3} |",
+                f.points, f.c[1], f.stderr[1], f.c[2], f.stderr[2], f.residual
             );
         }
     }
@@ -364,12 +386,17 @@ fn tables(
         );
     }
     s.push_str(
-        "\nHow the fastest particle grows with N: `max |C| ∝ N^c` fitted over the table above; a tail `P(|C| > v) ∝ v^-beta` gives `c = 1/beta`:\n\n| St | points | c | beta |\n|---|---|---|---|\n",
+        "\nHow the fastest particle grows with N: `max |C| ∝ N^c` fitted over the rows above at each St's lowest phi; a tail `P(|C| > v) ∝ v^-beta` gives `c = 1/beta`:\n\n| St | points | c | beta |\n|---|---|---|---|\n",
     );
     for st in sorted(settled.iter().map(|q| q.st).collect()) {
-        let pts: Vec<(f64, f64)> = settled
+        let lowest = settled
             .iter()
             .filter(|q| q.st == st)
+            .map(|q| q.phi)
+            .fold(f64::INFINITY, f64::min);
+        let pts: Vec<(f64, f64)> = settled
+            .iter()
+            .filter(|q| q.st == st && q.phi == lowest)
             .map(|q| (q.particles.ln(), q.max_speed.ln()))
             .collect();
         if let Some(l) = fit::line(&pts) {

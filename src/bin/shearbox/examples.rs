@@ -2,7 +2,7 @@
 //! example NAME` can print them where there is no `scenarios/` folder (after `cargo install`).
 
 /// Every shipped file: its name (its path under `scenarios/` without `.ron`) and its text.
-pub const EXAMPLES: [(&str, &str); 17] = [
+pub const EXAMPLES: [(&str, &str); 18] = [
     (
         "quickstart",
         include_str!("../../../scenarios/quickstart.ron"),
@@ -10,6 +10,10 @@ pub const EXAMPLES: [(&str, &str); 17] = [
     (
         "equilibrium",
         include_str!("../../../scenarios/equilibrium.ron"),
+    ),
+    (
+        "critical-limit",
+        include_str!("../../../scenarios/critical-limit.ron"),
     ),
     (
         "dsmc-ignited",
