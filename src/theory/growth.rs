@@ -22,8 +22,9 @@
 //! Poisson process whose rate bounds `n sigma^2 (g.k)^+` over the rest of the step
 //! (`|g.k| <= |C| + gamma sigma / 2`, with `|C|` bounded by [`Flow::speed_bound`]). Particles
 //! slower than [`Problem::cutoff`] are dropped: they decay before colliding and carry a
-//! negligible share of the energy. When the population passes twice its target size a random
-//! half is kept and the weight doubled (and the reverse below half), which leaves `E` unbiased.
+//! negligible share of the energy. When the population passes twice its target size, each
+//! particle is kept with probability `target / size` and the common weight divided by it; below
+//! half the target every particle is copied. Both leave the expected `E` unchanged.
 
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;

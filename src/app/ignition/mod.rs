@@ -12,8 +12,9 @@
 //! by the observation time, i.e. where the median first-passage time equals the observation
 //! time.
 //!
-//! What lives where: [`spec`] reads the protocol file, [`protocol`] runs the ensembles and
-//! bisections and writes the tables.
+//! What lives where: [`spec`] reads the protocol file, [`plan`] replays its searches against the
+//! ensembles known so far to find the next stage, [`protocol`] runs the stages in one process
+//! and writes the tables, and [`shard`] runs them as shares of a cluster's tasks.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;

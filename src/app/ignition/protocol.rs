@@ -1,5 +1,6 @@
-//! Running the critical-point protocol: first-passage ensembles on the grid, bisection of the
-//! bracket each observation time's criterion finds, and the result tables.
+//! Running the critical-point protocol in one process: first-passage ensembles on the grid and
+//! bisections of the brackets, stage by stage ([`super::plan`], every run of a stage in
+//! parallel), and the result tables.
 //!
 //! The criterion, for observation time `t_obs` and particle number `N`:
 //! - upper critical point `phi_c(St)`: the volume fraction at which half of the runs from rest

@@ -23,7 +23,7 @@ use super::Passage;
 use super::plan::{Key, plan};
 use super::protocol::{Control, Ensemble, Outcome, ProtocolError, ensemble, run_one, write};
 use super::spec::Spec;
-use crate::app::sweep::shard::{Shard, assign, claim_count, claim_record};
+use crate::app::sweep::shard::{Shard, assign, claim_count, claim_record, imbalance};
 
 /// The file in a protocol's folder that records the protocol its runs belong to.
 pub const PROTOCOL_FILE: &str = "protocol.ron";
@@ -99,7 +99,7 @@ pub fn progress(spec: &Spec, out: &Path) -> Result<Progress, ProtocolError> {
 }
 
 /// What one share did.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ShareReport {
     /// Runs this task did.
     pub ran: usize,
@@ -107,6 +107,23 @@ pub struct ShareReport {
     pub stages: usize,
     /// Whether it was stopped before the protocol's end.
     pub stopped: bool,
+    /// Per stage it dealt: the largest share's expected cost over the mean share's, and the
+    /// mean share's cost (the same for every task).
+    pub balance: Vec<(f64, f64)>,
+}
+
+impl ShareReport {
+    /// The deal's balance over the whole protocol: the sum over stages of the largest share's
+    /// expected cost over the sum of the mean's (1: perfect; a stage's largest share sets how
+    /// long the stage takes when no task takes over another's runs).
+    /// `None` if it dealt no stage.
+    pub fn overall_balance(&self) -> Option<f64> {
+        let (worst, mean) = self
+            .balance
+            .iter()
+            .fold((0.0, 0.0), |(w, m), (r, c)| (w + r * c, m + c));
+        (mean > 0.0).then(|| worst / mean)
+    }
 }
 
 /// Record the protocol and the share count in `out`, refusing a folder of another protocol or
@@ -139,6 +156,7 @@ pub fn run_share(
         ran: 0,
         stages: 0,
         stopped: false,
+        balance: Vec::new(),
     };
     loop {
         let now = progress(spec, out)?;
@@ -147,6 +165,10 @@ pub fn run_share(
         }
         let costs: Vec<f64> = now.runs.iter().map(|r| r.0.run_cost()).collect();
         let share = assign(&costs, shard.count);
+        let mean = costs.iter().sum::<f64>() / shard.count as f64;
+        report
+            .balance
+            .push((imbalance(&costs, &share, shard.count), mean));
         let open = |mine: bool| -> Vec<(Key, u64)> {
             now.runs
                 .iter()
@@ -214,7 +236,6 @@ pub fn collect(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::app::sweep::shard::imbalance;
 
     /// The first stage of the shipped figure 9 protocol (every search's first grid point) is
     /// fixed by the file alone; over 16 tasks its shares are within 10% of the mean by expected

@@ -481,8 +481,11 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             let signal = on_stop_signals(&control.stop);
             if let Some(s) = shard {
                 let r = shearbox::app::ignition::shard::run_share(&spec, &out, s, &control)?;
+                let balance = r.overall_balance().map_or(String::new(), |b| {
+                    format!(" (largest share {b:.3} times the mean expected cost)")
+                });
                 eprintln!(
-                    "share {s}: {} runs in {} stages; {}",
+                    "share {s}: {} runs in {} stages{balance}; {}",
                     r.ran,
                     r.stages,
                     if r.stopped {
