@@ -2,6 +2,7 @@
 
 mod args;
 mod choices;
+mod cluster;
 mod examples;
 
 use std::path::PathBuf;
@@ -14,7 +15,6 @@ use shearbox::app::ignition::spec::Spec;
 use shearbox::app::replay::{self, ReplayOptions, Resimulate, export};
 use shearbox::app::run::{self, Control, Progress, RunError};
 use shearbox::app::signals::{Signals, on_stop_signals};
-use shearbox::app::slurm;
 use shearbox::app::sweep::shard::Shard;
 use shearbox::app::sweep::{Figure, Part, Sweep, SweepControl};
 use shearbox::io::log::{LogError, LogFlags};
@@ -23,7 +23,7 @@ use shearbox::scenario::{Method, Scenario};
 use shearbox::theory::table::{self, Axes};
 use shearbox::theory::{Coefficients, TheoryError};
 
-use args::{Cli, Command, SlurmCommand, Validation};
+use args::{Cli, Command, Validation};
 
 /// A failure and its exit code: 2 for the user's mistakes, 1 for the program's, 128 + n when
 /// stopped by signal n (docs/reference.md).
@@ -334,73 +334,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             }
             Ok(())
         }
-        Command::Slurm { what } => {
-            let (work, file, out, tasks, cpus_per_task, time, partition, submit) = match what {
-                SlurmCommand::Sweep {
-                    sweep,
-                    out,
-                    tasks,
-                    cpus_per_task,
-                    time,
-                    partition,
-                    submit,
-                } => {
-                    // Read the file first, so that a mistake in it is found here and not on the
-                    // cluster.
-                    Sweep::load(&sweep).map_err(user_error)?;
-                    let w = slurm::Work::Sweep;
-                    (w, sweep, out, tasks, cpus_per_task, time, partition, submit)
-                }
-                SlurmCommand::Critical {
-                    protocol,
-                    out,
-                    tasks,
-                    cpus_per_task,
-                    time,
-                    partition,
-                    submit,
-                } => {
-                    Spec::load(&protocol).map_err(user_error)?;
-                    let w = slurm::Work::Critical;
-                    (
-                        w,
-                        protocol,
-                        out,
-                        tasks,
-                        cpus_per_task,
-                        time,
-                        partition,
-                        submit,
-                    )
-                }
-            };
-            let request = slurm::Request {
-                tasks,
-                cpus_per_task,
-                time,
-                partition,
-            };
-            let binary = std::env::current_exe().map_err(user_error)?;
-            let (file, out) = (slurm::absolute(&file), slurm::absolute(&out));
-            let scripts =
-                slurm::scripts(&binary, work, &file, &out, &request).map_err(user_error)?;
-            let paths = slurm::write_scripts(&out, &scripts).map_err(user_error)?;
-            eprintln!("wrote {}", shown(&paths));
-            if submit {
-                let (array, collect) = slurm::submit(&paths[0], &paths[1]).map_err(user_error)?;
-                println!("{array} {collect}");
-                eprintln!(
-                    "submitted: array job {array} ({tasks} tasks), collect job {collect} after it"
-                );
-            } else {
-                eprintln!(
-                    "submit with: jobid=$(sbatch --parsable {}) && sbatch --dependency=afterany:$jobid {}",
-                    paths[0].display(),
-                    paths[1].display()
-                );
-            }
-            Ok(())
-        }
+        Command::Slurm { what } => cluster::slurm(what),
         Command::Validate {
             what,
             out,
