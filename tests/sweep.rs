@@ -241,3 +241,47 @@ fn the_figure_sweep_is_valid_and_covers_the_papers_stokes_numbers() {
         assert_eq!(p.scenario.initial_temperature, theory.t, "{}", p.label);
     }
 }
+
+#[test]
+fn a_dsmc_ramp_in_volume_fraction_continues_bit_for_bit() {
+    let dir = scratch("phi-ramp");
+    let file = dir.join("phi.ron");
+    std::fs::write(
+        &file,
+        "Sweep(
+            base: (method: DSMC, particles: 2000, volume_fraction: 0.001, shear_rate: 1.0,
+                   drag_time: Some(10.0), initial_temperature: 2000.0, seed: 3, warmup: 5.0,
+                   measure: 20.0),
+            grid: { \"volume_fraction\": [0.004, 0.002] },
+            mode: Ramp,
+        )",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = run(&file, &out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let first = json(&out.join("points/000_volume_fraction=0.004/replica-0.json"));
+    let second = json(&out.join("points/001_volume_fraction=0.002/replica-0.json"));
+    let end = first["measurement"]["end"].as_f64().unwrap();
+    assert_eq!(second["measurement"]["start"].as_f64().unwrap(), end);
+    let state: run::FinalState = serde_json::from_value(first["final_state"].clone()).unwrap();
+    let sc: Scenario = serde_json::from_value(second["scenario"].clone()).unwrap();
+    assert_eq!(sc.volume_fraction, 0.002);
+    let mut system = run::System::from_state(&sc, &state).unwrap();
+    let m = system.measure(&sc, &run::Control::default()).unwrap();
+    let stored: run::Measurement = serde_json::from_value(second["measurement"].clone()).unwrap();
+    assert!(m.counters.collisions > 1000, "{:?}", m.counters);
+    assert_eq!(m.bins, stored.bins);
+    assert_eq!(m.counters, stored.counters);
+    // The same ramp in MD is refused: its box side is set by phi.
+    std::fs::write(
+        dir.join("md.ron"),
+        std::fs::read_to_string(&file)
+            .unwrap()
+            .replace("method: DSMC", "method: MD"),
+    )
+    .unwrap();
+    let o = run(&dir.join("md.ron"), &dir.join("md"));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("volume_fraction"), "{}", stderr(&o));
+}

@@ -14,6 +14,7 @@
 //!     grid: { "drag_time": [5.0, 10.0, 20.0] },
 //!     start: Theory,   // or AsGiven (default)
 //!     mode: Parallel,  // or Ramp: each point starts from the previous point's final state
+//!                      // (particles, shear_rate and method fixed; volume_fraction too for MD)
 //!     replicas: 1,     // independent runs per point (seeds seed, seed+1, ...), reduced together
 //!     figure: Some(Rheology), // which figure to draw (see figures::Figure); default: figures
 //!                             // 1-2 when the Stokes number varies
@@ -191,7 +192,7 @@ pub enum SweepError {
     },
     /// A ramp varies a field that a continuation cannot change.
     #[error(
-        "{path}: a Ramp continues each point from the previous state, so it cannot vary `{field}`; use mode: Parallel"
+        "{path}: a Ramp continues each point from the previous state, so it cannot vary `{field}` (DSMC ramps may vary volume_fraction); use mode: Parallel"
     )]
     RampField {
         /// File.
@@ -276,7 +277,13 @@ impl Sweep {
             });
         }
         if file.mode == Mode::Ramp {
+            // DSMC has no box: its volume fraction only sets the collision rate, so a ramp may
+            // carry the velocities to another phi. MD's box side is fixed by phi and N.
+            let all_dsmc = points.iter().all(|p| p.scenario.method == Method::DSMC);
             for field in ["particles", "volume_fraction", "shear_rate", "method"] {
+                if field == "volume_fraction" && all_dsmc {
+                    continue;
+                }
                 if varied.iter().any(|v| v == field) {
                     return Err(SweepError::RampField {
                         path: origin.to_owned(),
