@@ -15,6 +15,9 @@
 //! - [`composite`]: both together, the quartic (5.5)–(5.6), its roots and critical points
 //!   (5.7)–(5.21).
 //! - [`nonlinear`]: the ignited state with the drag law (6.2), (6.3)–(6.5e).
+//! - [`hermite`]: the Grad (Hermite) distribution built from second moments, and its marginals.
+//! - [`growth`]: the growth rate of a hot minority in the quenched state of an infinite system
+//!   (docs/physics.md §13).
 //! - [`quadrature`]: Gauss–Legendre rules and the sphere integrals of (4.6).
 //! - [`poly`]: real polynomials and their positive roots, bracketed so none is skipped.
 //! - [`table`]: the rows printed by `shearbox theory`.
@@ -22,6 +25,7 @@
 pub mod balance;
 pub mod composite;
 pub mod growth;
+pub mod hermite;
 pub mod ignited;
 pub mod nonlinear;
 pub mod poly;
