@@ -70,6 +70,12 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// Draw the figure from the `shearbox critical` output in `dir` into `out`.
 pub fn draw(dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
     let points = critical_points(&Table::from_path(&dir.join("critical.csv"))?)?;
+    if points.is_empty() {
+        return Err(FigureError::Malformed {
+            path: dir.join("critical.csv").display().to_string(),
+            problem: "no upper critical point was bracketed; nothing to draw against N".into(),
+        });
+    }
     let settled = settled(&Table::from_path(&dir.join("runs.csv"))?)?;
     let stokes = sorted(points.iter().map(|p| p.st).collect());
     let fits: Vec<(f64, Option<Line>)> = stokes
@@ -195,8 +201,13 @@ fn marks(p: &Point, x: f64) -> (f64, f64, f64) {
     (x, p.x(), 0.5 * (p.bracket.1 - p.bracket.0))
 }
 
+/// Panel (a), at St = 10 or, if the protocol has no St = 10, its first Stokes number.
 fn against_particles(points: &[Point]) -> Panel {
-    let st = 10.0;
+    let st = if points.iter().any(|p| p.st == 10.0) {
+        10.0
+    } else {
+        points[0].st
+    };
     let at: Vec<&Point> = points.iter().filter(|p| p.st == st).collect();
     let sizes = sorted(at.iter().map(|p| p.particles).collect());
     let span = (sizes[0] / 3.0, sizes[sizes.len() - 1] * 3.0);
