@@ -2,6 +2,7 @@
 //! DSMC's runaway and against the scaling the linearized problem must obey.
 
 use shearbox::app::run::fresh_dsmc;
+use shearbox::measure::fit::line;
 use shearbox::scenario::Scenario;
 use shearbox::theory::growth;
 
@@ -27,14 +28,7 @@ fn runaway_rate(phi: f64, stokes: f64, particles: usize, lo: f64, hi: f64) -> f6
         }
     }
     assert!(pts.len() >= 10, "too few points in the runaway: {pts:?}");
-    let m = pts.len() as f64;
-    let (mt, me) = pts
-        .iter()
-        .fold((0.0, 0.0), |(a, b), p| (a + p.0 / m, b + p.1 / m));
-    let (sxy, sxx) = pts.iter().fold((0.0, 0.0), |(a, b), p| {
-        (a + (p.0 - mt) * (p.1 - me), b + (p.0 - mt).powi(2))
-    });
-    sxy / sxx
+    line(&pts).expect("distinct times").slope
 }
 
 #[test]

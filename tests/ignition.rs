@@ -8,6 +8,23 @@ use shearbox::measure::marginal::Marginals;
 mod common;
 use common::{scenario, scratch, scratch_dir, shearbox, stderr};
 
+/// Run the protocol `text` into a fresh folder of the suite, successfully; its output folder.
+fn critical(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = scratch_dir("ignition", name);
+    let spec = dir.join("p.ron");
+    std::fs::write(&spec, text).unwrap();
+    let out = dir.join("out");
+    let o = shearbox(&[
+        "critical",
+        spec.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    out
+}
+
 /// A particle's velocity decays as `C_y = C_y0 exp(-a/St)` since its last collision, `a` ago,
 /// and in the quenched state `a` is exponential with the shear-induced rate `nu = (8/pi) phi
 /// gamma` (docs/physics.md §6). So far below the shear velocity `f_y ~ |C_y|^(nu St - 1)`: the
@@ -71,10 +88,8 @@ fn a_run_ends_at_its_ignition_when_asked() {
 /// existence limit is `sqrt(171/7) = 4.94`, the paper's simulations "about 5".
 #[test]
 fn quenching_brackets_the_lower_critical_point() {
-    let dir = scratch_dir("ignition", "lower");
-    let spec = dir.join("p.ron");
-    std::fs::write(
-        &spec,
+    let out = critical(
+        "lower",
         "Critical(
             base: (method: DSMC, particles: 1000, volume_fraction: 0.001, shear_rate: 1.0,
                    drag_time: Some(10.0), initial_temperature: 0.0, seed: 1, warmup: 0.0,
@@ -85,17 +100,7 @@ fn quenching_brackets_the_lower_critical_point() {
             bisection_steps: 3,
             lower: [(volume_fraction: 0.001, particles: [1000], stokes: [4.0, 4.5, 5.5])],
         )",
-    )
-    .unwrap();
-    let out = dir.join("out");
-    let o = shearbox(&[
-        "critical",
-        spec.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    );
     let csv = std::fs::read_to_string(out.join("critical.csv")).unwrap();
     let row: Vec<&str> = csv
         .lines()
@@ -241,10 +246,8 @@ fn an_interrupted_protocol_stops_within_a_look_and_writes_what_it_has() {
 
 #[test]
 fn a_limit_protocol_draws_the_critical_point_against_n_and_t_obs() {
-    let dir = scratch_dir("ignition", "limit");
-    let spec = dir.join("p.ron");
-    std::fs::write(
-        &spec,
+    let out = critical(
+        "limit",
         "Critical(
             base: (method: DSMC, particles: 100, volume_fraction: 0.001, shear_rate: 1.0,
                    drag_time: Some(10.0), initial_temperature: 0.0, seed: 1, warmup: 0.0,
@@ -257,17 +260,7 @@ fn a_limit_protocol_draws_the_critical_point_against_n_and_t_obs() {
                      volume_fractions: [2e-4, 4e-4, 8e-4, 1.6e-3, 3.2e-3, 6.4e-3])],
             figure: Limit,
         )",
-    )
-    .unwrap();
-    let out = dir.join("out");
-    let o = shearbox(&[
-        "critical",
-        spec.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    );
     for f in ["critical-limit.png", "critical-limit.svg"] {
         assert!(out.join(f).exists(), "{f}");
     }

@@ -71,6 +71,41 @@ fn submit_work(work: &str, file: &Path, out: &Path) -> (String, String) {
     )
 }
 
+/// `shearbox slurm WORK` scripts for 4 tasks into `out`, the array submitted held with task
+/// `task` cancelled before it starts, then released, and the collect job after it; returns the
+/// scripts' folder once both jobs have ended.
+fn cancelled_task(work: &str, file: &Path, out: &Path, task: usize) -> std::path::PathBuf {
+    let o = shearbox(&[
+        "slurm",
+        work,
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--tasks",
+        "4",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let scripts = out.join("slurm");
+    let script = |name: &str| scripts.join(name).to_str().unwrap().to_owned();
+    let id = |s: String| s.split(';').next().unwrap().to_owned();
+    let held = id(run(
+        "sbatch",
+        &["--parsable", "--hold", &script(&format!("{work}.sbatch"))],
+    ));
+    run("scancel", &[&format!("{held}_{task}")]);
+    run("scontrol", &["release", &held]);
+    let after = id(run(
+        "sbatch",
+        &[
+            "--parsable",
+            &format!("--dependency=afterany:{held}"),
+            &script("collect.sbatch"),
+        ],
+    ));
+    wait_for(&[&held, &after]);
+    scripts
+}
+
 #[test]
 fn a_sweep_as_a_job_array_equals_the_single_machine_run() {
     if !slurm_reachable() {
@@ -101,38 +136,7 @@ fn a_sweep_as_a_job_array_equals_the_single_machine_run() {
     // One task cancelled before it runs: the collect job finds its runs missing and writes
     // nothing; resubmitting runs only them.
     let cancelled = dir.join("cancelled");
-    let o = shearbox(&[
-        "slurm",
-        "sweep",
-        file.to_str().unwrap(),
-        "--out",
-        cancelled.to_str().unwrap(),
-        "--tasks",
-        "4",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let scripts = cancelled.join("slurm");
-    let held = run(
-        "sbatch",
-        &[
-            "--parsable",
-            "--hold",
-            scripts.join("sweep.sbatch").to_str().unwrap(),
-        ],
-    );
-    let held = held.split(';').next().unwrap().to_owned();
-    run("scancel", &[&format!("{held}_2")]);
-    run("scontrol", &["release", &held]);
-    let after = run(
-        "sbatch",
-        &[
-            "--parsable",
-            &format!("--dependency=afterany:{held}"),
-            scripts.join("collect.sbatch").to_str().unwrap(),
-        ],
-    );
-    let after = after.split(';').next().unwrap().to_owned();
-    wait_for(&[&held, &after]);
+    let scripts = cancelled_task("sweep", &file, &cancelled, 2);
     let said = std::fs::read_to_string(scripts.join("collect.out")).unwrap_or_default();
     assert!(said.contains("not finished yet"), "collect said: {said}");
     assert!(!cancelled.join("sweep.csv").exists());
@@ -167,35 +171,7 @@ fn a_protocol_as_a_job_array_equals_the_single_machine_run() {
     // Task 1 is cancelled before it starts; the others do its runs, and the collect job
     // finds every stage finished.
     let cluster = dir.join("cluster");
-    let o = shearbox(&[
-        "slurm",
-        "critical",
-        file.to_str().unwrap(),
-        "--out",
-        cluster.to_str().unwrap(),
-        "--tasks",
-        "4",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let scripts = cluster.join("slurm");
-    let script = |name: &str| scripts.join(name).to_str().unwrap().to_owned();
-    let held = run(
-        "sbatch",
-        &["--parsable", "--hold", &script("critical.sbatch")],
-    );
-    let held = held.split(';').next().unwrap().to_owned();
-    run("scancel", &[&format!("{held}_1")]);
-    run("scontrol", &["release", &held]);
-    let after = run(
-        "sbatch",
-        &[
-            "--parsable",
-            &format!("--dependency=afterany:{held}"),
-            &script("collect.sbatch"),
-        ],
-    );
-    let after = after.split(';').next().unwrap().to_owned();
-    wait_for(&[&held, &after]);
+    let scripts = cancelled_task("critical", &file, &cluster, 1);
     assert_eq!(critical_tables(&single), critical_tables(&cluster));
 
     // Resubmitted, the whole array finds nothing left to run.

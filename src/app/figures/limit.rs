@@ -233,16 +233,33 @@ fn against_particles(points: &[Point]) -> Panel {
             filled: true,
         });
     }
+    critical_panel(
+        format!("(a) St_c^3 phi_c at St = {st} against N"),
+        "particles N",
+        span,
+        curves,
+        dots,
+    )
+}
+
+/// A log-log panel of `St_c^3 phi_c` against `x_label` over `span`.
+fn critical_panel(
+    title: String,
+    x_label: &str,
+    span: (f64, f64),
+    curves: Vec<Curve>,
+    marks: Vec<Marks>,
+) -> Panel {
     Panel {
-        title: format!("(a) St_c^3 phi_c at St = {st} against N"),
-        x_label: "particles N".into(),
+        title,
+        x_label: x_label.into(),
         y_label: "St_c^3 phi_c".into(),
         x: span,
         y: (0.05, 5.0),
         log_x: true,
         log_y: true,
         curves,
-        marks: dots,
+        marks,
         legend: SeriesLabelPosition::LowerLeft,
     }
 }
@@ -278,18 +295,13 @@ fn collapse(points: &[Point], fits: &[(f64, Option<Line>)]) -> Panel {
             });
         }
     }
-    Panel {
-        title: "(b) St_c^3 phi_c against N t_obs, every St".into(),
-        x_label: "N t_obs gamma".into(),
-        y_label: "St_c^3 phi_c".into(),
-        x: span,
-        y: (0.05, 5.0),
-        log_x: true,
-        log_y: true,
+    critical_panel(
+        "(b) St_c^3 phi_c against N t_obs, every St".into(),
+        "N t_obs gamma",
+        span,
         curves,
-        marks: dots,
-        legend: SeriesLabelPosition::LowerLeft,
-    }
+        dots,
+    )
 }
 
 fn growth_panel(rates: &[(f64, growth::Estimate)]) -> Panel {

@@ -23,7 +23,7 @@ use super::Passage;
 use super::plan::{Key, plan};
 use super::protocol::{Control, Ensemble, Outcome, ProtocolError, ensemble, run_one, write};
 use super::spec::Spec;
-use crate::app::sweep::shard::{Shard, assign, claim_count, claim_record, imbalance};
+use crate::app::sweep::shard::{Shard, assign, claim_count, claim_record, imbalance, record};
 
 /// The file in a protocol's folder that records the protocol its runs belong to.
 pub const PROTOCOL_FILE: &str = "protocol.ron";
@@ -47,13 +47,8 @@ fn write_unit(out: &Path, key: &Key, seed: u64, p: &Passage) -> Result<(), Proto
         reason,
     };
     std::fs::create_dir_all(path.parent().expect("in a folder")).map_err(io)?;
-    let name = path.file_name().unwrap_or_default().to_string_lossy();
-    let tmp = path.with_file_name(format!(".{name}.{}.partial", std::process::id()));
     let text = serde_json::to_string(p).expect("plain JSON");
-    std::fs::write(&tmp, text)
-        .and_then(|()| std::fs::rename(&tmp, &path))
-        .inspect_err(|_| drop(std::fs::remove_file(&tmp)))
-        .map_err(io)
+    record(&path, text.as_bytes()).map_err(io)
 }
 
 /// How far the run files in a folder take the protocol.

@@ -138,10 +138,10 @@ pub fn imbalance(costs: &[f64], share: &[usize], count: usize) -> f64 {
     load.iter().cloned().fold(0.0, f64::max) / mean
 }
 
-/// Write a record file whole, as the other tasks of a folder may do at the same moment: each
+/// Write a file whole, as the other tasks of a folder may do at the same moment: each
 /// writes its own temporary file (named by its process) and renames it into place, so the
 /// record is always one writer's whole text.
-fn record(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+pub fn record(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let name = path.file_name().unwrap_or_default().to_string_lossy();
     let tmp = path.with_file_name(format!(".{name}.{}.partial", std::process::id()));
     std::fs::write(&tmp, bytes)

@@ -239,21 +239,8 @@ pub enum SlurmCommand {
         /// Output folder on a filesystem every node shares.
         #[arg(long, default_value = "out/sweep")]
         out: PathBuf,
-        /// Array tasks (shares of the sweep's runs).
-        #[arg(long)]
-        tasks: usize,
-        /// CPUs (threads) per task.
-        #[arg(long, default_value_t = 1)]
-        cpus_per_task: usize,
-        /// Wall-time limit per task (Slurm's syntax, e.g. 02:00:00).
-        #[arg(long)]
-        time: Option<String>,
-        /// Partition (default: the cluster's).
-        #[arg(long)]
-        partition: Option<String>,
-        /// Submit the scripts with sbatch and print the job ids.
-        #[arg(long)]
-        submit: bool,
+        #[command(flatten)]
+        job: Job,
     },
     /// A critical-point protocol, as a job array of --tasks shares of every stage plus a
     /// collect job.
@@ -263,20 +250,27 @@ pub enum SlurmCommand {
         /// Output folder on a filesystem every node shares.
         #[arg(long, default_value = "out/critical")]
         out: PathBuf,
-        /// Array tasks (shares of each stage's runs).
-        #[arg(long)]
-        tasks: usize,
-        /// CPUs (threads) per task.
-        #[arg(long, default_value_t = 1)]
-        cpus_per_task: usize,
-        /// Wall-time limit per task (Slurm's syntax, e.g. 02:00:00).
-        #[arg(long)]
-        time: Option<String>,
-        /// Partition (default: the cluster's).
-        #[arg(long)]
-        partition: Option<String>,
-        /// Submit the scripts with sbatch and print the job ids.
-        #[arg(long)]
-        submit: bool,
+        #[command(flatten)]
+        job: Job,
     },
+}
+
+/// The job array a `shearbox slurm` command asks for.
+#[derive(clap::Args)]
+pub struct Job {
+    /// Array tasks (shares of the runs).
+    #[arg(long)]
+    pub tasks: usize,
+    /// CPUs (threads) per task.
+    #[arg(long, default_value_t = 1)]
+    pub cpus_per_task: usize,
+    /// Wall-time limit per task (Slurm's syntax, e.g. 02:00:00).
+    #[arg(long)]
+    pub time: Option<String>,
+    /// Partition (default: the cluster's).
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// Submit the scripts with sbatch and print the job ids.
+    #[arg(long)]
+    pub submit: bool,
 }

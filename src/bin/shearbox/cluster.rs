@@ -4,50 +4,29 @@ use shearbox::app::ignition::spec::Spec;
 use shearbox::app::slurm;
 use shearbox::app::sweep::Sweep;
 
-use super::args::SlurmCommand;
+use super::args::{Job, SlurmCommand};
 use super::{Failure, shown, user_error};
 
 /// Write (and with `--submit`, submit) the scripts of `what`.
 pub fn slurm(what: SlurmCommand) -> Result<(), Failure> {
-    let (work, file, out, tasks, cpus_per_task, time, partition, submit) = match what {
-        SlurmCommand::Sweep {
-            sweep,
-            out,
-            tasks,
-            cpus_per_task,
-            time,
-            partition,
-            submit,
-        } => {
-            // Read the file first, so that a mistake in it is found here and not on the
-            // cluster.
+    // The file is read first, so that a mistake in it is found here and not on the cluster.
+    let (work, file, out, job) = match what {
+        SlurmCommand::Sweep { sweep, out, job } => {
             Sweep::load(&sweep).map_err(user_error)?;
-            let w = slurm::Work::Sweep;
-            (w, sweep, out, tasks, cpus_per_task, time, partition, submit)
+            (slurm::Work::Sweep, sweep, out, job)
         }
-        SlurmCommand::Critical {
-            protocol,
-            out,
-            tasks,
-            cpus_per_task,
-            time,
-            partition,
-            submit,
-        } => {
+        SlurmCommand::Critical { protocol, out, job } => {
             Spec::load(&protocol).map_err(user_error)?;
-            let w = slurm::Work::Critical;
-            (
-                w,
-                protocol,
-                out,
-                tasks,
-                cpus_per_task,
-                time,
-                partition,
-                submit,
-            )
+            (slurm::Work::Critical, protocol, out, job)
         }
     };
+    let Job {
+        tasks,
+        cpus_per_task,
+        time,
+        partition,
+        submit,
+    } = job;
     let request = slurm::Request {
         tasks,
         cpus_per_task,
