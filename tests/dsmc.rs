@@ -1,7 +1,7 @@
 //! DSMC against independent references (docs/physics.md §6, §10) and against MD, and its command
 //! line: the quenched collision rate, MD-vs-DSMC agreement in the ignited state, the re-derived
-//! quenched asymptote, the class majorant's acceptance and memory at a million particles, and
-//! refused time steps and options.
+//! quenched asymptote, the class majorant's acceptance and memory at a million particles, the
+//! nonlinear drag's convergence in the time step, and refused time steps and options.
 
 use serde_json::Value;
 use shearbox::app::run::{self, Control};
@@ -243,4 +243,45 @@ fn a_quenched_sweep_draws_its_figure() {
     let o = shearbox(&["plot", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(out.join("fig3.png").exists());
+}
+
+/// The exponential midpoint flight of the nonlinear drag (docs/physics.md §7) has converged at
+/// the automatic step: the ignited state at phi = 1e-3, St = 10, rho_p/rho_f = 1000 (figure 10's
+/// hottest point) sits within its errors of a run at a quarter of the step, on two seeds each.
+#[test]
+fn nonlinear_drag_at_the_automatic_step_matches_a_fine_step_reference() {
+    let run_with = |step: &str, seed: u64| {
+        summary(&scenario(&format!(
+            "(method: DSMC, particles: 1000, volume_fraction: 0.001, shear_rate: 1.0,
+              drag_time: Some(10.0), initial_temperature: 6700.0, seed: {seed}, warmup: 100.0,
+              measure: 600.0, nonlinear_drag: Some(1000.0), time_step: {step})"
+        )))
+    };
+    let mean = |runs: &[Value], key: &str| {
+        let m = runs.iter().map(|s| get(s, key)).sum::<f64>() / runs.len() as f64;
+        let e = runs
+            .iter()
+            .map(|s| get(s, &format!("{key}_stderr")).powi(2))
+            .sum::<f64>()
+            .sqrt()
+            / runs.len() as f64;
+        (m, e)
+    };
+    let auto: Vec<Value> = (1..=2).map(|seed| run_with("None", seed)).collect();
+    let fine: Vec<Value> = (1..=2)
+        .map(|seed| run_with("Some(0.025)", seed + 10))
+        .collect();
+    let step = get(&auto[0]["dsmc"], "max_step");
+    assert!(step > 0.09 && step <= 0.1, "automatic step {step}");
+    for key in ["temperature", "viscosity_ratio", "n1"] {
+        let ((a, ea), (f, ef)) = (mean(&auto, key), mean(&fine, key));
+        assert!(
+            ea < 0.02 * a.abs() && ef < 0.02 * f.abs(),
+            "{key}: {a} ± {ea}, {f} ± {ef}"
+        );
+        assert!(
+            (a - f).abs() < 3.0 * ea.hypot(ef),
+            "{key}: automatic step {a} ± {ea}, step 0.025 {f} ± {ef}"
+        );
+    }
 }

@@ -149,3 +149,41 @@ fn runs_are_deterministic() {
     assert_eq!(strip(a.summary), strip(b.summary));
     assert_eq!(a.timeseries, b.timeseries);
 }
+
+/// MD's sampled velocity distribution of an equilibrium gas is the Maxwellian: `<C_a^2> = T`
+/// (the energy is exact) and the flatness `<C_a^4>/<C_a^2>^2` is 3.
+#[test]
+fn md_samples_the_maxwellian_distribution_at_equilibrium() {
+    let sc = scenario(
+        "(method: MD, particles: 2000, volume_fraction: 0.1, shear_rate: 0.0, drag_time: None,
+          initial_temperature: 4.0, seed: 8, warmup: 1.0, measure: 20.0,
+          velocity_distribution: true)",
+    );
+    let m = run::System::build(&sc)
+        .unwrap()
+        .measure(&sc, &Control::default())
+        .unwrap();
+    let marginals = m
+        .marginals
+        .expect("velocity_distribution samples MD velocities");
+    assert_eq!(marginals.samples, 200);
+    for axis in 0..3 {
+        let m2 = marginals.linear_moment(axis, 2);
+        let flatness = marginals.linear_moment(axis, 4) / (m2 * m2);
+        assert!((m2 / 4.0 - 1.0).abs() < 0.02, "axis {axis}: <C^2> = {m2}");
+        assert!(
+            (flatness - 3.0).abs() < 0.06,
+            "axis {axis}: flatness {flatness}"
+        );
+    }
+    // Without the field MD samples nothing.
+    let plain = Scenario {
+        velocity_distribution: false,
+        ..sc.clone()
+    };
+    let m = run::System::build(&plain)
+        .unwrap()
+        .measure(&plain, &Control::default())
+        .unwrap();
+    assert!(m.marginals.is_none());
+}

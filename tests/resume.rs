@@ -152,6 +152,18 @@ fn resuming_with_another_scenario_or_no_log_is_refused() {
         "{err}"
     );
     assert!(err.is_user_error());
+    // The log cannot give back the histograms of the part before the resume.
+    let sampled = Scenario {
+        velocity_distribution: true,
+        ..sc.clone()
+    };
+    let err = replay::resume_run(&sampled, &Control::default(), &path, None).unwrap_err();
+    assert!(
+        matches!(err, RunError::Log(LogError::Resume { .. })),
+        "{err}"
+    );
+    assert!(err.to_string().contains("velocity_distribution"), "{err}");
+    assert!(!err.to_string().contains('\n'), "{err}");
     let missing = dir.join("missing.mcap");
     let err = replay::resume_run(&sc, &Control::default(), &missing, None).unwrap_err();
     assert!(matches!(err, RunError::Log(LogError::Read { .. })), "{err}");

@@ -285,3 +285,146 @@ fn a_dsmc_ramp_in_volume_fraction_continues_bit_for_bit() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("volume_fraction"), "{}", stderr(&o));
 }
+
+#[test]
+fn a_point_that_sets_the_initial_temperature_starts_a_new_chain_of_the_ramp() {
+    let dir = scratch("chains");
+    let file = dir.join("chains.ron");
+    std::fs::write(
+        &file,
+        "Sweep(
+            base: (method: DSMC, particles: 1000, volume_fraction: 0.001, shear_rate: 1.0,
+                   drag_time: Some(10.0), initial_temperature: 2000.0, seed: 5, warmup: 5.0,
+                   measure: 10.0),
+            points: [
+                { \"volume_fraction\": 0.004, \"initial_temperature\": 0.0 },
+                { \"volume_fraction\": 0.002 },
+                { \"volume_fraction\": 0.002, \"initial_temperature\": 3000.0 },
+                { \"volume_fraction\": 0.004 },
+                { \"volume_fraction\": 0.003, \"initial_temperature\": 2500.0 },
+            ],
+            replicas: 2,
+            mode: Ramp,
+        )",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = run(&file, &out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let record =
+        |label: &str, k: usize| json(&out.join(format!("points/{label}/replica-{k}.json")));
+    let labels = [
+        "000_initial_temperature=0.0_volume_fraction=0.004",
+        "001_volume_fraction=0.002",
+        "002_initial_temperature=3000.0_volume_fraction=0.002",
+        "003_volume_fraction=0.004",
+        "004_initial_temperature=2500.0_volume_fraction=0.003",
+    ];
+    for k in 0..2 {
+        // Chain starts run their own scenario from scratch, exactly as a lone run would.
+        for label in [labels[0], labels[2], labels[4]] {
+            let r = record(label, k);
+            let sc: Scenario = serde_json::from_value(r["scenario"].clone()).unwrap();
+            let alone = run::System::build(&sc)
+                .unwrap()
+                .measure(&sc, &run::Control::default())
+                .unwrap();
+            let stored: run::Measurement =
+                serde_json::from_value(r["measurement"].clone()).unwrap();
+            assert_eq!(stored.start, 0.0, "{label}");
+            assert_eq!(alone.bins, stored.bins, "{label}");
+        }
+        // The others continue the point before them in their chain, bit for bit.
+        for (from, to) in [(labels[0], labels[1]), (labels[2], labels[3])] {
+            let (a, b) = (record(from, k), record(to, k));
+            let state: run::FinalState = serde_json::from_value(a["final_state"].clone()).unwrap();
+            let sc: Scenario = serde_json::from_value(b["scenario"].clone()).unwrap();
+            let m = run::System::from_state(&sc, &state)
+                .unwrap()
+                .measure(&sc, &run::Control::default())
+                .unwrap();
+            let stored: run::Measurement =
+                serde_json::from_value(b["measurement"].clone()).unwrap();
+            assert_eq!(stored.start, a["measurement"]["end"].as_f64().unwrap());
+            assert_eq!(m.bins, stored.bins, "{to}");
+        }
+    }
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let at = header
+        .iter()
+        .position(|h| *h == "chain")
+        .expect("a chain column");
+    let chains: Vec<&str> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(at).unwrap())
+        .collect();
+    assert_eq!(chains, ["0", "0", "1", "1", "2"]);
+    // A changed chain start reruns the whole of its chain, and nothing else.
+    let before = record(labels[3], 0);
+    let kept = record(labels[1], 0);
+    std::fs::write(
+        &file,
+        std::fs::read_to_string(&file)
+            .unwrap()
+            .replace("3000.0", "3100.0"),
+    )
+    .unwrap();
+    let o = run(&file, &out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let after = record(labels[3], 0);
+    assert_eq!(after["after"][0]["initial_temperature"], 3100.0);
+    assert_ne!(after["measurement"], before["measurement"]);
+    assert_eq!(record(labels[1], 0), kept);
+    assert!(
+        stderr(&o).contains("(4 runs now, 6 found done)"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn the_nonlinear_drag_sweep_ramps_both_ways_at_four_points_a_decade() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fig10.ron");
+    let s = shearbox::app::sweep::Sweep::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.figure, Some(shearbox::app::sweep::Figure::Nonlinear));
+    let chain = |c: usize| -> Vec<&shearbox::app::sweep::Point> {
+        s.points.iter().filter(|p| p.chain == c).collect()
+    };
+    let (up, down) = (chain(0), chain(1));
+    assert_eq!(up[0].scenario.initial_temperature, 0.0);
+    assert!(down[0].scenario.initial_temperature > 1e4);
+    for (ramp, rising) in [(&up, true), (&down, false)] {
+        for w in ramp.windows(2) {
+            let ratio = w[1].scenario.volume_fraction / w[0].scenario.volume_fraction;
+            let step = if rising { ratio } else { 1.0 / ratio };
+            assert!(
+                step > 1.0 && step < 10f64.powf(0.25),
+                "{} to {}",
+                w[0].label,
+                w[1].label
+            );
+        }
+    }
+    for p in &s.points {
+        assert_eq!(p.scenario.nonlinear_drag, Some(1000.0), "{}", p.label);
+        assert_eq!(p.scenario.stokes(), Some(10.0), "{}", p.label);
+    }
+    let singles = s.chains() - 2;
+    assert!(singles >= 2 * 7, "independent starts: {singles}");
+    let f14 = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fig14.ron");
+    let s = shearbox::app::sweep::Sweep::load(&f14).unwrap_or_else(|e| panic!("{e}"));
+    let methods: Vec<_> = s.points.iter().map(|p| p.scenario.method).collect();
+    assert_eq!(
+        methods,
+        [
+            shearbox::scenario::Method::MD,
+            shearbox::scenario::Method::DSMC
+        ]
+    );
+    assert!(s.points.iter().all(|p| p.scenario.stokes() == Some(5.02)
+        && p.scenario.volume_fraction == 0.01
+        && (p.scenario.velocity_distribution
+            || p.scenario.method == shearbox::scenario::Method::DSMC)));
+}

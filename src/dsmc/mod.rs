@@ -420,12 +420,12 @@ pub fn nonlinear_flight(gamma: f64, tau: f64, ratio: f64, c: &Vec3, h: f64) -> (
         drag: Drag::Linear { tau: tau / f },
     };
     let f0 = nonlinear_drag_factor(tau, ratio, c.norm());
-    let mid = with(f0).coefficients(0.5 * h).velocity(c);
+    let mid = with(f0).velocity_after(c, 0.5 * h);
     let fm = nonlinear_drag_factor(tau, ratio, mid.norm());
     let flow = with(fm);
     let integral = flight_integral(&flow, c, h);
     let loss = fm / tau * (integral[XX] + integral[YY] + integral[ZZ]);
-    (flow.coefficients(h).velocity(c), integral, loss)
+    (flow.velocity_after(c, h), integral, loss)
 }
 
 /// The ladder's lowest class ceiling for the initial velocities `c`: a small fraction of the

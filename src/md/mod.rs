@@ -315,6 +315,13 @@ impl Simulation {
         self.setup.flow.advance(&q.r, &q.c, t - q.t)
     }
 
+    /// Peculiar velocities of all particles at the current time.
+    pub fn velocities(&self) -> Vec<Vec3> {
+        (0..self.particles.len())
+            .map(|p| self.state_at(p, self.now).1)
+            .collect()
+    }
+
     /// Positions of all particles at the current time.
     pub fn positions(&self) -> Vec<Vec3> {
         (0..self.particles.len())

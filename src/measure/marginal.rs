@@ -229,6 +229,20 @@ impl Marginals {
         Ok(m)
     }
 
+    /// `<c^k>` of `axis` over the values in its linear bins, each at its bin's centre (the
+    /// values beyond the bins are left out; with bins much narrower than the spread, the
+    /// centring changes `<c^2>` by `width^2/12` and the flatness by less).
+    pub fn linear_moment(&self, axis: usize, k: i32) -> f64 {
+        let bins = &self.axes[axis].linear;
+        let total: u64 = bins.iter().sum();
+        let sum: f64 = bins
+            .iter()
+            .enumerate()
+            .map(|(i, &n)| n as f64 * ((i as f64 - self.half as f64) * self.width).powi(k))
+            .sum();
+        sum / total.max(1) as f64
+    }
+
     /// Counts outside the bins, for the summary: per axis the exact zeros, the nonzero values
     /// below [`LOG_MIN`], those at or above [`LOG_MAX`] and those beyond the linear bins, each as
     /// a fraction of all values.

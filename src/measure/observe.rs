@@ -34,20 +34,39 @@ pub const YZ: usize = 5;
 /// Below this `x = aT` the closed forms of `J1`, `J2` cancel; their series are used instead.
 const J_SERIES_BELOW: f64 = 0.1;
 
+/// Terms of the series of `J0`, `J1`, `J2`: below [`J_SERIES_BELOW`] the twelfth term is below
+/// `1e-20` of the first.
+const SERIES_TERMS: usize = 12;
+
+/// `J_n = T^(n+1) sum_k c_nk x^k` with `c_nk = (-1)^k / (k! (n+k+1))`, as a table so that the
+/// series, evaluated for every particle and step under nonlinear drag, has no division.
+const J_SERIES: [[f64; SERIES_TERMS]; 3] = {
+    let mut c = [[0.0; SERIES_TERMS]; 3];
+    let mut n = 0;
+    while n < 3 {
+        let mut factorial = 1.0;
+        let mut k = 0;
+        while k < SERIES_TERMS {
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            c[n][k] = sign / (factorial * (n + k + 1) as f64);
+            factorial *= (k + 1) as f64;
+            k += 1;
+        }
+        n += 1;
+    }
+    c
+};
+
 /// `[J0, J1, J2]` for `a >= 0` (a = 0: no drag).
 fn moments(a: f64, t: f64) -> [f64; 3] {
     let x = a * t;
     if x < J_SERIES_BELOW {
-        // J_n = T^{n+1} sum_k (-x)^k / (k! (n+k+1))
-        let mut j = [0.0; 3];
-        let mut term = 1.0;
-        for k in 0..12 {
-            for (n, jn) in j.iter_mut().enumerate() {
-                *jn += term / (n + k + 1) as f64;
-            }
-            term *= -x / (k + 1) as f64;
-        }
-        [j[0] * t, j[1] * t * t, j[2] * t * t * t]
+        let series = |c: &[f64; SERIES_TERMS]| c.iter().rev().fold(0.0, |acc, &ck| acc * x + ck);
+        [
+            series(&J_SERIES[0]) * t,
+            series(&J_SERIES[1]) * t * t,
+            series(&J_SERIES[2]) * t * t * t,
+        ]
     } else {
         let e = (-x).exp();
         let em1 = (-x).exp_m1();

@@ -254,7 +254,7 @@ pub(super) struct FieldSpec {
     pub(super) example: &'static str,
 }
 
-pub(super) const FIELDS: [FieldSpec; 16] = [
+pub(super) const FIELDS: [FieldSpec; 17] = [
     FieldSpec {
         name: "method",
         expects: "the method MD or DSMC",
@@ -329,6 +329,11 @@ pub(super) const FIELDS: [FieldSpec; 16] = [
         name: "nonlinear_drag",
         expects: "a density ratio > 0, Some(number) or None",
         example: "None",
+    },
+    FieldSpec {
+        name: "velocity_distribution",
+        expects: "true or false",
+        example: "false",
     },
     FieldSpec {
         name: "output",

@@ -90,6 +90,12 @@ pub struct Scenario {
     /// drag. Needs `drag_time`.
     #[serde(default)]
     pub nonlinear_drag: Option<f64>,
+    /// MD: also sample the marginal velocity distributions at every measured bin end, into
+    /// `distribution.csv` as DSMC always does. Off by default because a run resumed from a log
+    /// cannot rebuild the histograms of its part before the resume; `false` is not written out,
+    /// so that results and logs without it read in builds that predate it.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub velocity_distribution: bool,
     /// MD only: log every run of the scenario to an MCAP file, as `shearbox run --mcap` does;
     /// `None` writes no log (unless `--mcap` asks for one), and is not written out, so that
     /// logs and results of runs without it read in builds that predate it.
@@ -99,6 +105,10 @@ pub struct Scenario {
 
 fn default_restitution() -> f64 {
     1.0
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 mod error;

@@ -6,7 +6,8 @@
 //! never mixed into the ignited curve), and the theory lines: the re-derived closed forms, and the
 //! printed (3.22b) where it differs (`N2`). The DSMC figures of sections 4–5 are in [`quenched`]
 //! (figures 3–4), [`distributions`] (figures 5–6), [`states`] (figures 7–8) and [`critical`]
-//! (figure 9).
+//! (figure 9); section 6's nonlinear drag in [`nonlinear`] (figures 10–13), and the ignited
+//! distribution beside its Hermite expansion in [`hermite`] (figure 14).
 
 use std::path::{Path, PathBuf};
 
@@ -20,7 +21,9 @@ use crate::theory::{Coefficients, ignited};
 
 pub mod critical;
 pub mod distributions;
+pub mod hermite;
 pub mod limit;
+pub mod nonlinear;
 pub mod quenched;
 pub mod states;
 
@@ -33,6 +36,8 @@ pub fn draw(figure: Figure, sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>
         Figure::Distributions => distributions::draw(sweep_dir, out),
         Figure::TemperaturePhi => states::against_phi(sweep_dir, out),
         Figure::TemperatureStokes => states::against_stokes(sweep_dir, out),
+        Figure::Nonlinear => nonlinear::draw(sweep_dir, out),
+        Figure::Hermite => hermite::draw(sweep_dir, out),
     }
 }
 

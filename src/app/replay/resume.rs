@@ -134,6 +134,12 @@ pub fn resume_run(
             .into());
         }
     }
+    if sc.velocity_distribution {
+        return Err(LogError::Resume {
+            reason: "a run with velocity_distribution: true cannot be resumed, because the log does not hold the histograms of its part before the resume; run the scenario whole, or set velocity_distribution: false".to_owned(),
+        }
+        .into());
+    }
     let cp = Checkpoint::read(from)?;
     let comparable = |s: &Scenario| {
         Scenario {

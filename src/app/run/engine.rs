@@ -114,13 +114,15 @@ pub(super) fn drive(
     Ok(m)
 }
 
-/// An MD run: the simulation, shown to a recorder if there is one, audited under `check`.
+/// An MD run: the simulation, shown to a recorder if there is one, audited under `check`, with
+/// its distribution histograms if the scenario asks for them.
 pub(super) struct Md<'s, 'r> {
     sim: &'s mut Simulation,
     recorder: Option<&'r mut dyn Recorder>,
     check: bool,
     flow: Flow,
     audited: u64,
+    marginals: Option<Marginals>,
 }
 
 impl<'s, 'r> Md<'s, 'r> {
@@ -136,6 +138,7 @@ impl<'s, 'r> Md<'s, 'r> {
             check,
             flow: super::flow(sc),
             audited: 0,
+            marginals: sc.velocity_distribution.then(|| marginal_bins(sc)),
         }
     }
 }
@@ -194,6 +197,9 @@ impl Engine for Md<'_, '_> {
     }
 
     fn binned(&mut self, phased: &Phased) -> Result<(), RunError> {
+        if let (false, Some(m)) = (phased.warmup, self.marginals.as_mut()) {
+            m.add(&self.sim.velocities());
+        }
         match self.recorder.as_deref_mut() {
             Some(r) => r.bin(self.sim, phased),
             None => Ok(()),
@@ -206,6 +212,7 @@ impl Engine for Md<'_, '_> {
         }
         m.counters = self.sim.counters();
         m.state_bytes = self.sim.state_bytes();
+        m.marginals = self.marginals;
         Ok(())
     }
 }
@@ -401,16 +408,18 @@ impl Engine for Dsmc<'_> {
     }
 }
 
-/// Linear bins of a twentieth of the velocity scale, 400 on each side: the scale is
-/// `gamma a max(St, 1)` under shear and drag (a quenched state's `C_x` reaches `O(St gamma a)`,
-/// the paper's section 4), `gamma a` under shear alone, and otherwise the initial thermal speed
-/// (or `a` per unit time if that is zero too).
+/// Linear bins of a twentieth of the velocity scale, 400 on each side. Under shear the scale is
+/// `gamma a max(St, 1)` with drag (a quenched state's `C_x` reaches `O(St gamma a)`, the paper's
+/// section 4) and `gamma a` without, or a quarter of the initial thermal speed if that is larger
+/// (so that the bins reach five thermal speeds of an ignited start); without shear it is the
+/// initial thermal speed (or `a` per unit time if that is zero too).
 fn marginal_bins(sc: &Scenario) -> Marginals {
     let shear = sc.shear_rate.abs() * RADIUS;
+    let thermal = sc.initial_temperature.sqrt();
     let scale = match (shear > 0.0, sc.stokes()) {
-        (true, Some(st)) => shear * st.max(1.0),
-        (true, None) => shear,
-        (false, _) if sc.initial_temperature > 0.0 => sc.initial_temperature.sqrt(),
+        (true, Some(st)) => (shear * st.max(1.0)).max(thermal / 4.0),
+        (true, None) => shear.max(thermal / 4.0),
+        (false, _) if thermal > 0.0 => thermal,
         _ => RADIUS,
     };
     Marginals::new(scale / 20.0, 400)

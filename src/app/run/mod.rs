@@ -219,7 +219,8 @@ pub struct Measurement {
     /// What the user should be told about this run.
     #[serde(default)]
     pub warnings: Vec<String>,
-    /// Marginal velocity distributions over the measurement (DSMC; None for MD).
+    /// Marginal velocity distributions over the measurement (DSMC, and MD with
+    /// `velocity_distribution`; otherwise None).
     #[serde(default)]
     pub marginals: Option<Marginals>,
     /// When a run under [`Control::stop_on_ignition`] ignited and was ended.

@@ -6,12 +6,13 @@
 //! - `points/<label>/summary.json` and `timeseries.csv`: the point's own results, its replicas
 //!   reduced together;
 //! - `points/<label>/replica-<k>.json`: what replica `k` measured (and, in a ramp, its final
-//!   state). A replica whose file is complete for the same scenario is not run again, so an
+//!   state and the scenarios of the points before it in its chain). A replica whose file is
+//!   complete for the same scenario (in a ramp, after the same points) is not run again, so an
 //!   interrupted sweep resumes where it stopped.
 //!
 //! Parallel runs are ordered by expected cost, most expensive first, so the slowest point does
-//! not start last; each replica is its own task. A ramp runs each replica's chain of points in
-//! order, chains in parallel.
+//! not start last; each replica is its own task. A ramp runs each replica of each chain of
+//! points in order, chains and replicas in parallel.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
@@ -83,6 +84,10 @@ struct ReplicaFile {
     scenario: Scenario,
     measurement: Measurement,
     final_state: Option<FinalState>,
+    /// In a ramp, the scenarios of the points before this one in its chain, which fix the state
+    /// it started from (a run is a function of its scenario and its start).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    after: Vec<Scenario>,
 }
 
 /// One replica of one point.
@@ -91,14 +96,17 @@ struct Task {
     point: usize,
     replica: usize,
     scenario: Scenario,
+    /// [`ReplicaFile::after`].
+    after: Vec<Scenario>,
     path: PathBuf,
 }
 
 impl Task {
-    /// The stored record, if it is a finished run of this very scenario.
+    /// The stored record, if it is a finished run of this very scenario from the same start.
     fn finished(&self) -> Option<ReplicaFile> {
         let file = read_replica(&self.path)?;
-        (file.scenario == self.scenario && !file.measurement.partial).then_some(file)
+        (file.scenario == self.scenario && file.after == self.after && !file.measurement.partial)
+            .then_some(file)
     }
 }
 
@@ -118,9 +126,17 @@ fn read_replica(path: &Path) -> Option<ReplicaFile> {
 /// The measurements of a finished point's replicas, from its folder `points/<label>`, in replica
 /// order (a missing or unreadable replica file ends the list).
 pub fn replica_measurements(point_dir: &Path) -> Vec<Measurement> {
+    replica_runs(point_dir)
+        .into_iter()
+        .map(|(_, m)| m)
+        .collect()
+}
+
+/// [`replica_measurements`] with the scenario each replica ran (its own seed).
+pub fn replica_runs(point_dir: &Path) -> Vec<(Scenario, Measurement)> {
     (0..)
         .map_while(|k| read_replica(&point_dir.join(format!("replica-{k}.json"))))
-        .map(|f| f.measurement)
+        .map(|f| (f.scenario, f.measurement))
         .collect()
 }
 
@@ -161,21 +177,32 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
             folder
         }
     };
-    let mut tasks = Vec::new();
+    let mut tasks: Vec<Task> = Vec::new();
     for (p, point) in sweep.points.iter().enumerate() {
         let dir = out.join("points").join(&point.label);
         std::fs::create_dir_all(&dir).map_err(output_error(&dir))?;
         for k in 0..sweep.replicas {
             let mut scenario = point.scenario.clone();
             scenario.seed = point.scenario.seed.wrapping_add(k as u64);
+            let after = match (sweep.mode, sweep.starts_chain(p)) {
+                (Mode::Ramp, false) => {
+                    let before = &tasks[tasks.len() - sweep.replicas];
+                    let mut after = before.after.clone();
+                    after.push(before.scenario.clone());
+                    after
+                }
+                _ => Vec::new(),
+            };
             tasks.push(Task {
                 point: p,
                 replica: k,
                 scenario,
+                after,
                 path: dir.join(format!("replica-{k}.json")),
             });
         }
     }
+    let unit = |t: &Task| unit(sweep, t);
     let mine = this_part(sweep, &tasks, control.part);
     let records: Vec<Mutex<Option<ReplicaFile>>> =
         tasks.iter().map(|t| Mutex::new(t.finished())).collect();
@@ -227,6 +254,7 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
                 scenario: task.scenario.clone(),
                 measurement,
                 final_state,
+                after: task.after.clone(),
             };
             if !file.measurement.partial {
                 let text = serde_json::to_string(&file).expect("records are plain data");
@@ -282,17 +310,19 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
                     }
                 }
                 Mode::Ramp => {
-                    let chains = (0..sweep.replicas)
-                        .filter(|&k| tasks.iter().zip(&mine).any(|(t, &m)| m && t.replica == k));
-                    for k in chains {
+                    let units = (0..sweep.chains() * sweep.replicas)
+                        .filter(|&u| tasks.iter().zip(&mine).any(|(t, &m)| m && unit(t) == u));
+                    for u in units {
                         let (run_one, tasks, records) = (&run_one, &tasks, &records);
                         scope.spawn_fifo(move |_| {
                             let mut state: Option<FinalState> = None;
-                            for (i, t) in tasks.iter().enumerate().filter(|(_, t)| t.replica == k) {
+                            for (i, t) in tasks.iter().enumerate().filter(|(_, t)| unit(t) == u) {
                                 let stored = records[i].lock().expect("not poisoned").clone();
+                                let fresh = sweep.starts_chain(t.point);
                                 state = match stored {
                                     Some(file) => file.final_state,
-                                    None if t.point == 0 || state.is_some() => run_one(i, state),
+                                    None if fresh => run_one(i, None),
+                                    None if state.is_some() => run_one(i, state),
                                     None => None,
                                 };
                                 if state.is_none() {
@@ -435,32 +465,34 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
     })
 }
 
+/// The unit of work a task belongs to: a replica of its chain (in a parallel sweep every point
+/// is a chain of its own), numbered chain by chain.
+fn unit(sweep: &Sweep, t: &Task) -> usize {
+    sweep.points[t.point].chain * sweep.replicas + t.replica
+}
+
 /// The record folder of a share, under `shards/`.
 fn shard_name(s: Shard) -> String {
     format!("{}-of-{}", s.index, s.count)
 }
 
 /// Which tasks this call runs: all, none (collecting), or those of one share's units (a
-/// replica in a parallel sweep, a replica's chain in a ramp), dealt by expected collisions.
+/// replica of a point in a parallel sweep, a replica of a chain in a ramp), dealt by expected
+/// collisions.
 fn this_part(sweep: &Sweep, tasks: &[Task], part: Part) -> Vec<bool> {
     match part {
         Part::All => vec![true; tasks.len()],
         Part::Collect => vec![false; tasks.len()],
         Part::Shard(s) => {
-            let unit = |t: &Task| match sweep.mode {
-                Mode::Parallel => t.point * sweep.replicas + t.replica,
-                Mode::Ramp => t.replica,
-            };
-            let units = match sweep.mode {
-                Mode::Parallel => tasks.len(),
-                Mode::Ramp => sweep.replicas,
-            };
-            let mut costs = vec![0.0; units];
+            let mut costs = vec![0.0; sweep.chains() * sweep.replicas];
             for t in tasks {
-                costs[unit(t)] += t.scenario.expected_collisions();
+                costs[unit(sweep, t)] += t.scenario.expected_collisions();
             }
             let share = shard::assign(&costs, s.count);
-            tasks.iter().map(|t| share[unit(t)] == s.index).collect()
+            tasks
+                .iter()
+                .map(|t| share[unit(sweep, t)] == s.index)
+                .collect()
         }
     }
 }

@@ -14,7 +14,8 @@
 //!     grid: { "drag_time": [5.0, 10.0, 20.0] },
 //!     start: Theory,   // or AsGiven (default)
 //!     mode: Parallel,  // or Ramp: each point starts from the previous point's final state
-//!                      // (particles, shear_rate and method fixed; volume_fraction too for MD)
+//!                      // (particles, shear_rate and method fixed; volume_fraction too for MD),
+//!                      // except a point that sets initial_temperature, which starts a new chain
 //!     replicas: 1,     // independent runs per point (seeds seed, seed+1, ...), reduced together
 //!     figure: Some(Rheology), // which figure to draw (see figures::Figure); default: figures
 //!                             // 1-2 when the Stokes number varies
@@ -31,7 +32,7 @@ use serde::{Deserialize, Serialize};
 use crate::io::input::{FileError, masked_base, parse_ron, read_file};
 
 use crate::scenario::{Method, Scenario, ScenarioError};
-use crate::theory::{Coefficients, ignited};
+use crate::theory::{Coefficients, ignited, nonlinear};
 
 pub mod exec;
 pub mod shard;
@@ -55,6 +56,11 @@ pub enum Figure {
     TemperaturePhi,
     /// Figure 8: T against St along a ramp up and down ([`crate::app::figures::states::against_stokes`]).
     TemperatureStokes,
+    /// Figures 10–13: nonlinear drag, a ramp in phi up and down with independent starts
+    /// ([`crate::app::figures::nonlinear::draw`]).
+    Nonlinear,
+    /// Figure 14: the ignited `f_x` beside its Hermite expansion ([`crate::app::figures::hermite::draw`]).
+    Hermite,
 }
 
 /// How a point's initial temperature is chosen.
@@ -74,7 +80,9 @@ pub enum Mode {
     /// Independently, in parallel.
     #[default]
     Parallel,
-    /// In order, each point continuing from the previous point's final state (hysteresis).
+    /// In order, each point continuing from the previous point's final state (hysteresis). A
+    /// point that sets `initial_temperature` instead starts afresh from it and begins a new
+    /// chain; chains (and replicas) run in parallel, the points of a chain in order.
     Ramp,
 }
 
@@ -113,6 +121,10 @@ pub struct Point {
     pub changes: Vec<(String, String)>,
     /// The point's scenario (validated; `start` already applied).
     pub scenario: Scenario,
+    /// The chain the point belongs to, counted from 0 in run order: in a ramp, a chain is the
+    /// points that continue one another ([`Mode::Ramp`]); in a parallel sweep every point is a
+    /// chain of its own.
+    pub chain: usize,
 }
 
 /// A parsed, validated sweep.
@@ -203,6 +215,16 @@ pub enum SweepError {
 }
 
 impl Sweep {
+    /// Whether point `index` begins its chain, so starts from its own initial state.
+    pub fn starts_chain(&self, index: usize) -> bool {
+        index == 0 || self.points[index - 1].chain != self.points[index].chain
+    }
+
+    /// Number of chains ([`Point::chain`]).
+    pub fn chains(&self) -> usize {
+        self.points.last().map_or(0, |p| p.chain + 1)
+    }
+
     /// Read and validate the sweep file at `path`.
     pub fn load(path: &Path) -> Result<Self, SweepError> {
         let shown = path.display().to_string();
@@ -238,7 +260,7 @@ impl Sweep {
         parsed
             .and_then(|sc| not_logged(&sc))
             .map_err(|e| SweepError::Base(Box::new(e)))?;
-        let mut points = Vec::with_capacity(combos.len());
+        let mut points: Vec<Point> = Vec::with_capacity(combos.len());
         for (index, changes) in combos.into_iter().enumerate() {
             let overrides: Vec<String> = changes.iter().map(|(f, v)| format!("{f}={v}")).collect();
             let mut scenario =
@@ -261,10 +283,19 @@ impl Sweep {
             {
                 scenario.initial_temperature = theory.t * scenario.shear_rate.powi(2);
             }
+            let chain = match (file.mode, points.last()) {
+                (Mode::Parallel, _) => index,
+                (Mode::Ramp, None) => 0,
+                (Mode::Ramp, Some(last)) => {
+                    let fresh = changes.iter().any(|(f, _)| f == "initial_temperature");
+                    last.chain + usize::from(fresh)
+                }
+            };
             points.push(Point {
                 label: label(index, &changes),
                 changes,
                 scenario,
+                chain,
             });
         }
         if file.stop_on_ignition
@@ -305,10 +336,46 @@ impl Sweep {
     }
 }
 
+/// The ignited state of the moment theory at a point, in paper units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TheoryState {
+    /// Granular temperature.
+    pub t: f64,
+    /// `mu_p/mu_p*`.
+    pub viscosity_ratio: f64,
+    /// First normal stress difference.
+    pub n1: f64,
+    /// Second normal stress difference.
+    pub n2: f64,
+}
+
 /// The ignited moment theory (re-derived, docs/physics.md §8) at a scenario's Stokes number and
-/// volume fraction, if that state exists. Its values are in units of `1/shear_rate`.
-pub fn theory_state(sc: &Scenario) -> Option<ignited::IgnitedState> {
-    ignited::state(sc.stokes()?, sc.volume_fraction, Coefficients::Rederived).ok()
+/// volume fraction, under its drag law (linear, or (6.5) for nonlinear drag: the hottest root),
+/// if that state exists.
+pub fn theory_state(sc: &Scenario) -> Option<TheoryState> {
+    let st = sc.stokes()?;
+    let phi = sc.volume_fraction;
+    match sc.nonlinear_drag {
+        None => {
+            let s = ignited::state(st, phi, Coefficients::Rederived).ok()?;
+            Some(TheoryState {
+                t: s.t,
+                viscosity_ratio: s.theta,
+                n1: s.n1,
+                n2: s.n2,
+            })
+        }
+        Some(ratio) => {
+            let states = nonlinear::states(st, phi, ratio, Coefficients::Rederived).ok()?;
+            let s = states.last()?.stress;
+            Some(TheoryState {
+                t: s.temperature(),
+                viscosity_ratio: s.viscosity_ratio(phi),
+                n1: s.n1(),
+                n2: s.n2(),
+            })
+        }
+    }
 }
 
 /// Each point's `(field, raw value)` changes, in run order.

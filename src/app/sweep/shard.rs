@@ -3,7 +3,7 @@
 //! sweep file and the same number of shares.
 //!
 //! A unit is what must run in one process: one replica of one point in a parallel sweep, one
-//! replica's whole chain of points in a ramp (each point continues from the previous one's
+//! replica of a whole chain of points in a ramp (each point continues from the previous one's
 //! final state). Units are dealt to shares by expected cost, largest first, each to the share
 //! with the least cost so far (ties to the lowest index); the assignment depends on the sweep
 //! file alone, so every task computes the same one without talking to the others.

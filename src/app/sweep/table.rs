@@ -1,17 +1,17 @@
 //! The sweep's CSV: one row per finished point.
 //!
-//! Columns: `label`, the varied fields as written, `replicas`, `seed`, `stokes`,
+//! Columns: `label`, the varied fields as written, in a ramp the point's `chain`, `replicas`, `seed`, `stokes`,
 //! `volume_fraction`, `particles`, `state`, `steady`, `ignited_at` (the times runs ended by their
 //! ignition were ended, `;`-separated), then every scalar of `summary.json` with its
 //! standard error (`COLUMNS`), the total and the kinetic stress components with theirs, the
 //! temperature's correlation time and the observables whose errors are only lower bounds
 //! (`lower_bounds`, `;`-separated, see docs/errors.md), the energy-identity residual, the cost (`collisions`, `wall_seconds`), and the ignited moment theory at the point
-//! (`theory_*`, re-derived coefficients, docs/physics.md §8; empty where that state does not
-//! exist).
+//! (`theory_*`, re-derived coefficients, docs/physics.md §8, under the point's drag law; empty
+//! where that state does not exist).
 
 use serde_json::Value;
 
-use super::Sweep;
+use super::{Mode, Sweep};
 
 /// Summary scalars written with their standard errors, as `name,name_stderr`.
 pub const COLUMNS: [&str; 7] = [
@@ -57,6 +57,9 @@ const FIXED: [&str; 8] = [
 fn header(sweep: &Sweep) -> Vec<String> {
     let mut h = vec!["label".to_owned()];
     h.extend(sweep.varied.iter().cloned());
+    if sweep.mode == Mode::Ramp {
+        h.push("chain".to_owned());
+    }
     h.extend(
         FIXED
             .iter()
@@ -106,6 +109,9 @@ pub fn row(sweep: &Sweep, point: usize, summary: &Value) -> Vec<String> {
         let written = p.changes.iter().find(|(f, _)| f == field);
         r.push(written.map(|(_, v)| v.clone()).unwrap_or_default());
     }
+    if sweep.mode == Mode::Ramp {
+        r.push(p.chain.to_string());
+    }
     let ignited: Vec<String> = summary["ignited_at"]
         .as_array()
         .map(|a| a.iter().map(cell).collect())
@@ -154,9 +160,9 @@ pub fn row(sweep: &Sweep, point: usize, summary: &Value) -> Vec<String> {
     let sc = &p.scenario;
     let theory = super::theory_state(sc);
     match theory {
-        Some(t) => {
-            r.extend([t.t * sc.shear_rate.powi(2), t.theta, t.n1, t.n2].map(|v| v.to_string()))
-        }
+        Some(t) => r.extend(
+            [t.t * sc.shear_rate.powi(2), t.viscosity_ratio, t.n1, t.n2].map(|v| v.to_string()),
+        ),
         None => r.extend(THEORY.map(|_| String::new())),
     }
     r

@@ -2,7 +2,7 @@
 //! example NAME` can print them where there is no `scenarios/` folder (after `cargo install`).
 
 /// Every shipped file: its name (its path under `scenarios/` without `.ron`) and its text.
-pub const EXAMPLES: [(&str, &str); 18] = [
+pub const EXAMPLES: [(&str, &str); 20] = [
     (
         "quickstart",
         include_str!("../../../scenarios/quickstart.ron"),
@@ -30,6 +30,8 @@ pub const EXAMPLES: [(&str, &str); 18] = [
     ("fig7", include_str!("../../../scenarios/fig7.ron")),
     ("fig8", include_str!("../../../scenarios/fig8.ron")),
     ("fig9", include_str!("../../../scenarios/fig9.ron")),
+    ("fig10", include_str!("../../../scenarios/fig10.ron")),
+    ("fig14", include_str!("../../../scenarios/fig14.ron")),
     (
         "validate/dsmc-vs-md",
         include_str!("../../../scenarios/validate/dsmc-vs-md.ron"),

@@ -33,6 +33,7 @@ pub(super) fn quickstart() -> Scenario {
         time_step: None,
         enskog: false,
         nonlinear_drag: None,
+        velocity_distribution: false,
         output: None,
     }
 }
@@ -107,12 +108,19 @@ fn documented_defaults_are_the_defaults() {
 
 #[test]
 fn field_table_matches_serde() {
-    // With every field written out: an absent output section is left out.
+    // With every field written out: an absent output section and a false
+    // velocity_distribution are left out.
     let full = Scenario {
         output: Some(Output::new("run.mcap")),
+        velocity_distribution: true,
         ..quickstart()
     };
     assert!(!quickstart().to_ron_string().contains("output"));
+    assert!(
+        !quickstart()
+            .to_ron_string()
+            .contains("velocity_distribution")
+    );
     let text = full.to_ron_string();
     let RawScenario(pairs) = ron_options().from_str(&text).unwrap();
     let serde_names: Vec<&str> = pairs.iter().map(|&(key, _)| key).collect();
@@ -200,7 +208,7 @@ fn unknown_field_suggests_the_closest() {
         "{msg}"
     );
     assert!(
-        msg.ends_with("sample_interval, max_events, time_step, enskog, nonlinear_drag, output"),
+        msg.ends_with("sample_interval, max_events, time_step, enskog, nonlinear_drag, velocity_distribution, output"),
         "{msg}"
     );
 }

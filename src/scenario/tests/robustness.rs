@@ -34,7 +34,7 @@ fn any_scenario() -> impl Strategy<Value = Scenario> {
             f(),
         ),
         (proptest::option::of(f()), f(), any::<u64>(), f(), f()),
-        (f(), proptest::option::of(f())),
+        (f(), proptest::option::of(f()), any::<bool>()),
         (
             proptest::option::of(any::<u64>()),
             proptest::option::of(f()),
@@ -59,6 +59,7 @@ fn any_scenario() -> impl Strategy<Value = Scenario> {
             time_step: d.1,
             enskog: d.2,
             nonlinear_drag: d.3,
+            velocity_distribution: c.2,
             output: e.map(|(named, state_every, scene_fps, collisions)| Output {
                 state_every,
                 scene_fps,
