@@ -217,3 +217,24 @@ fn an_endless_observation_time_is_refused() {
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     assert!(start.elapsed() < Duration::from_secs(5));
 }
+
+/// Every particle's first prediction horizon falls at one time, so a large system started
+/// without a warm-up has more than N events at one instant: the watchdog must not take that for
+/// a stalled clock.
+#[test]
+fn a_large_system_without_warmup_is_not_taken_for_a_stall() {
+    let (o, out, _) = run(
+        "large-start",
+        &[
+            "particles=100000",
+            "volume_fraction=0.01",
+            "shear_rate=1.0",
+            "drag_time=Some(10.0)",
+            "initial_temperature=3000.0",
+            "warmup=0.0",
+            "measure=0.6",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(json(&out.join("summary.json"))["partial"], false);
+}

@@ -2,8 +2,10 @@
 //! (which fall on the warm-up end exactly), the progress bar or shared counter, the
 //! `max_events` and stop-signal stops, and the watchdog that ends a run whose events pile up.
 //!
-//! The watchdog looks at windows of at least [`WINDOW_EVENTS`] events. A window in which the
-//! clock did not move at all is a stall; one whose collisions per particle per unit time exceed
+//! The watchdog looks at windows of at least [`WINDOW_EVENTS`] events, and of more than twice
+//! the particles, since every particle may have an event at one time (the horizons of the
+//! predictions made together at the start fall together). A window in which the clock did not
+//! move at all is a stall; one whose collisions per particle per unit time exceed
 //! [`PILE_UP`] times the larger of the Enskog rate (at the higher of the initial and the last
 //! bin's temperature) and the shear-induced rate `(8/pi) phi gamma` is a pile-up: inelastic
 //! collapse, or spheres held in contact by a drag much faster than the shear. Neither can end,
@@ -149,7 +151,7 @@ impl<'a> Meter<'a> {
     /// Judge the watchdog's window once it holds enough events; whether the run must stop.
     fn watch(&mut self, now: f64, collisions: u64, events: u64) -> bool {
         let w = self.window;
-        if events < w.events + WINDOW_EVENTS {
+        if events < w.events + WINDOW_EVENTS.max(2 * self.sc.particles as u64 + 2) {
             return false;
         }
         self.window = Window {
