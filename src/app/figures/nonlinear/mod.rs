@@ -16,12 +16,11 @@
 //! independent series of one error analysis. The table `fig10-13.md` gives, point by point, how
 //! many replicas were in each state, and where along each ramp they jumped.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use plotters::chart::SeriesLabelPosition;
 
-use super::{FigureError, PRINTED, SERIES, THEORY, Table, first_finite, pm, write_table};
+use super::{FigureError, PRINTED, SERIES, THEORY, Table, first_finite};
 use crate::app::run::{Measurement, summarize_any};
 use crate::app::sweep::exec::replica_runs;
 use crate::io::plot::{self, Curve, Marks, Panel};
@@ -29,6 +28,9 @@ use crate::measure::marginal::Marginals;
 use crate::measure::report::Moments;
 use crate::scenario::Scenario;
 use crate::theory::{Coefficients, nonlinear, quenched};
+
+mod distribution;
+mod table;
 
 /// How a point was reached.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -236,10 +238,16 @@ pub fn draw(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
     let theory = Theory::sample(st, ratio, lo, hi);
     let mut files = Vec::new();
     files.extend(fig10(&points, &theory, st, ratio, (lo, hi), out)?);
-    let shown = fig11_points(&points);
-    files.extend(fig11(&points, &shown, st, out)?);
+    let shown = distribution::fig11_points(&points);
+    files.extend(distribution::fig11(&points, &shown, st, out)?);
     files.extend(fig12_13(&points, &theory, st, (lo, hi), out)?);
-    files.push(table(&points, &shown, st, ratio, &out.join("fig10-13.md"))?);
+    files.push(table::table(
+        &points,
+        &shown,
+        st,
+        ratio,
+        &out.join("fig10-13.md"),
+    )?);
     Ok(files)
 }
 
@@ -390,113 +398,6 @@ fn fig10(
     Ok(plot::render(&[panel], &out.join("fig10"))?)
 }
 
-/// The ramp-down points figure 11 shows: the smallest phi at which every replica stayed ignited,
-/// and the one nearest 1e-3 (where the paper finds `f_x` Maxwellian).
-fn fig11_points(points: &[Point]) -> Vec<usize> {
-    let down: Vec<usize> = (0..points.len())
-        .filter(|&i| points[i].path == Route::Down)
-        .collect();
-    let all_hot = |i: &usize| {
-        let p = &points[*i];
-        p.ignited.as_ref().is_some_and(|r| r.runs == p.replicas)
-    };
-    let lowest = down
-        .iter()
-        .filter(|i| all_hot(i))
-        .min_by(|&&a, &&b| points[a].phi.total_cmp(&points[b].phi));
-    let near = down.iter().filter(|i| all_hot(i)).min_by(|&&a, &&b| {
-        let d = |i: usize| (points[i].phi / 1e-3).ln().abs();
-        d(a).total_cmp(&d(b))
-    });
-    let mut shown: Vec<usize> = lowest.into_iter().chain(near).copied().collect();
-    shown.dedup();
-    shown
-}
-
-/// `(peak of f_x, peak of the Maxwellian of the same variance)` of an ignited reduction.
-fn peaks(r: &Reduced) -> Option<(f64, f64)> {
-    let m = r.marginals.as_ref()?;
-    let values = m.values.max(1) as f64;
-    let peak = m.axes[0].linear.iter().copied().max()? as f64 / (values * m.width);
-    Some((peak, 1.0 / (2.0 * std::f64::consts::PI * r.p_xx).sqrt()))
-}
-
-fn fig11(
-    points: &[Point],
-    shown: &[usize],
-    st: f64,
-    out: &Path,
-) -> Result<Vec<PathBuf>, FigureError> {
-    let mut panels = Vec::new();
-    for &i in shown {
-        let p = &points[i];
-        let Some(r) = p.ignited.as_ref() else {
-            continue;
-        };
-        let Some(m) = r.marginals.as_ref() else {
-            continue;
-        };
-        let values = m.values.max(1) as f64;
-        let spread = 4.0 * r.p_xx.sqrt();
-        let measured: Vec<(f64, f64)> = m.axes[0]
-            .linear
-            .iter()
-            .enumerate()
-            .map(|(k, &n)| {
-                (
-                    (k as f64 - m.half as f64) * m.width,
-                    n as f64 / (values * m.width),
-                )
-            })
-            .filter(|(c, _)| c.abs() <= spread)
-            .collect();
-        let v = r.p_xx;
-        let maxwell: Vec<(f64, f64)> = (0..=400)
-            .map(|k| {
-                let c = -spread + 2.0 * spread * k as f64 / 400.0;
-                (
-                    c,
-                    (-c * c / (2.0 * v)).exp() / (2.0 * std::f64::consts::PI * v).sqrt(),
-                )
-            })
-            .collect();
-        let top = measured.iter().map(|p| p.1).fold(0.0, f64::max);
-        let ratio = peaks(r).map_or(f64::NAN, |(a, b)| a / b);
-        panels.push(Panel {
-            title: format!(
-                "f_x at phi = {}, St = {st} (ramp down; peak {ratio:.2} x Maxwellian)",
-                p.phi
-            ),
-            x_label: "C_x / (gamma a)".into(),
-            y_label: "f_x".into(),
-            x: (-spread, spread),
-            y: (0.0, 1.1 * top),
-            log_x: false,
-            log_y: false,
-            curves: vec![
-                Curve {
-                    label: format!("DSMC, {} ignited runs", r.runs),
-                    points: measured,
-                    color: SERIES[0],
-                    dashed: false,
-                },
-                Curve {
-                    label: "Maxwellian of the same variance".to_owned(),
-                    points: maxwell,
-                    color: THEORY,
-                    dashed: true,
-                },
-            ],
-            marks: Vec::new(),
-            legend: SeriesLabelPosition::UpperRight,
-        });
-    }
-    if panels.is_empty() {
-        return Ok(Vec::new());
-    }
-    Ok(plot::render(&panels, &out.join("fig11"))?)
-}
-
 fn fig12_13(
     points: &[Point],
     theory: &Theory,
@@ -507,7 +408,8 @@ fn fig12_13(
     let panel = |title: String,
                  y_label: &str,
                  curves: Vec<Curve>,
-                 v: fn(&Reduced) -> (f64, f64)|
+                 v: fn(&Reduced) -> (f64, f64),
+                 legend: SeriesLabelPosition|
      -> Panel {
         let marks: Vec<Marks> = Route::ALL
             .iter()
@@ -533,7 +435,7 @@ fn fig12_13(
             log_y: false,
             curves,
             marks,
-            legend: SeriesLabelPosition::UpperRight,
+            legend,
         }
     };
     let mut files = plot::render(
@@ -542,6 +444,8 @@ fn fig12_13(
             "mu_p / mu_p*",
             theory.ignited_curves("", |s, phi| s.stress.viscosity_ratio(phi)),
             |r| r.viscosity_ratio,
+            // mu_p/mu_p* rises with phi: the upper left is empty.
+            SeriesLabelPosition::UpperLeft,
         )],
         &out.join("fig12"),
     )?;
@@ -552,127 +456,17 @@ fn fig12_13(
                 "N1",
                 theory.ignited_curves("", |s, _| s.stress.n1()),
                 |r| r.n1,
+                SeriesLabelPosition::UpperRight,
             ),
             panel(
                 format!("Nonlinear drag: second normal stress difference, St = {st}"),
                 "N2",
                 theory.ignited_curves("", |s, _| s.stress.n2()),
                 |r| r.n2,
+                SeriesLabelPosition::UpperRight,
             ),
         ],
         &out.join("fig13"),
     )?);
     Ok(files)
-}
-
-/// Where the replicas of a ramp left the state they started in: the phi at which the first of
-/// them and the phi by which all of them had ended in the other state, with the point before
-/// each.
-fn jump(points: &[Point], path: Route, hot_before: bool) -> Option<[(f64, f64); 2]> {
-    let mut chain: Vec<&Point> = points.iter().filter(|p| p.path == path).collect();
-    chain.sort_by_key(|p| p.step);
-    let changed = |p: &Point| {
-        if hot_before {
-            p.replicas - p.ended_ignited
-        } else {
-            p.ended_ignited
-        }
-    };
-    let first = chain.windows(2).find(|w| changed(w[1]) > 0)?;
-    let all = chain
-        .windows(2)
-        .find(|w| changed(w[1]) == w[1].replicas)
-        .map_or((f64::NAN, f64::NAN), |w| (w[0].phi, w[1].phi));
-    Some([(first[0].phi, first[1].phi), all])
-}
-
-fn table(
-    points: &[Point],
-    shown: &[usize],
-    st: f64,
-    ratio: f64,
-    path: &Path,
-) -> Result<PathBuf, FigureError> {
-    let mut s = format!(
-        "Nonlinear drag, St = {st}, rho_p/rho_f = {ratio}. Replicas are judged ignited or quenched one by one; those in each state are reduced together.\n\n"
-    );
-    for (path, what, to) in [
-        (Route::Up, "Ramp up from rest", "ignited"),
-        (Route::Down, "Ramp down from a large variance", "quenched"),
-    ] {
-        if let Some([(a, b), (c, d)]) = jump(points, path, path == Route::Down) {
-            let _ = writeln!(
-                s,
-                "- {what}: the first replica had {to} between phi = {a} and {b}, all of them between {c} and {d}."
-            );
-        }
-    }
-    let hottest = points
-        .iter()
-        .filter(|p| p.path == Route::Down)
-        .filter_map(|p| p.ignited.as_ref().map(|r| (p.phi, r.temperature)))
-        .max_by(|a, b| a.1.0.total_cmp(&b.1.0));
-    if let Some((phi, t)) = hottest {
-        let _ = writeln!(
-            s,
-            "- Hottest ignited point of the ramp down: T = {} at phi = {phi}.",
-            pm(t)
-        );
-    }
-    for &i in shown {
-        if let Some((peak, maxwell)) = points[i].ignited.as_ref().and_then(peaks) {
-            let _ = writeln!(
-                s,
-                "- Figure 11, phi = {}: the peak of f_x is {:.2} times that of the Maxwellian of the same variance ({peak:.4e} against {maxwell:.4e}).",
-                points[i].phi,
-                peak / maxwell
-            );
-        }
-    }
-    s.push_str("\n| phi | path | ignited / jumped / replicas | T ignited | T quenched | mu_p/mu_p* | N1 | N2 | gamma tau_c | theory T (re-derived; printed) | theory mu_p/mu_p*, N1, N2 (re-derived) |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
-    for p in points {
-        let hot = p.ignited.as_ref();
-        let cold = p.quenched.as_ref();
-        let th = |c| {
-            nonlinear::states(st, p.phi, ratio, c)
-                .ok()
-                .and_then(|v| v.last().copied())
-        };
-        let (re, pr) = (th(Coefficients::Rederived), th(Coefficients::Published));
-        let t_of = |s: Option<nonlinear::NonlinearState>| {
-            s.map_or("–".to_owned(), |s| format!("{:.4e}", s.t))
-        };
-        let rheology = re.map_or("–".to_owned(), |s| {
-            format!(
-                "{:.4}, {:.4}, {:.4}",
-                s.stress.viscosity_ratio(p.phi),
-                s.stress.n1(),
-                s.stress.n2()
-            )
-        });
-        let f = |r: Option<&Reduced>, v: fn(&Reduced) -> (f64, f64)| {
-            r.map_or("–".to_owned(), |r| pm(v(r)))
-        };
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} / {} / {} | {} | {} | {} | {} | {} | {} | {}; {} | {rheology} |",
-            p.phi,
-            p.path.short(),
-            hot.map_or(0, |r| r.runs),
-            p.jumped,
-            p.replicas,
-            f(hot, |r| r.temperature),
-            f(cold, |r| r.temperature),
-            f(hot, |r| r.viscosity_ratio),
-            f(hot, |r| r.n1),
-            f(hot, |r| r.n2),
-            hot.map_or("–".to_owned(), |r| format!(
-                "{:.3}",
-                1.0 / r.collision_rate
-            )),
-            t_of(re),
-            t_of(pr),
-        );
-    }
-    write_table(path, &s)
 }
