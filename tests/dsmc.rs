@@ -285,3 +285,65 @@ fn nonlinear_drag_at_the_automatic_step_matches_a_fine_step_reference() {
         );
     }
 }
+
+#[test]
+fn the_nonlinear_drag_and_hermite_sweeps_draw_their_figures() {
+    let dir = scratch("dsmc", "fig10-14");
+    std::fs::create_dir_all(&dir).unwrap();
+    let draw = |name: &str, text: &str| {
+        let sweep = dir.join(format!("{name}.ron"));
+        std::fs::write(&sweep, text).unwrap();
+        let out = dir.join(name);
+        let o = shearbox(&[
+            "sweep",
+            sweep.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        out
+    };
+    let out = draw(
+        "nonlinear",
+        "Sweep(base: (method: DSMC, particles: 500, volume_fraction: 0.002, shear_rate: 1.0,
+           drag_time: Some(10.0), initial_temperature: 20000.0, seed: 4, warmup: 20.0,
+           measure: 60.0, nonlinear_drag: Some(1000.0)),
+         points: [
+           { \"volume_fraction\": 0.0002, \"initial_temperature\": 0.0 },
+           { \"volume_fraction\": 0.0003 },
+           { \"volume_fraction\": 0.004, \"initial_temperature\": 20000.0 },
+           { \"volume_fraction\": 0.002 },
+           { \"volume_fraction\": 0.001, \"initial_temperature\": 20000.0 },
+         ],
+         replicas: 2, mode: Ramp, figure: Some(Nonlinear))",
+    );
+    for f in ["fig10", "fig11", "fig12", "fig13"] {
+        assert!(out.join(format!("{f}.png")).exists(), "{f}");
+    }
+    let table = std::fs::read_to_string(out.join("fig10-13.md")).unwrap();
+    assert!(
+        table.contains("| 0.0003 | ramp up | 0 / 0 / 2 |"),
+        "{table}"
+    );
+    assert!(
+        table.contains("| 0.002 | ramp down | 2 / 0 / 2 |"),
+        "{table}"
+    );
+    assert!(
+        table.contains("| 0.001 | from a large variance | 2 / 0 / 2 |"),
+        "{table}"
+    );
+    let out = draw(
+        "hermite",
+        "Sweep(base: (method: MD, particles: 300, volume_fraction: 0.01, shear_rate: 1.0,
+           drag_time: Some(10.0), initial_temperature: 3000.0, seed: 4, warmup: 5.0,
+           measure: 20.0, velocity_distribution: true),
+         points: [{ \"method\": MD }, { \"method\": DSMC, \"enskog\": true }],
+         figure: Some(Hermite))",
+    );
+    assert!(out.join("fig14.png").exists());
+    let table = std::fs::read_to_string(out.join("fig14.md")).unwrap();
+    assert_eq!(table.lines().count(), 4, "{table}");
+    assert!(table.contains("| MD | 300 | 10 | 0.01 |"), "{table}");
+}
