@@ -211,6 +211,19 @@ fn a_long_given_step_is_warned_about() {
     assert!(s["warnings"][0].as_str().unwrap().contains("time_step"));
 }
 
+/// `shearbox sweep FILE --out OUT`, which must succeed.
+fn sweep_into(file: &std::path::Path, out: &std::path::Path) -> std::process::Output {
+    let o = shearbox(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    o
+}
+
 #[test]
 fn a_quenched_sweep_draws_its_figure() {
     let dir = scratch("dsmc", "fig3");
@@ -224,14 +237,7 @@ fn a_quenched_sweep_draws_its_figure() {
     )
     .unwrap();
     let out = dir.join("out");
-    let o = shearbox(&[
-        "sweep",
-        sweep.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = sweep_into(&sweep, &out);
     for f in ["fig3.png", "fig3.svg", "fig3.md"] {
         assert!(out.join(f).exists(), "{f} missing: {}", stderr(&o));
     }
@@ -294,14 +300,7 @@ fn the_nonlinear_drag_and_hermite_sweeps_draw_their_figures() {
         let sweep = dir.join(format!("{name}.ron"));
         std::fs::write(&sweep, text).unwrap();
         let out = dir.join(name);
-        let o = shearbox(&[
-            "sweep",
-            sweep.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-        ]);
-        assert!(o.status.success(), "{}", stderr(&o));
+        sweep_into(&sweep, &out);
         out
     };
     let out = draw(

@@ -238,9 +238,25 @@ impl Marginals {
         let sum: f64 = bins
             .iter()
             .enumerate()
-            .map(|(i, &n)| n as f64 * ((i as f64 - self.half as f64) * self.width).powi(k))
+            .map(|(i, &n)| n as f64 * self.linear_centre(i).powi(k))
             .sum();
         sum / total.max(1) as f64
+    }
+
+    /// `(bin centre, density)` of every linear bin of `axis`, in order.
+    pub fn linear_density(&self, axis: usize) -> Vec<(f64, f64)> {
+        let values = self.values.max(1) as f64;
+        self.axes[axis]
+            .linear
+            .iter()
+            .enumerate()
+            .map(|(i, &n)| (self.linear_centre(i), n as f64 / (values * self.width)))
+            .collect()
+    }
+
+    /// Centre of linear bin `i`.
+    fn linear_centre(&self, i: usize) -> f64 {
+        (i as f64 - self.half as f64) * self.width
     }
 
     /// Counts outside the bins, for the summary: per axis the exact zeros, the nonzero values

@@ -49,15 +49,9 @@ struct Fitted {
 impl Read {
     /// `(bin centre, density)` of the nonempty linear bins of `axis`.
     fn linear(&self, axis: usize) -> Vec<(f64, f64)> {
-        let (w, half) = (self.m.width, self.m.half as f64);
-        let values = self.m.values.max(1) as f64;
-        self.m.axes[axis]
-            .linear
-            .iter()
-            .enumerate()
-            .filter(|(_, n)| **n > 0)
-            .map(|(k, &n)| ((k as f64 - half) * w, n as f64 / (values * w)))
-            .collect()
+        let mut bins = self.m.linear_density(axis);
+        bins.retain(|(_, density)| *density > 0.0);
+        bins
     }
 
     /// `(geometric bin centre, density)` of the nonempty logarithmic bins of `axis`.

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use plotters::chart::SeriesLabelPosition;
 
-use super::{FigureError, PRINTED, SERIES, THEORY, Table, pm, write_table};
+use super::{FigureError, PRINTED, SERIES, THEORY, Table, kinetic_moments, peak, pm, write_table};
 use crate::app::sweep::exec::replica_measurements;
 use crate::io::plot::{self, Curve, Panel};
 use crate::measure::marginal::Marginals;
@@ -62,17 +62,10 @@ fn read(sweep_dir: &Path) -> Result<Vec<Read>, FigureError> {
                 path: shown.clone(),
                 problem: e.to_string(),
             })?;
-        let mut moments = [[0.0; 3]; 3];
-        for (a, row) in moments.iter_mut().enumerate() {
-            for (b, v) in row.iter_mut().enumerate() {
-                *v = summary["stress_kinetic"][a][b].as_f64().ok_or_else(|| {
-                    FigureError::Malformed {
-                        path: shown.clone(),
-                        problem: "no kinetic stress `stress_kinetic`".to_owned(),
-                    }
-                })?;
-            }
-        }
+        let moments = kinetic_moments(&summary).ok_or_else(|| FigureError::Malformed {
+            path: shown.clone(),
+            problem: "no kinetic stress `stress_kinetic`".to_owned(),
+        })?;
         let dist = dir.join("distribution.csv");
         let dist_shown = dist.display().to_string();
         let csv = std::fs::read_to_string(&dist).map_err(|e| FigureError::Unreadable {
@@ -123,17 +116,8 @@ pub fn draw(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
     for p in &points {
         let variance = p.grad.temperature + p.grad.anisotropy[0][0];
         let spread = 4.0 * variance.sqrt();
-        let values = p.m.values.max(1) as f64;
-        let measured: Vec<(f64, f64)> = p.m.axes[0]
-            .linear
-            .iter()
-            .enumerate()
-            .map(|(k, &n)| {
-                let c = (k as f64 - p.m.half as f64) * p.m.width;
-                (c, n as f64 / (values * p.m.width))
-            })
-            .filter(|(c, _)| c.abs() <= spread)
-            .collect();
+        let mut measured = p.m.linear_density(0);
+        measured.retain(|(c, _)| c.abs() <= spread);
         let line = |f: &dyn Fn(f64) -> f64| -> Vec<(f64, f64)> {
             (0..=400)
                 .map(|k| {
@@ -144,8 +128,7 @@ pub fn draw(sweep_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, FigureError> {
         };
         let hermite = line(&|c| p.grad.marginal(0, c));
         let maxwell = line(&|c| p.grad.maxwellian_marginal(0, c));
-        let top = |v: &[(f64, f64)]| v.iter().map(|q| q.1).fold(0.0, f64::max);
-        let (peak_m, peak_h, peak_g) = (top(&measured), top(&hermite), top(&maxwell));
+        let (peak_m, peak_h, peak_g) = (peak(&measured), peak(&hermite), peak(&maxwell));
         let flat = mean_stderr(&p.flatness);
         let _ = writeln!(
             s,

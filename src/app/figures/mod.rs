@@ -150,6 +150,22 @@ fn first_finite(v: &[f64]) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+/// The second moments `<C_i C_j>` of a summary, its kinetic stress (`None` if it has none).
+fn kinetic_moments(summary: &serde_json::Value) -> Option<[[f64; 3]; 3]> {
+    let mut m = [[0.0; 3]; 3];
+    for (a, row) in m.iter_mut().enumerate() {
+        for (b, v) in row.iter_mut().enumerate() {
+            *v = summary["stress_kinetic"][a][b].as_f64()?;
+        }
+    }
+    Some(m)
+}
+
+/// The largest ordinate of a curve (0 for none).
+fn peak(curve: &[(f64, f64)]) -> f64 {
+    curve.iter().map(|p| p.1).fold(0.0, f64::max)
+}
+
 /// Write a figure's Markdown table beside it.
 fn write_table(path: &Path, text: &str) -> Result<PathBuf, FigureError> {
     write_atomic(path, text.as_bytes()).map_err(|reason| PlotError::Write {

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use plotters::chart::SeriesLabelPosition;
 
 use super::{Point, Reduced, Route};
-use crate::app::figures::{FigureError, SERIES, THEORY};
+use crate::app::figures::{FigureError, SERIES, THEORY, peak};
 use crate::io::plot::{self, Curve, Panel};
 
 /// The ramp-down points figure 11 shows: the smallest phi at which every replica stayed ignited,
@@ -34,10 +34,8 @@ pub(super) fn fig11_points(points: &[Point]) -> Vec<usize> {
 
 /// `(peak of f_x, peak of the Maxwellian of the same variance)` of an ignited reduction.
 pub(super) fn peaks(r: &Reduced) -> Option<(f64, f64)> {
-    let m = r.marginals.as_ref()?;
-    let values = m.values.max(1) as f64;
-    let peak = m.axes[0].linear.iter().copied().max()? as f64 / (values * m.width);
-    Some((peak, 1.0 / (2.0 * std::f64::consts::PI * r.p_xx).sqrt()))
+    let measured = peak(&r.marginals.as_ref()?.linear_density(0));
+    Some((measured, r.grad?.maxwellian_marginal(0, 0.0)))
 }
 
 pub(super) fn fig11(
@@ -52,34 +50,19 @@ pub(super) fn fig11(
         let Some(r) = p.ignited.as_ref() else {
             continue;
         };
-        let Some(m) = r.marginals.as_ref() else {
+        let (Some(m), Some(grad)) = (r.marginals.as_ref(), r.grad) else {
             continue;
         };
-        let values = m.values.max(1) as f64;
-        let spread = 4.0 * r.p_xx.sqrt();
-        let measured: Vec<(f64, f64)> = m.axes[0]
-            .linear
-            .iter()
-            .enumerate()
-            .map(|(k, &n)| {
-                (
-                    (k as f64 - m.half as f64) * m.width,
-                    n as f64 / (values * m.width),
-                )
-            })
-            .filter(|(c, _)| c.abs() <= spread)
-            .collect();
-        let v = r.p_xx;
+        let spread = 4.0 * (grad.temperature + grad.anisotropy[0][0]).sqrt();
+        let mut measured = m.linear_density(0);
+        measured.retain(|(c, _)| c.abs() <= spread);
         let maxwell: Vec<(f64, f64)> = (0..=400)
             .map(|k| {
                 let c = -spread + 2.0 * spread * k as f64 / 400.0;
-                (
-                    c,
-                    (-c * c / (2.0 * v)).exp() / (2.0 * std::f64::consts::PI * v).sqrt(),
-                )
+                (c, grad.maxwellian_marginal(0, c))
             })
             .collect();
-        let top = measured.iter().map(|p| p.1).fold(0.0, f64::max);
+        let top = peak(&measured);
         let ratio = peaks(r).map_or(f64::NAN, |(a, b)| a / b);
         panels.push(Panel {
             title: format!(

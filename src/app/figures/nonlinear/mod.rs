@@ -20,13 +20,14 @@ use std::path::{Path, PathBuf};
 
 use plotters::chart::SeriesLabelPosition;
 
-use super::{FigureError, PRINTED, SERIES, THEORY, Table, first_finite};
+use super::{FigureError, PRINTED, SERIES, THEORY, Table, first_finite, kinetic_moments};
 use crate::app::run::{Measurement, summarize_any};
 use crate::app::sweep::exec::replica_runs;
 use crate::io::plot::{self, Curve, Marks, Panel};
 use crate::measure::marginal::Marginals;
 use crate::measure::report::Moments;
 use crate::scenario::Scenario;
+use crate::theory::hermite::Grad;
 use crate::theory::{Coefficients, nonlinear, quenched};
 
 mod distribution;
@@ -72,8 +73,9 @@ struct Reduced {
     n2: (f64, f64),
     /// Collisions per particle and unit time.
     collision_rate: f64,
-    /// `<C_x^2>`.
-    p_xx: f64,
+    /// The distribution the moment theory assumes at these second moments, whose Maxwellian of
+    /// the same variance figure 11 draws (`None` without a kinetic stress).
+    grad: Option<Grad>,
     marginals: Option<Marginals>,
 }
 
@@ -145,7 +147,7 @@ fn reduce(sc: &Scenario, runs: &[Measurement]) -> Option<Reduced> {
         n1: pair("n1"),
         n2: pair("n2"),
         collision_rate: s["collision_rate"].as_f64().unwrap_or(f64::NAN),
-        p_xx: s["stress_kinetic"][0][0].as_f64().unwrap_or(f64::NAN),
+        grad: kinetic_moments(&s).map(Grad::from_moments),
         marginals,
     })
 }
