@@ -1,20 +1,22 @@
 //! Cell lists over the sliding brick, and the cell-transit times of drag-relaxed paths
 //! (docs/physics.md §3 "cell transits", §4, §11 DynamO's sheared cells).
 //!
-//! Owns which particles may touch which. The grid is fixed in the primary box; a cell's
-//! neighbourhood is the 27 cells around it with the periodic image each is reached through
-//! (unique for grids of three or more cells a side, and still complete for one or two). Across the
-//! sliding y faces the image's x position moves with the shear, so there a cell takes the *whole
-//! x-row* of the opposite layer (three z-rows) as neighbours and the x-image is left to the
-//! predictor: the neighbourhood is then complete for every offset and needs no rebuild while the
-//! offset moves. A grid of one cell a side is therefore the all-pairs-with-images reference.
+//! Owns which particles may touch which. Without shear the grid is fixed in the primary box; a
+//! cell's neighbourhood is the 27 cells around it with the periodic image each is reached through
+//! (unique for grids of three or more cells a side, and still complete for one or two). Under
+//! shear each y-layer of cells streams with the mean flow (the `rows` submodule): a cell sees
+//! three cells of its own x-row and four of each adjacent one, in three z-rows, and leaves the
+//! x-image to the predictor, since its cells slide across the box's x faces. A grid of one cell a
+//! side is the all-pairs-with-images reference.
 //!
 //! Cell transits, the times at which a particle leaves its cell, are in the `transit` submodule.
 
 use crate::Vec3;
 use crate::physics::boundary::SlidingBrick;
 
+mod rows;
 mod transit;
+pub use rows::{Layers, Row};
 pub use transit::{Exit, Transit};
 
 /// End of a cell's member list.
@@ -30,12 +32,14 @@ pub struct Neighbour {
     /// Image `(nx, ny, nz)` through which their particles are seen; `nx` is meaningless when
     /// `any_x_image` is set.
     pub image: [i32; 3],
-    /// Across a sliding y face: every x-image must be considered by the predictor.
+    /// Every x-image must be considered by the predictor (a streaming row's cells slide across
+    /// the box's x faces, and an image across the y faces slides with the shear).
     pub any_x_image: bool,
 }
 
 /// Most runs a neighbourhood can have: nine x-rows of up to three runs each (three only when
-/// the grid is one cell wide in x, where every neighbour is the cell itself through an image).
+/// the grid is one cell wide in x, where every neighbour is the cell itself through an image, or
+/// for the cells a streaming row gains, which may wrap round the row).
 const MAX_RUNS: usize = 27;
 
 /// The neighbourhood of a cell as runs of cells, in visiting order.
@@ -68,6 +72,32 @@ impl Neighbourhood {
     fn push(&mut self, run: Neighbour) {
         self.runs[self.len] = run;
         self.len += 1;
+    }
+
+    fn clear(&mut self) {
+        self.len = 0;
+        self.any_y_image = false;
+    }
+
+    /// Cell `i` of streaming row `row`: extends the last run if it is the cell after that run's
+    /// end in the same row, else starts a run.
+    #[inline]
+    fn push_cell(&mut self, row: &Row, i: u32) {
+        let cell = row.base + i;
+        if let Some(last) = self.runs[..self.len].last_mut()
+            && last.end == cell
+            && last.image == [0, row.ny, row.nz]
+            && i != 0
+        {
+            last.end += 1;
+            return;
+        }
+        self.push_imaged(Neighbour {
+            first: cell,
+            end: cell + 1,
+            image: [0, row.ny, row.nz],
+            any_x_image: true,
+        });
     }
 
     /// [`Neighbourhood::push`] for a run that may be seen through an image.
@@ -113,7 +143,8 @@ pub struct Grid {
     n: [usize; 3],
     width: Vec3,
     half: Vec3,
-    sliding: bool,
+    /// The streaming layers, under shear.
+    layers: Option<Layers>,
     head: Vec<u32>,
     next: Vec<u32>,
     prev: Vec<u32>,
@@ -121,9 +152,9 @@ pub struct Grid {
 }
 
 impl Grid {
-    /// Grid of `n` cells per axis over `bx` for `particles` particles. Cells must be at least
-    /// one diameter wide; the caller chooses `n` (see [`Grid::cells_for`]).
-    pub fn new(bx: &SlidingBrick, n: [usize; 3], particles: usize) -> Self {
+    /// Grid of `n` cells per axis over `bx` for `particles` particles, at time `t`. Cells must
+    /// be at least one diameter wide; the caller chooses `n` (see [`Grid::cells_for`]).
+    pub fn new(bx: &SlidingBrick, n: [usize; 3], particles: usize, t: f64) -> Self {
         assert!(
             u32::try_from(n[0] * n[1] * n[2]).is_ok(),
             "cell indices are stored as u32"
@@ -137,7 +168,7 @@ impl Grid {
             n,
             width,
             half: bx.l / 2.0,
-            sliding: bx.shear != 0.0,
+            layers: (bx.shear != 0.0).then(|| Layers::new(bx, n, t)),
             head: vec![NIL; n[0] * n[1] * n[2]],
             next: vec![NIL; particles],
             prev: vec![NIL; particles],
@@ -181,15 +212,29 @@ impl Grid {
         [(f - row * n0) as usize, (row - z * n1) as usize, z as usize]
     }
 
-    /// The cell containing `r` (clamped into the grid against rounding at the faces).
-    pub fn locate(&self, r: &Vec3) -> [usize; 3] {
+    /// The cell containing `r` at time `t` (clamped into the grid against rounding at the faces).
+    pub fn locate(&self, r: &Vec3, t: f64) -> [usize; 3] {
         let idx =
             |x: f64, h: f64, w: f64, n: usize| (((x + h) / w).floor().max(0.0) as usize).min(n - 1);
-        [
-            idx(r.x, self.half.x, self.width.x, self.n[0]),
-            idx(r.y, self.half.y, self.width.y, self.n[1]),
-            idx(r.z, self.half.z, self.width.z, self.n[2]),
-        ]
+        let y = idx(r.y, self.half.y, self.width.y, self.n[1]);
+        let x = match &self.layers {
+            Some(layers) => layers.locate(y, r.x, t),
+            None => idx(r.x, self.half.x, self.width.x, self.n[0]),
+        };
+        [x, y, idx(r.z, self.half.z, self.width.z, self.n[2])]
+    }
+
+    /// The streaming layers, under shear.
+    #[inline]
+    pub fn layers(&self) -> Option<&Layers> {
+        self.layers.as_ref()
+    }
+
+    /// Carry out the row shift now due (see [`Layers::next_shift`]).
+    pub fn advance_shift(&mut self) {
+        if let Some(layers) = &mut self.layers {
+            layers.advance();
+        }
     }
 
     /// Cell of particle `p`.
@@ -266,13 +311,15 @@ impl Grid {
     /// Every neighbour of cell `c` (itself included), once per image, as runs of cells in
     /// visiting order, into `out` (its previous content is dropped).
     pub fn neighbours(&self, c: usize, out: &mut Neighbourhood) {
-        self.collect(c, None, out);
+        match &self.layers {
+            Some(layers) => self.collect_layers(layers, c, out),
+            None => self.collect(c, None, out),
+        }
     }
 
     /// The neighbours that cell `c` has and the cell it was entered from, across its face
-    /// `(axis, -dir)`, does not: the layer at offset `dir` along `axis` (for x, the sliding x-rows
-    /// are shared and skipped). Requires three or more cells a side. Output as for
-    /// [`Grid::neighbours`].
+    /// `(axis, -dir)`, does not: the layer at offset `dir` along `axis`. Requires three or more cells a side, and no shear (see
+    /// [`Grid::gained`]). Output as for [`Grid::neighbours`].
     pub fn new_neighbours(&self, c: usize, axis: u8, dir: i8, out: &mut Neighbourhood) {
         self.collect(c, Some((axis, dir)), out);
     }
@@ -282,6 +329,9 @@ impl Grid {
     /// any other cell.
     #[inline]
     pub fn interior(&self, c: usize, only: Option<(u8, i8)>) -> Option<Block> {
+        if self.layers.is_some() {
+            return None;
+        }
         let k = self.coords(c);
         if !(0..3).all(|a| k[a] >= 1 && k[a] + 1 < self.n[a]) {
             return None;
@@ -344,7 +394,6 @@ impl Grid {
                 nruns += 1;
             }
         }
-        let skip_sliding = only.is_some_and(|(a, _)| a == 0);
         let (z0, zs) = span(2);
         let (y0, ys) = span(1);
         for oz in z0..z0 + zs {
@@ -352,17 +401,6 @@ impl Grid {
             for oy in y0..y0 + ys {
                 let (jy, ny) = wrap(1, oy);
                 let row = self.flat([0, jy, jz]) as u32;
-                if ny != 0 && self.sliding {
-                    if !skip_sliding {
-                        out.push_imaged(Neighbour {
-                            first: row,
-                            end: row + self.n[0] as u32,
-                            image: [0, ny, nz],
-                            any_x_image: true,
-                        });
-                    }
-                    continue;
-                }
                 for &(from, to, nx) in &runs[..nruns] {
                     out.push_imaged(Neighbour {
                         first: row + from,
@@ -375,15 +413,27 @@ impl Grid {
         }
     }
 
-    /// Coordinates of the cell beyond face `(axis, dir)` of cell `c`, or `None` at the box face.
-    pub fn across(&self, c: usize, axis: u8, dir: i8) -> Option<usize> {
+    /// The cell beyond face `(axis, dir)` of cell `c` for a particle at `x` at time `t`, or
+    /// `None` at a box face. Under shear a streaming x-row has no box face (its cells slide
+    /// across the box's x faces), and the cell entered through a y face is the one of the next
+    /// layer that holds `x`.
+    pub fn across(&self, c: usize, axis: u8, dir: i8, x: f64, t: f64) -> Option<usize> {
         let mut k = self.coords(c);
         let a = axis as usize;
         let j = k[a] as i64 + dir as i64;
+        if axis == 0 && self.layers.is_some() {
+            k[0] = j.rem_euclid(self.n[0] as i64) as usize;
+            return Some(self.flat(k));
+        }
         if j < 0 || j >= self.n[a] as i64 {
             return None;
         }
         k[a] = j as usize;
+        if axis == 1
+            && let Some(layers) = &self.layers
+        {
+            k[0] = layers.locate(k[1], x, t);
+        }
         Some(self.flat(k))
     }
 

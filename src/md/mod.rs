@@ -30,7 +30,6 @@
 
 use crate::md::cells::{Exit, Grid, Neighbourhood};
 use crate::md::scheduler::{Calendar, DefaultCalendar};
-use crate::md::screen::Screen;
 use crate::measure::observe::{Bin, Observer};
 use crate::physics::boundary::SlidingBrick;
 use crate::physics::collision::{approach_speed, collide};
@@ -55,7 +54,7 @@ mod run;
 pub mod scheduler;
 pub mod screen;
 mod snapshot;
-use pass::Pass;
+use pass::Scope;
 pub use snapshot::{Snapshot, SnapshotError};
 
 /// One sphere, stored at its own last-update time.
@@ -206,6 +205,21 @@ pub struct Setup {
     pub cells: [usize; 3],
 }
 
+impl Setup {
+    /// The state `dt` after `(r, c)`: the exact flight, and under shear `x` brought back into
+    /// the box, since streaming cells slide across the box's x faces and crossing one is then
+    /// no event (see [`cells`]).
+    #[inline]
+    pub fn state_after(&self, r: &Vec3, c: &Vec3, dt: f64) -> (Vec3, Vec3) {
+        let (mut r, c) = self.flow.advance(r, c, dt);
+        let lx = self.bx.l.x;
+        if self.bx.shear != 0.0 && !(-0.5 * lx..0.5 * lx).contains(&r.x) {
+            r.x -= ((r.x + 0.5 * lx) / lx).floor() * lx;
+        }
+        (r, c)
+    }
+}
+
 /// The MD system and its event calendar.
 pub struct Simulation {
     setup: Setup,
@@ -225,13 +239,15 @@ pub struct Simulation {
     counters: Counters,
     /// Buffer for the neighbourhood of the cell being scanned.
     hood: Neighbourhood,
+    /// Buffer for a cell's members during a row shift.
+    shift_members: Vec<usize>,
 }
 
 impl Simulation {
     /// A system at time `t0` with the given states (all stored at `t0`, inside the box).
     pub fn new(setup: Setup, states: Vec<(Vec3, Vec3)>, t0: f64) -> Self {
         let n = states.len();
-        let mut grid = Grid::new(&setup.bx, setup.cells, n);
+        let mut grid = Grid::new(&setup.bx, setup.cells, n, t0);
         let particles: Vec<Particle> = states
             .into_iter()
             .map(|(r, c)| Particle {
@@ -242,7 +258,7 @@ impl Simulation {
             })
             .collect();
         for (p, q) in particles.iter().enumerate() {
-            let c = grid.flat(grid.locate(&q.r));
+            let c = grid.flat(grid.locate(&q.r, t0));
             grid.insert(p, c);
         }
         let energy = particles.iter().map(|p| 0.5 * p.c.norm_squared()).sum();
@@ -260,18 +276,29 @@ impl Simulation {
             grid,
             plans: vec![Plan::EMPTY; n],
             collisions: vec![0; n],
-            calendar: DefaultCalendar::with_slots(n),
+            calendar: DefaultCalendar::with_slots(n + 1),
             now: t0,
             horizon,
             horizon_reach,
             observer: Observer::new(setup.flow, t0, energy),
             counters: Counters::default(),
             hood: Neighbourhood::default(),
+            shift_members: Vec::new(),
         };
         for p in 0..n {
             sim.predict_full(p);
         }
+        sim.schedule_row_shift();
         sim
+    }
+
+    /// Under shear, put the next row shift (docs/physics.md §4) into the calendar's slot after
+    /// the particles'.
+    fn schedule_row_shift(&mut self) {
+        if let Some(layers) = self.grid.layers() {
+            self.calendar
+                .schedule(self.particles.len(), layers.next_shift());
+        }
     }
 
     /// Setup the system was built with.
@@ -312,7 +339,7 @@ impl Simulation {
     #[inline]
     pub fn state_at(&self, p: usize, t: f64) -> (Vec3, Vec3) {
         let q = &self.particles[p];
-        self.setup.flow.advance(&q.r, &q.c, t - q.t)
+        self.setup.state_after(&q.r, &q.c, t - q.t)
     }
 
     /// Peculiar velocities of all particles at the current time.
@@ -336,7 +363,7 @@ impl Simulation {
         let dt = t - q.t;
         if dt > 0.0 {
             self.observer.flight(&q.c, dt);
-            let (r, c) = self.setup.flow.advance(&q.r, &q.c, dt);
+            let (r, c) = self.setup.state_after(&q.r, &q.c, dt);
             q.r = r;
             q.c = c;
             q.t = t;
@@ -348,6 +375,10 @@ impl Simulation {
         let (p, t) = self.calendar.pop()?;
         self.now = t;
         self.counters.events += 1;
+        if p == self.particles.len() {
+            self.row_shift();
+            return Some(Record::Virtual { t });
+        }
         let plan = self.plans[p];
         if plan.contact_t <= t {
             return Some(match plan.contact {
@@ -385,17 +416,21 @@ impl Simulation {
             self.counters.transits += 1;
             let (axis, dir) = plan.transit;
             let cell = self.grid.cell_of(p);
-            match self.grid.across(cell, axis, dir) {
+            // Streaming cells are found from the position, and their faces from it after.
+            if self.grid.layers().is_some() {
+                self.advance(p, t);
+            }
+            match self.grid.across(cell, axis, dir, self.particles[p].r.x, t) {
                 Some(target) => {
                     self.grid.relocate(p, target);
-                    self.predict_after_transit(p, axis, dir);
+                    self.predict_after_transit(p, cell, axis, dir);
                 }
                 None => {
                     self.advance(p, t);
                     let mut r = self.particles[p].r;
                     self.setup.bx.cross(&mut r, axis, dir, t);
                     self.particles[p].r = r;
-                    let target = self.grid.flat(self.grid.locate(&r));
+                    let target = self.grid.flat(self.grid.locate(&r, t));
                     self.grid.relocate(p, target);
                     self.predict_full(p);
                 }
@@ -449,22 +484,58 @@ impl Simulation {
         plan.contact_t = f64::INFINITY;
         plan.contact = Interaction::Nothing;
         self.predict_transit(p);
-        self.scan(p, None);
+        self.scan(p, Scope::Full);
         self.reschedule(p);
     }
 
-    /// After an interior transit across face `(axis, dir)`: the new transit, and contacts with
-    /// the cells that have just become neighbours (the rest were scanned before, with windows
-    /// that outlast the transit).
-    fn predict_after_transit(&mut self, p: usize, axis: u8, dir: i8) {
+    /// After an interior transit from cell `from` across its face `(axis, dir)`: the new
+    /// transit, and contacts with the cells that have just become neighbours (the rest were
+    /// scanned before, with windows that outlast the transit).
+    fn predict_after_transit(&mut self, p: usize, from: usize, axis: u8, dir: i8) {
         self.predict_transit(p);
-        let partial = self.grid.dims().iter().all(|&k| k >= 3);
-        self.scan(p, partial.then_some((axis, dir)));
+        let scope = if !self.grid.dims().iter().all(|&k| k >= 3) {
+            Scope::Full
+        } else if self.grid.layers().is_some() {
+            self.grid.gained(from, self.grid.cell_of(p), &mut self.hood);
+            Scope::Hood
+        } else {
+            Scope::Layer(axis, dir)
+        };
+        self.scan(p, scope);
         self.reschedule(p);
+    }
+
+    /// A row shift (docs/physics.md §4): every particle scans the cells its upper rows gain,
+    /// cell by cell in flat order, and the shift count moves on.
+    fn row_shift(&mut self) {
+        let cells = self.grid.dims().iter().product::<usize>();
+        let mut members = std::mem::take(&mut self.shift_members);
+        for c in 0..cells {
+            members.clear();
+            members.extend(self.grid.members(c));
+            if members.is_empty() {
+                continue;
+            }
+            self.grid.shift_gained(c, &mut self.hood);
+            for &p in &members {
+                let before = self.plans[p].contact_t;
+                self.scan(p, Scope::Hood);
+                if self.plans[p].contact_t != before {
+                    self.reschedule(p);
+                }
+            }
+        }
+        self.shift_members = members;
+        self.grid.advance_shift();
+        self.schedule_row_shift();
     }
 
     fn predict_transit(&mut self, p: usize) {
         let t = self.now;
+        // Streaming faces are placed from the particle's position now (see `Grid::exit`).
+        if self.grid.layers().is_some() {
+            self.advance(p, t);
+        }
         let me = &self.particles[p];
         let plan = &mut self.plans[p];
         match self.grid.exit(
@@ -493,66 +564,6 @@ impl Simulation {
         } else {
             self.calendar.cancel(p);
         }
-    }
-
-    /// Contacts of `p` with the particles of its cell's neighbourhood, improving `p`'s plan; only
-    /// the newly adjacent layer after a transit across `(axis, dir)` if `entered` is given.
-    fn scan(&mut self, p: usize, entered: Option<(u8, i8)>) {
-        let t = self.now;
-        let setup = &self.setup;
-        let me = &self.particles[p];
-        let (rp, cp) = setup.flow.advance(&me.r, &me.c, t - me.t);
-        let pass = Pass {
-            p,
-            t,
-            setup,
-            particles: &self.particles,
-            collisions: &self.collisions,
-            screen: Screen::new(&setup.flow, setup.sigma, setup.bx.l.x, &rp, &cp),
-            rp,
-            cp,
-        };
-        let grid = &self.grid;
-        let mut plan = self.plans[p];
-        let cell = grid.cell_of(p);
-        if let Some(block) = grid.interior(cell, entered) {
-            // Interior (most cells): no displacement and no x-image search, known here once for
-            // all runs, and no list of runs to fill.
-            let zero = Vec3::zeros();
-            for i in 0..3 {
-                for j in 0..block.inners() {
-                    let (first, end) = block.run(i, j);
-                    for &head in grid.heads(first, end) {
-                        for q in grid.chain(head) {
-                            pass.pair(&mut plan, q, &zero, false);
-                        }
-                    }
-                }
-            }
-            self.plans[p] = plan;
-            return;
-        }
-        let hood = &mut self.hood;
-        match entered {
-            Some((axis, dir)) => grid.new_neighbours(cell, axis, dir, hood),
-            None => grid.neighbours(cell, hood),
-        }
-        // The sliding offset (an exact but slow `fmod`) only matters for runs seen through a y
-        // image; `image_at_offset` ignores it for the others.
-        let delta = if hood.any_y_image() {
-            setup.bx.offset(t)
-        } else {
-            0.0
-        };
-        for nb in hood.runs() {
-            let shift = setup.bx.image_at_offset(nb.image, delta);
-            for &head in grid.heads(nb.first, nb.end) {
-                for q in grid.chain(head) {
-                    pass.pair(&mut plan, q, &shift, nb.any_x_image);
-                }
-            }
-        }
-        self.plans[p] = plan;
     }
 
     /// Close the current observation bin at the current time: every particle's flight is recorded

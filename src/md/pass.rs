@@ -1,12 +1,91 @@
-//! The pair visitor of a neighbour scan ([`super::Simulation::scan`]): screen, exact contact
-//! search, and the scanning particle's plan improved by what it finds. Contract: a pair is
-//! skipped only when the screen proves no contact within its window, so the scan stays as
-//! complete as the neighbourhood it walks.
+//! The neighbour scan of one particle and its pair visitor (docs/physics.md §3, §4): which cells
+//! are walked, then per pair the screen, the exact contact search, and the scanning particle's
+//! plan improved by what it finds. Contract: a pair is skipped only when the screen proves no
+//! contact within its window, so the scan stays as complete as the neighbourhood it walks.
 
-use super::{Interaction, Particle, Plan, Setup};
+use super::{Interaction, Particle, Plan, Setup, Simulation};
 use crate::md::predict::{Contact, contact, contact_any_x_image};
 use crate::md::screen::Screen;
 use crate::{Vec3, min_num};
+
+/// The cells a scan walks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Scope {
+    /// The whole neighbourhood of the particle's cell.
+    Full,
+    /// Without shear, the layer newly adjacent after a transit across `(axis, dir)`.
+    Layer(u8, i8),
+    /// The cells already listed in the simulation's neighbourhood buffer.
+    Hood,
+}
+
+impl Simulation {
+    /// Contacts of `p` with the particles of the cells `scope` names, improving `p`'s plan.
+    pub(super) fn scan(&mut self, p: usize, scope: Scope) {
+        let t = self.now;
+        let setup = &self.setup;
+        let me = &self.particles[p];
+        let (rp, cp) = setup.flow.advance(&me.r, &me.c, t - me.t);
+        let pass = Pass {
+            p,
+            t,
+            setup,
+            particles: &self.particles,
+            collisions: &self.collisions,
+            screen: Screen::new(&setup.flow, setup.sigma, setup.bx.l.x, &rp, &cp),
+            rp,
+            cp,
+        };
+        let grid = &self.grid;
+        let mut plan = self.plans[p];
+        let cell = grid.cell_of(p);
+        let entered = match scope {
+            Scope::Layer(axis, dir) => Some((axis, dir)),
+            _ => None,
+        };
+        if scope != Scope::Hood
+            && let Some(block) = grid.interior(cell, entered)
+        {
+            // Interior (most cells): no displacement and no x-image search, known here once for
+            // all runs, and no list of runs to fill.
+            let zero = Vec3::zeros();
+            for i in 0..3 {
+                for j in 0..block.inners() {
+                    let (first, end) = block.run(i, j);
+                    for &head in grid.heads(first, end) {
+                        for q in grid.chain(head) {
+                            pass.pair(&mut plan, q, &zero, false);
+                        }
+                    }
+                }
+            }
+            self.plans[p] = plan;
+            return;
+        }
+        let hood = &mut self.hood;
+        match scope {
+            Scope::Layer(axis, dir) => grid.new_neighbours(cell, axis, dir, hood),
+            Scope::Full => grid.neighbours(cell, hood),
+            Scope::Hood => {}
+        }
+        // The sliding offset (an exact but slow `fmod`) only matters for runs seen through a y
+        // image; `image_at_offset` ignores it for the others.
+        let delta = if hood.any_y_image() {
+            setup.bx.offset(t)
+        } else {
+            0.0
+        };
+        for nb in hood.runs() {
+            let shift = setup.bx.image_at_offset(nb.image, delta);
+            for &head in grid.heads(nb.first, nb.end) {
+                for q in grid.chain(head) {
+                    pass.pair(&mut plan, q, &shift, nb.any_x_image);
+                }
+            }
+        }
+        self.plans[p] = plan;
+    }
+}
 
 /// One scan's fixed part: the scanning particle `p` at time `t` and what every pair needs.
 pub(super) struct Pass<'a> {

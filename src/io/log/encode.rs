@@ -147,7 +147,7 @@ pub fn encode_snapshot(setup: &Setup, origin: f64, snap: &Snapshot, out: &mut Ve
     u64s(out, &[counters.collisions, counters.events, n as u64]);
     for &(r, c, at) in &snap.stored {
         // What `Simulation::state_at` computes, to the bit.
-        let (r, c) = setup.flow.advance(&r, &c, t - at);
+        let (r, c) = setup.state_after(&r, &c, t - at);
         f64s(out, &[r.x, r.y, r.z, c.x, c.y, c.z]);
     }
     f64s(out, &[origin]);

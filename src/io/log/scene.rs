@@ -58,7 +58,7 @@ impl Painter {
         let n = stored.len();
         let states = stored
             .iter()
-            .map(|(r, c, at)| setup.flow.advance(r, c, t - at));
+            .map(|(r, c, at)| setup.state_after(r, c, t - at));
         let mean_sq = states.clone().map(|(_, c)| c.norm_squared()).sum::<f64>() / n.max(1) as f64;
         let scale = 2.0 * mean_sq.sqrt();
         let (sec, nsec) = split_time(t);

@@ -33,7 +33,8 @@ pub enum Exit {
 
 impl Grid {
     /// First exit from cell `c` of a particle at `(r0, c0)` at time `t0`, searched over
-    /// `[t_from, t_end]` (`t_from >= t0`).
+    /// `[t_from, t_end]` (`t_from >= t0`). Under shear the particle must be in cell `c` at `t0`
+    /// (its x faces stream with its layer, and are found from its position then).
     pub fn exit(
         &self,
         flow: &Flow,
@@ -55,7 +56,15 @@ impl Grid {
                 keep_earlier(&mut best, max_num(t0 + dt, t_from), axis, dir);
             }
         }
-        match x_exit(flow, (r0, c0, t0), lo.x, hi.x, t_from, best.time()) {
+        let (xlo, xhi, u) = match self.layers() {
+            Some(layers) => {
+                let [b, j, _] = self.coords(c);
+                let lo = layers.lower_face(j, b, r0.x, t0);
+                (lo, lo + layers.width(), layers.velocity(j))
+            }
+            None => (lo.x, hi.x, 0.0),
+        };
+        match x_exit(flow, (r0, c0, t0), (xlo, xhi, u), t_from, best.time()) {
             Exit::Transit(t) => keep_earlier(&mut best, max_num(t.time, t_from), 0, t.dir),
             Exit::NotBefore(t) => {
                 if t < best.time() {
@@ -121,16 +130,17 @@ fn neg_ln_1m(q: f64) -> f64 {
     q * sum
 }
 
-/// First crossing of `x = lo` or `x = hi` over `[t_from, t_end]`.
+/// First crossing of `x = lo + u (t - t0)` or `x = hi + u (t - t0)` over `[t_from, t_end]`:
+/// faces at `lo` and `hi` at `t0` that move at `u` (a streaming layer's; 0 for fixed cells).
 fn x_exit(
     flow: &Flow,
     (r0, c0, t0): (&Vec3, &Vec3, f64),
-    lo: f64,
-    hi: f64,
+    (lo, hi, u): (f64, f64, f64),
     t_from: f64,
     t_end: f64,
 ) -> Exit {
-    let vx = c0.x + flow.shear * r0.y;
+    // Velocity relative to the faces.
+    let vx = c0.x + flow.shear * r0.y - u;
     let tau = match flow.drag {
         Drag::None => {
             // Straight line: constant lab velocity.
@@ -170,12 +180,13 @@ fn x_exit(
         let end = earliest.time();
         let root = first_root(
             |t| {
-                let k = flow.coefficients(t - t0);
+                let s = t - t0;
+                let k = flow.coefficients(s);
                 let r = k.position(r0, c0);
                 let c = k.velocity(c0);
                 Sample {
-                    value: sign * (face - r.x),
-                    slope: -sign * (c.x + flow.shear * r.y),
+                    value: sign * (face + u * s - r.x),
+                    slope: -sign * (c.x + flow.shear * r.y - u),
                     curvature_floor: move |span: f64| {
                         // The gap's curvature is sign C_x / tau. On the span |C_x| stays below
                         // |C_x| + |gamma| min(span, tau/e) |C_y| (as in `Flow::speed_bound`), and
