@@ -1,7 +1,10 @@
 //! The test of record for the neighbour search (docs/physics.md §4): at every collision of the
 //! celled, sheared engine, an independent all-pairs-with-images scan from the same state must find
 //! the same next collision (pair and time). Comparing step by step from a common state, rather than
-//! two free runs, keeps chaos from amplifying rounding into a different history.
+//! two free runs, keeps chaos from amplifying rounding into a different history. Under shear the
+//! cells stream with their layers: the sheared cases run through many row shifts (one every
+//! `1/|gamma|` in a cube) with both signs of the shear, on grids from 5 to 12 cells a side (where
+//! adjacent rows are four cells of many), and count collisions across the sliding faces.
 
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -14,11 +17,24 @@ use shearbox::physics::init;
 use shearbox::physics::trajectory::{Drag, Flow};
 
 fn system(n: usize, phi: f64, flow: Flow, temperature: f64, seed: u64) -> Simulation {
+    let side = (n as f64 * 4.0 / 3.0 * std::f64::consts::PI / phi).cbrt();
+    let spacing = side / (n as f64).cbrt();
+    system_with_cells(n, phi, flow, temperature, seed, spacing)
+}
+
+/// [`system`] with cells at least `width` wide.
+fn system_with_cells(
+    n: usize,
+    phi: f64,
+    flow: Flow,
+    temperature: f64,
+    seed: u64,
+    width: f64,
+) -> Simulation {
     let sigma = 2.0;
     let side = (n as f64 * 4.0 / 3.0 * std::f64::consts::PI / phi).cbrt();
     let bx = SlidingBrick::cube(side, flow.shear);
-    let spacing = side / (n as f64).cbrt();
-    let k = Grid::cells_for(side, sigma, spacing);
+    let k = Grid::cells_for(side, sigma, width);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let r = init::positions(n, sigma, &bx, &mut rng).unwrap();
     let c = init::velocities(n, temperature, &mut rng);
@@ -60,19 +76,24 @@ fn brute_force_next(sim: &Simulation, window: f64) -> Option<(f64, usize, usize)
     best
 }
 
-/// Check `collisions` successive collisions (fewer if the system falls silent: at least `min`).
-fn compare(mut sim: Simulation, collisions: usize, min: usize, window: f64) {
+/// Check `collisions` successive collisions (fewer if the system falls silent: at least `min`);
+/// returns how many were across the sliding faces (with a y image), and the time reached.
+fn compare(mut sim: Simulation, collisions: usize, min: usize, window: f64) -> (usize, f64) {
     let l = sim.setup().bx.l;
     let shear = sim.setup().flow.shear;
     // The brute-force x-image range must cover the relative drift within a window.
     assert!(window * shear.abs() * l.y < 3.0 * l.x);
     let mut checked = 0;
+    let mut sliding = 0;
     while checked < collisions {
         let start = sim.now();
         let expect = brute_force_next(&sim, window);
         let got = loop {
             match sim.step() {
-                Some(Record::Collision { t, i, j, .. }) => break Some((t, i.min(j), i.max(j))),
+                Some(Record::Collision { t, i, j, image, .. }) => {
+                    sliding += usize::from(image[1] != 0);
+                    break Some((t, i.min(j), i.max(j)));
+                }
                 Some(Record::Virtual { t }) => {
                     if let Some((te, _, _)) = expect {
                         assert!(
@@ -108,6 +129,19 @@ fn compare(mut sim: Simulation, collisions: usize, min: usize, window: f64) {
         checked += 1;
     }
     assert!(checked >= min, "only {checked} collisions checked");
+    (sliding, sim.now())
+}
+
+/// [`compare`] of a sheared system on a grid of at least `cells` a side, through at least
+/// `shifts` row shifts (one every `1/|gamma|` in a cube) and some collisions across the sliding
+/// faces.
+fn compare_streaming(sim: Simulation, collisions: usize, cells: usize, shifts: f64) {
+    let shear = sim.setup().flow.shear;
+    assert!(sim.setup().cells[0] >= cells, "{:?}", sim.setup().cells);
+    let (sliding, end) = compare(sim, collisions, collisions, 0.5);
+    assert!(sliding > 0, "no collision across the sliding faces");
+    let passed = (end * shear.abs()).floor();
+    assert!(passed >= shifts, "only {passed} row shifts passed");
 }
 
 #[test]
@@ -162,4 +196,34 @@ fn sheared_drag_n256() {
         drag: Drag::Linear { tau: 10.0 },
     };
     compare(system(256, 0.01, flow, 1500.0, 15), 1000, 1000, 0.5);
+}
+
+#[test]
+fn streaming_cells_drag_n100() {
+    let flow = Flow {
+        shear: 1.0,
+        drag: Drag::Linear { tau: 10.0 },
+    };
+    let sim = system_with_cells(100, 0.01, flow, 3000.0, 17, 2.0);
+    compare_streaming(sim, 1500, 16, 4.0);
+}
+
+#[test]
+fn streaming_cells_reversed_shear_drag_n120() {
+    let flow = Flow {
+        shear: -1.0,
+        drag: Drag::Linear { tau: 5.0 },
+    };
+    let sim = system_with_cells(120, 0.02, flow, 600.0, 18, 2.0);
+    compare_streaming(sim, 1500, 12, 3.0);
+}
+
+#[test]
+fn streaming_cells_reversed_shear_ballistic_n100() {
+    let flow = Flow {
+        shear: -2.0,
+        drag: Drag::None,
+    };
+    let sim = system_with_cells(100, 0.05, flow, 100.0, 19, 2.0);
+    compare_streaming(sim, 1500, 9, 3.0);
 }

@@ -8,7 +8,8 @@
 //! Two kinds of prediction keep the plan complete:
 //! - a *full* prediction scans the whole neighbourhood; it happens after a collision, when a
 //!   contact prediction turns out stale, at the horizon, and after a box-face crossing;
-//! - after an interior cell transit only the cells that have just become neighbours are scanned.
+//! - after an interior cell transit only the cells that have just become neighbours are scanned,
+//!   and at a row shift only the cells that enter the upper rows.
 //!
 //! The horizon is at most half an image cycle, and under drag and shear also at most the time to
 //! cover `HORIZON_SPACINGS` mean spacings at the particle's peculiar speed.
@@ -24,7 +25,9 @@
 //! - interactions: [`screen`] (which pairs may touch), [`predict`] (when two spheres touch, by
 //!   [`root`] finding on the drag-relaxed paths) and the collision rule of
 //!   [`crate::physics::collision`];
-//! - globals: [`cells`] (neighbourhoods and cell transits in the sliding brick);
+//! - globals: [`cells`] (neighbourhoods and cell transits in the sliding brick; under shear the
+//!   cell layers stream with the mean flow, and their row shifts are one calendar slot after the
+//!   particles');
 //! - the calendar: [`scheduler`];
 //! - the check: [`audit`] (overlaps, with parry, sharing no code with the engine).
 

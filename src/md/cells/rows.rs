@@ -265,3 +265,53 @@ impl Grid {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn adjacent_rows_hold_every_cell_within_a_width_for_every_offset() {
+        let bx = SlidingBrick::cube(10.0, 1.0);
+        let layers = Layers::new(&bx, [10, 10, 10], 0.0);
+        let nx = layers.cells();
+        for k in -3i64..=3 {
+            for step in 0..=20 {
+                let d = k as f64 + f64::from(step) / 20.0;
+                // A point of cell 5 and another within one cell width, in the rows above
+                // (offset d cells) and below (offset -d), in units of cells.
+                for (dy, offset) in [(1i64, d), (-1, -d)] {
+                    let row = {
+                        let (lo, len) = layers.interval(5, dy, k);
+                        Row {
+                            lo,
+                            len,
+                            ..Row::default()
+                        }
+                    };
+                    for i in 0..=10 {
+                        for j in -10..=10 {
+                            let xp = 5.0 + f64::from(i) / 10.0 * 0.999;
+                            let xq = xp + f64::from(j) / 10.0;
+                            let b = (xq - offset).floor() as i64;
+                            let b = b.rem_euclid(i64::from(nx)) as u32;
+                            assert!(row.holds(b, nx), "k {k} d {d} dy {dy}: {xp} {xq} in {b}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn shifts_fall_on_whole_periods_and_a_restart_counts_them_alike() {
+        let bx = SlidingBrick::cube(10.0, -0.5);
+        let mut layers = Layers::new(&bx, [10, 10, 10], 0.0);
+        // gamma wy / wx = -0.5: a shift every 2 time units, D falling from 0.
+        assert_eq!((layers.shift(), layers.next_shift()), (-1, 2.0));
+        layers.advance();
+        assert_eq!((layers.shift(), layers.next_shift()), (-2, 4.0));
+        assert_eq!(Layers::new(&bx, [10, 10, 10], 2.0), layers);
+        assert_eq!(Layers::new(&bx, [10, 10, 10], 3.9), layers);
+    }
+}
