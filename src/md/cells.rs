@@ -79,25 +79,33 @@ impl Neighbourhood {
         self.any_y_image = false;
     }
 
-    /// Cell `i` of streaming row `row`: extends the last run if it is the cell after that run's
-    /// end in the same row, else starts a run.
+    /// Cells `lo..lo + len` (cyclic, `lo < nx`, `len <= nx`) of streaming row `row`, as one run
+    /// or two where they wrap round the row; a single cell right after the last run's end in the
+    /// same row extends that run.
     #[inline]
-    fn push_cell(&mut self, row: &Row, i: u32) {
-        let cell = row.base + i;
-        if let Some(last) = self.runs[..self.len].last_mut()
-            && last.end == cell
-            && last.image == [0, row.ny, row.nz]
-            && i != 0
+    fn push_row(&mut self, row: &Row, lo: u32, len: u32, nx: u32) {
+        let image = [0, row.ny, row.nz];
+        let first = row.base + lo;
+        if len == 1
+            && lo != 0
+            && let Some(last) = self.runs[..self.len].last_mut()
+            && last.end == first
+            && last.image == image
         {
             last.end += 1;
             return;
         }
-        self.push_imaged(Neighbour {
-            first: cell,
-            end: cell + 1,
-            image: [0, row.ny, row.nz],
-            any_x_image: true,
-        });
+        let tail = (lo + len).min(nx);
+        for (from, to) in [(lo, tail), (0, lo + len - tail)] {
+            if to > from {
+                self.push_imaged(Neighbour {
+                    first: row.base + from,
+                    end: row.base + to,
+                    image,
+                    any_x_image: true,
+                });
+            }
+        }
     }
 
     /// [`Neighbourhood::push`] for a run that may be seen through an image.

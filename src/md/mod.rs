@@ -499,7 +499,8 @@ impl Simulation {
         let scope = if !self.grid.dims().iter().all(|&k| k >= 3) {
             Scope::Full
         } else if self.grid.layers().is_some() {
-            self.grid.gained(from, self.grid.cell_of(p), &mut self.hood);
+            self.grid
+                .gained(from, self.grid.cell_of(p), axis, dir, &mut self.hood);
             Scope::Hood
         } else {
             Scope::Layer(axis, dir)

@@ -207,41 +207,64 @@ impl Grid {
     /// The neighbourhood of cell `c` under shear, as for [`Grid::neighbours`].
     pub(super) fn collect_layers(&self, layers: &Layers, c: usize, out: &mut Neighbourhood) {
         out.clear();
-        let nx = layers.cells();
         for row in self.layer_rows(layers, c, layers.shift()) {
-            for m in 0..row.len {
-                out.push_cell(&row, (row.lo + m) % nx);
-            }
+            out.push_row(&row, row.lo, row.len, layers.cells());
         }
     }
 
     /// Under shear, the neighbours that cell `to` has and cell `from` had not, both at the
-    /// current shift count: what a particle that has just moved from `from` to `to` must scan.
-    pub fn gained(&self, from: usize, to: usize, out: &mut Neighbourhood) {
+    /// current shift count: what a particle that has just moved from `from` to `to` across
+    /// face `(axis, dir)` of `from` must scan. Across an x face every row gains its far cell, and
+    /// across a z face the three rows of the new z-row are new; across a y face, where the x
+    /// index changes too, the rows are compared cell by cell.
+    pub fn gained(&self, from: usize, to: usize, axis: u8, dir: i8, out: &mut Neighbourhood) {
         let layers = self
             .layers
             .as_ref()
             .expect("gained cells are for streaming layers");
         let k = layers.shift();
-        let before = self.layer_rows(layers, from, k);
-        self.difference(layers, &self.layer_rows(layers, to, k), &before, out);
+        let nx = layers.cells();
+        let after = self.layer_rows(layers, to, k);
+        match axis {
+            0 => {
+                out.clear();
+                for row in after.iter().filter(|r| r.len < nx) {
+                    let far = if dir > 0 {
+                        row.lo + row.len - 1
+                    } else {
+                        row.lo
+                    };
+                    out.push_row(row, far % nx, 1, nx);
+                }
+            }
+            2 => {
+                out.clear();
+                let z = if dir > 0 { 6 } else { 0 };
+                for row in &after[z..z + 3] {
+                    out.push_row(row, row.lo, row.len, nx);
+                }
+            }
+            _ => self.difference(layers, &after, &self.layer_rows(layers, from, k), out),
+        }
     }
 
-    /// Under shear, the neighbours that cell `c` gains at the next row shift: cells of its
-    /// upper rows only (see the module doc).
+    /// Under shear, the neighbours that cell `c` gains at the next row shift: one cell in each
+    /// upper row (see the module doc); the lower rows' are the same pairs seen from the other
+    /// layer.
     pub fn shift_gained(&self, c: usize, out: &mut Neighbourhood) {
         let layers = self
             .layers
             .as_ref()
             .expect("row shifts are for streaming layers");
-        let before = self.layer_rows(layers, c, layers.shift());
-        let mut after = self.layer_rows(layers, c, layers.following());
-        // Lower rows gain cells too, but each such pair is also an upper-row pair of the other
-        // cell, and is scanned from there.
-        for i in [0, 3, 6] {
-            after[i] = before[i];
+        let nx = layers.cells();
+        let after = self.layer_rows(layers, c, layers.following());
+        // `k` rising moves the upper rows' interval down by a cell, falling moves it up.
+        let rising = layers.following() > layers.shift();
+        out.clear();
+        for row in [after[2], after[5], after[8]].iter().filter(|r| r.len < nx) {
+            let new = if rising { row.lo } else { row.lo + row.len - 1 };
+            out.push_row(row, new % nx, 1, nx);
         }
-        self.difference(layers, &after, &before, out);
     }
 
     /// The cells of `after` that `before` lacks, as runs in `out`.
@@ -259,7 +282,7 @@ impl Grid {
             for m in 0..row.len {
                 let i = (row.lo + m) % nx;
                 if !old.is_some_and(|o| o.holds(i, nx)) {
-                    out.push_cell(row, i);
+                    out.push_row(row, i, 1, nx);
                 }
             }
         }
