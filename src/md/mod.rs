@@ -419,11 +419,13 @@ impl Simulation {
             self.counters.transits += 1;
             let (axis, dir) = plan.transit;
             let cell = self.grid.cell_of(p);
-            // Streaming cells are found from the position, and their faces from it after.
-            if self.grid.layers().is_some() {
-                self.advance(p, t);
-            }
-            match self.grid.across(cell, axis, dir, self.particles[p].r.x, t) {
+            // The cell a streaming layer is entered at is found from the position.
+            let x = if axis == 1 && self.grid.layers().is_some() {
+                self.state_at(p, t).0.x
+            } else {
+                0.0
+            };
+            match self.grid.across(cell, axis, dir, x, t) {
                 Some(target) => {
                     self.grid.relocate(p, target);
                     self.predict_after_transit(p, cell, axis, dir);
@@ -536,17 +538,19 @@ impl Simulation {
 
     fn predict_transit(&mut self, p: usize) {
         let t = self.now;
-        // Streaming faces are placed from the particle's position now (see `Grid::exit`).
-        if self.grid.layers().is_some() {
-            self.advance(p, t);
-        }
         let me = &self.particles[p];
+        // Streaming faces are placed from the particle's position now (see `Grid::exit`).
+        let x = if self.grid.layers().is_some() {
+            self.setup.flow.advance(&me.r, &me.c, t - me.t).0.x
+        } else {
+            0.0
+        };
         let plan = &mut self.plans[p];
         match self.grid.exit(
             &self.setup.flow,
             self.grid.cell_of(p),
             (&me.r, &me.c, me.t),
-            t,
+            (t, x),
             plan.horizon_t,
         ) {
             Exit::Transit(tr) => {

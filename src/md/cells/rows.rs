@@ -180,25 +180,32 @@ impl Row {
     }
 }
 
+/// `i < 2 nx` brought into `0..nx`.
+#[inline]
+fn wrap_once(i: u32, nx: u32) -> u32 {
+    if i >= nx { i - nx } else { i }
+}
+
 impl Grid {
     /// The nine x-rows that cell `c` sees at shift count `k`, z-row by z-row.
     fn layer_rows(&self, layers: &Layers, c: usize, k: i64) -> [Row; 9] {
         let [b, j, z] = self.coords(c);
+        // The y rows and their intervals are the same in every z-row.
+        let dys = [-1i64, 0, 1];
+        let ys = dys.map(|dy| wrap_index(j as i64 + dy, self.n[1] as i64));
+        let intervals = dys.map(|dy| layers.interval(b, dy, k));
         let mut rows = [Row::default(); 9];
-        let mut i = 0;
-        for dz in -1..=1 {
+        for (zi, dz) in dys.into_iter().enumerate() {
             let (jz, nz) = wrap_index(z as i64 + dz, self.n[2] as i64);
-            for dy in -1..=1 {
-                let (jy, ny) = wrap_index(j as i64 + dy, self.n[1] as i64);
-                let (lo, len) = layers.interval(b, dy, k);
-                rows[i] = Row {
+            for (yi, &(jy, ny)) in ys.iter().enumerate() {
+                let (lo, len) = intervals[yi];
+                rows[3 * zi + yi] = Row {
                     base: self.flat([0, jy, jz]) as u32,
                     lo,
                     len,
                     ny,
                     nz,
                 };
-                i += 1;
             }
         }
         rows
@@ -234,7 +241,7 @@ impl Grid {
                     } else {
                         row.lo
                     };
-                    out.push_row(row, far % nx, 1, nx);
+                    out.push_row(row, wrap_once(far, nx), 1, nx);
                 }
             }
             2 => {
@@ -263,7 +270,7 @@ impl Grid {
         out.clear();
         for row in [after[2], after[5], after[8]].iter().filter(|r| r.len < nx) {
             let new = if rising { row.lo } else { row.lo + row.len - 1 };
-            out.push_row(row, new % nx, 1, nx);
+            out.push_row(row, wrap_once(new, nx), 1, nx);
         }
     }
 

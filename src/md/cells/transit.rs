@@ -33,14 +33,15 @@ pub enum Exit {
 
 impl Grid {
     /// First exit from cell `c` of a particle at `(r0, c0)` at time `t0`, searched over
-    /// `[t_from, t_end]` (`t_from >= t0`). Under shear the particle must be in cell `c` at `t0`
-    /// (its x faces stream with its layer, and are found from its position then).
+    /// `[t_from, t_end]` (`t_from >= t0`). Under shear the particle is at `x_from` at `t_from`
+    /// (in the frame of `r0.x`, and in cell `c`): its x faces stream with its layer, and the
+    /// period of the box they are taken in is the one the particle is in then.
     pub fn exit(
         &self,
         flow: &Flow,
         c: usize,
         (r0, c0, t0): (&Vec3, &Vec3, f64),
-        t_from: f64,
+        (t_from, x_from): (f64, f64),
         t_end: f64,
     ) -> Exit {
         let (lo, hi) = self.faces(c);
@@ -59,8 +60,9 @@ impl Grid {
         let (xlo, xhi, u) = match self.layers() {
             Some(layers) => {
                 let [b, j, _] = self.coords(c);
-                let lo = layers.lower_face(j, b, r0.x, t0);
-                (lo, lo + layers.width(), layers.velocity(j))
+                let u = layers.velocity(j);
+                let lo = layers.lower_face(j, b, x_from, t_from) - u * (t_from - t0);
+                (lo, lo + layers.width(), u)
             }
             None => (lo.x, hi.x, 0.0),
         };
