@@ -35,7 +35,7 @@ fn a_collision_carries_the_image_hit_and_the_impulse_of_the_engine() {
     let sc = scenario(SHEARED);
     let mut sim = run::build(&sc).unwrap();
     let setup = *sim.setup();
-    let (bx, flow) = (setup.bx, setup.flow);
+    let bx = setup.bx;
     let (mut seen, mut through_y) = (0, 0);
     while seen < 2000 {
         let before = sim.particles().to_vec();
@@ -43,8 +43,10 @@ fn a_collision_carries_the_image_hit_and_the_impulse_of_the_engine() {
             continue;
         };
         seen += 1;
-        let (ri, ci) = flow.advance(&before[i].r, &before[i].c, t - before[i].t);
-        let (rj, cj) = flow.advance(&before[j].r, &before[j].c, t - before[j].t);
+        // At t in the primary box, as the layout has them (under shear a stored x may be past
+        // an x face, which is no cell face there).
+        let (ri, ci) = setup.state_after(&before[i].r, &before[i].c, t - before[i].t);
+        let (rj, cj) = setup.state_after(&before[j].r, &before[j].c, t - before[j].t);
         // The image of j that i hit, as the layout documents it, touches i.
         let dr = ri - rj - bx.image(image, t);
         assert!(
