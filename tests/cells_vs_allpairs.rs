@@ -3,8 +3,10 @@
 //! the same next collision (pair and time). Comparing step by step from a common state, rather than
 //! two free runs, keeps chaos from amplifying rounding into a different history. Under shear the
 //! cells stream with their layers: the sheared cases run through many row shifts (one every
-//! `1/|gamma|` in a cube) with both signs of the shear, on grids from 5 to 12 cells a side (where
-//! adjacent rows are four cells of many), and count collisions across the sliding faces.
+//! `1/|gamma|` in a cube) with both signs of the shear, on grids from 4 to 16 cells a side: adjacent
+//! rows of four cells (cells about a diameter wide) and of three (cells over 2.2 diameters wide,
+//! shifting at half-integer offsets), rows short enough that every x-image is searched and rows
+//! of seven or more where only the nearest is; they count collisions across the sliding faces.
 
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -226,4 +228,28 @@ fn streaming_cells_reversed_shear_ballistic_n100() {
     };
     let sim = system_with_cells(100, 0.05, flow, 100.0, 19, 2.0);
     compare_streaming(sim, 1500, 9, 3.0);
+}
+
+#[test]
+fn streaming_rows_of_three_drag_n100() {
+    let flow = Flow {
+        shear: 1.0,
+        drag: Drag::Linear { tau: 10.0 },
+    };
+    // Cells 2.48 diameters wide: rows of three, seven cells a side (the fewest for which only
+    // the nearest x-image is searched).
+    let sim = system_with_cells(100, 0.01, flow, 3000.0, 21, 4.5);
+    assert_eq!(sim.setup().cells, [7; 3]);
+    compare_streaming(sim, 1500, 7, 4.0);
+}
+
+#[test]
+fn streaming_rows_of_three_reversed_shear_ballistic_n150() {
+    let flow = Flow {
+        shear: -1.5,
+        drag: Drag::None,
+    };
+    let sim = system_with_cells(150, 0.01, flow, 200.0, 22, 4.5);
+    assert_eq!(sim.setup().cells, [8; 3]);
+    compare_streaming(sim, 1500, 8, 3.0);
 }

@@ -171,3 +171,46 @@ fn resuming_with_another_scenario_or_no_log_is_refused() {
     let (done, _, _) = replay::resume_run(&sc, &Control::default(), &path, None).unwrap();
     assert_eq!(done.summary["partial"], false);
 }
+
+/// A state taken between two particle events at a row-shift time (docs/physics.md §4), where
+/// every particle's first horizon falls in this box, continues bit for bit once restored.
+#[test]
+fn a_state_taken_at_a_row_shift_time_continues_bit_for_bit() {
+    use rand::SeedableRng;
+    use shearbox::md::{Setup, Simulation};
+    use shearbox::physics::boundary::SlidingBrick;
+    use shearbox::physics::init;
+    use shearbox::physics::trajectory::{Drag, Flow};
+    // Cells of 2 in a cube of 16 at unit shear: a row shift every time unit, at half-integer
+    // times for spheres under 0.9 cells; the horizon is half an image cycle, 0.5.
+    let flow = Flow {
+        shear: 1.0,
+        drag: Drag::None,
+    };
+    let bx = SlidingBrick::cube(16.0, flow.shear);
+    let setup = Setup {
+        flow,
+        bx,
+        sigma: 0.8,
+        restitution: 0.9,
+        cells: [8; 3],
+    };
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
+    let r = init::positions(300, setup.sigma, &bx, &mut rng).unwrap();
+    let c = init::velocities(300, 1.0, &mut rng);
+    let mut sim = Simulation::new(setup, r.into_iter().zip(c).collect(), 0.0);
+    let shift = 0.5;
+    while sim.now() < shift {
+        sim.step();
+    }
+    // One more event at the shift time: a particle's horizon.
+    sim.step();
+    assert_eq!(sim.now(), shift);
+    let mut resumed = Simulation::restore(setup, sim.snapshot()).unwrap();
+    assert_eq!(resumed.snapshot(), sim.snapshot());
+    for s in [&mut sim, &mut resumed] {
+        assert!(s.run_until(4.0, |_| true));
+    }
+    assert!(sim.counters().collisions > 100, "{:?}", sim.counters());
+    assert_eq!(resumed.snapshot(), sim.snapshot());
+}

@@ -5,8 +5,8 @@
 //! cell's neighbourhood is the 27 cells around it with the periodic image each is reached through
 //! (unique for grids of three or more cells a side, and still complete for one or two). Under
 //! shear each y-layer of cells streams with the mean flow (the `rows` submodule): a cell sees
-//! three cells of its own x-row and four of each adjacent one, in three z-rows, and leaves the
-//! x-image to the predictor, since its cells slide across the box's x faces. A grid of one cell a
+//! three cells of its own x-row and three or four of each adjacent one, in three z-rows, and
+//! chooses each pair's x-image at the scan, since its cells slide across the box's x faces. A grid of one cell a
 //! side is the all-pairs-with-images reference.
 //!
 //! Cell transits, the times at which a particle leaves its cell, are in the `transit` submodule.
@@ -16,11 +16,28 @@ use crate::physics::boundary::SlidingBrick;
 
 mod rows;
 mod transit;
-pub use rows::{Layers, Row};
+pub use rows::Layers;
 pub use transit::{Exit, Transit};
 
 /// End of a cell's member list.
 pub const NIL: u32 = u32::MAX;
+
+/// How the x-image of a pair in a run of neighbour cells is chosen.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum XImage {
+    /// The run's own image.
+    #[default]
+    Given,
+    /// The nearest in x at the scan time, after the run's y and z image: a streaming row of
+    /// seven cells or more, whose cells slide across the box's x faces. Its cells lie within
+    /// three cells in x of the scanning cell, so exactly one image of a particle in them does
+    /// (the others are four or more cells away), and only that one is a neighbour now; another
+    /// image becomes one only through a transit or a row shift, whose scan finds it then.
+    Nearest,
+    /// Every x-image the predictor can reach: a streaming row too short for one image to be
+    /// the only neighbour.
+    Every,
+}
 
 /// A run of neighbour cells, consecutive in flat order, all seen through one image.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -29,12 +46,11 @@ pub struct Neighbour {
     pub first: u32,
     /// Flat index one past the last cell.
     pub end: u32,
-    /// Image `(nx, ny, nz)` through which their particles are seen; `nx` is meaningless when
-    /// `any_x_image` is set.
+    /// Image `(nx, ny, nz)` through which their particles are seen; `nx` is meaningless unless
+    /// `x` is [`XImage::Given`].
     pub image: [i32; 3],
-    /// Every x-image must be considered by the predictor (a streaming row's cells slide across
-    /// the box's x faces, and an image across the y faces slides with the shear).
-    pub any_x_image: bool,
+    /// How the x-image is chosen.
+    pub x: XImage,
 }
 
 /// Most runs a neighbourhood can have: nine x-rows of up to three runs each (three only when
@@ -79,30 +95,24 @@ impl Neighbourhood {
         self.any_y_image = false;
     }
 
-    /// Cells `lo..lo + len` (cyclic, `lo < nx`, `len <= nx`) of streaming row `row`, as one run
-    /// or two where they wrap round the row; a single cell right after the last run's end in the
-    /// same row extends that run.
+    /// Cells `lo..lo + len` (cyclic, `lo < nx`, `len <= nx`) of the streaming row whose cell 0
+    /// is `base`, seen through `image` (its `nx` unused), as one run or two where they wrap
+    /// round the row.
     #[inline]
-    fn push_row(&mut self, row: &Row, lo: u32, len: u32, nx: u32) {
-        let image = [0, row.ny, row.nz];
-        let first = row.base + lo;
-        if len == 1
-            && lo != 0
-            && let Some(last) = self.runs[..self.len].last_mut()
-            && last.end == first
-            && last.image == image
-        {
-            last.end += 1;
-            return;
-        }
+    fn push_row(&mut self, base: u32, image: [i32; 3], lo: u32, len: u32, nx: u32) {
+        let x = if nx >= 7 {
+            XImage::Nearest
+        } else {
+            XImage::Every
+        };
         let tail = (lo + len).min(nx);
         for (from, to) in [(lo, tail), (0, lo + len - tail)] {
             if to > from {
                 self.push_imaged(Neighbour {
-                    first: row.base + from,
-                    end: row.base + to,
+                    first: base + from,
+                    end: base + to,
                     image,
-                    any_x_image: true,
+                    x,
                 });
             }
         }
@@ -160,9 +170,10 @@ pub struct Grid {
 }
 
 impl Grid {
-    /// Grid of `n` cells per axis over `bx` for `particles` particles, at time `t`. Cells must
-    /// be at least one diameter wide; the caller chooses `n` (see [`Grid::cells_for`]).
-    pub fn new(bx: &SlidingBrick, n: [usize; 3], particles: usize, t: f64) -> Self {
+    /// Grid of `n` cells per axis over `bx` for `particles` spheres of diameter `sigma`, at
+    /// time `t`. Cells must be at least one diameter wide; the caller chooses `n` (see
+    /// [`Grid::cells_for`]).
+    pub fn new(bx: &SlidingBrick, n: [usize; 3], sigma: f64, particles: usize, t: f64) -> Self {
         assert!(
             u32::try_from(n[0] * n[1] * n[2]).is_ok(),
             "cell indices are stored as u32"
@@ -176,7 +187,7 @@ impl Grid {
             n,
             width,
             half: bx.l / 2.0,
-            layers: (bx.shear != 0.0).then(|| Layers::new(bx, n, t)),
+            layers: (bx.shear != 0.0).then(|| Layers::new(bx, n, sigma, t)),
             head: vec![NIL; n[0] * n[1] * n[2]],
             next: vec![NIL; particles],
             prev: vec![NIL; particles],
@@ -374,7 +385,7 @@ impl Grid {
                         first,
                         end,
                         image: [0; 3],
-                        any_x_image: false,
+                        x: XImage::Given,
                     });
                 }
             }
@@ -414,7 +425,7 @@ impl Grid {
                         first: row + from,
                         end: row + to,
                         image: [nx, ny, nz],
-                        any_x_image: false,
+                        x: XImage::Given,
                     });
                 }
             }

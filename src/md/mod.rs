@@ -26,8 +26,8 @@
 //!   [`root`] finding on the drag-relaxed paths) and the collision rule of
 //!   [`crate::physics::collision`];
 //! - globals: [`cells`] (neighbourhoods and cell transits in the sliding brick; under shear the
-//!   cell layers stream with the mean flow, and their row shifts are one calendar slot after the
-//!   particles');
+//!   cell layers stream with the mean flow, and their row shifts are served before any particle
+//!   event at the same time);
 //! - the calendar: [`scheduler`];
 //! - the check: [`audit`] (overlaps, with parry, sharing no code with the engine).
 
@@ -244,13 +244,18 @@ pub struct Simulation {
     hood: Neighbourhood,
     /// Buffer for a cell's members during a row shift.
     shift_members: Vec<usize>,
+    /// Time of the next row shift (infinite without shear). Not in the calendar: it is served
+    /// before any particle event at or after its time, so that a state between events at time
+    /// `t` has carried out exactly the shifts due at or before `t`, the count
+    /// [`cells::Layers::new`] restores.
+    shift_at: f64,
 }
 
 impl Simulation {
     /// A system at time `t0` with the given states (all stored at `t0`, inside the box).
     pub fn new(setup: Setup, states: Vec<(Vec3, Vec3)>, t0: f64) -> Self {
         let n = states.len();
-        let mut grid = Grid::new(&setup.bx, setup.cells, n, t0);
+        let mut grid = Grid::new(&setup.bx, setup.cells, setup.sigma, n, t0);
         let particles: Vec<Particle> = states
             .into_iter()
             .map(|(r, c)| Particle {
@@ -279,7 +284,7 @@ impl Simulation {
             grid,
             plans: vec![Plan::EMPTY; n],
             collisions: vec![0; n],
-            calendar: DefaultCalendar::with_slots(n + 1),
+            calendar: DefaultCalendar::with_slots(n),
             now: t0,
             horizon,
             horizon_reach,
@@ -287,6 +292,7 @@ impl Simulation {
             counters: Counters::default(),
             hood: Neighbourhood::default(),
             shift_members: Vec::new(),
+            shift_at: f64::INFINITY,
         };
         for p in 0..n {
             sim.predict_full(p);
@@ -295,13 +301,12 @@ impl Simulation {
         sim
     }
 
-    /// Under shear, put the next row shift (docs/physics.md §4) into the calendar's slot after
-    /// the particles'.
+    /// Under shear, note when the next row shift (docs/physics.md §4) is due.
     fn schedule_row_shift(&mut self) {
-        if let Some(layers) = self.grid.layers() {
-            self.calendar
-                .schedule(self.particles.len(), layers.next_shift());
-        }
+        self.shift_at = self
+            .grid
+            .layers()
+            .map_or(f64::INFINITY, |layers| layers.next_shift());
     }
 
     /// Setup the system was built with.
@@ -335,7 +340,8 @@ impl Simulation {
 
     /// Time of the next pending event.
     pub fn next_time(&mut self) -> Option<f64> {
-        self.calendar.peek().map(|(_, t)| t)
+        let shift = self.shift_at;
+        self.calendar.peek().map(|(_, t)| min_num(t, shift))
     }
 
     /// Position and peculiar velocity of particle `p` at time `t` (not before its stored time).
@@ -376,12 +382,17 @@ impl Simulation {
     /// Process the next event. `None` when nothing is pending at all.
     pub fn step(&mut self) -> Option<Record> {
         let (p, t) = self.calendar.pop()?;
-        self.now = t;
-        self.counters.events += 1;
-        if p == self.particles.len() {
+        if t >= self.shift_at {
+            // The row shift comes first: the particle's event goes back to wait for it.
+            self.calendar.schedule(p, t);
+            let t = self.shift_at;
+            self.now = t;
+            self.counters.events += 1;
             self.row_shift();
             return Some(Record::Virtual { t });
         }
+        self.now = t;
+        self.counters.events += 1;
         let plan = self.plans[p];
         if plan.contact_t <= t {
             return Some(match plan.contact {

@@ -4,6 +4,7 @@
 //! contact within its window, so the scan stays as complete as the neighbourhood it walks.
 
 use super::{Interaction, Particle, Plan, Setup, Simulation};
+use crate::md::cells::XImage;
 use crate::md::predict::{Contact, contact, contact_any_x_image};
 use crate::md::screen::Screen;
 use crate::{Vec3, min_num};
@@ -54,7 +55,7 @@ impl Simulation {
                     let (first, end) = block.run(i, j);
                     for &head in grid.heads(first, end) {
                         for q in grid.chain(head) {
-                            pass.pair(&mut plan, q, &zero, false);
+                            pass.pair(&mut plan, q, &zero, XImage::Given);
                         }
                     }
                 }
@@ -79,7 +80,7 @@ impl Simulation {
             let shift = setup.bx.image_at_offset(nb.image, delta);
             for &head in grid.heads(nb.first, nb.end) {
                 for q in grid.chain(head) {
-                    pass.pair(&mut plan, q, &shift, nb.any_x_image);
+                    pass.pair(&mut plan, q, &shift, nb.x);
                 }
             }
         }
@@ -102,10 +103,10 @@ pub(super) struct Pass<'a> {
 
 impl Pass<'_> {
     /// Improve `plan` (`p`'s) by the contact with `q`, seen through an image displaced by
-    /// `shift` (and through every x-image if `any_x_image`). Inlined into each of the scan's
-    /// loops, so that the interior one folds the zero displacement away.
+    /// `shift`, its x-image chosen as `x` says. Inlined into each of the scan's loops, so that
+    /// the interior one folds the zero displacement away.
     #[inline(always)]
-    pub(super) fn pair(&self, plan: &mut Plan, q: usize, shift: &Vec3, any_x_image: bool) {
+    pub(super) fn pair(&self, plan: &mut Plan, q: usize, shift: &Vec3, x: XImage) {
         if q == self.p {
             return;
         }
@@ -116,10 +117,13 @@ impl Pass<'_> {
             return;
         }
         let (w, age) = (end - t, t - other.t);
-        if !self
-            .screen
-            .near((&other.r, &other.c, age), w, shift, any_x_image)
-        {
+        let stored = (&other.r, &other.c, age);
+        let mut shift = *shift;
+        if x == XImage::Nearest {
+            shift.x += self.screen.nearest_x_image(stored, &shift);
+        }
+        let any_x_image = x == XImage::Every;
+        if !self.screen.near(stored, w, &shift, any_x_image) {
             return;
         }
         let (rq, cq) = setup.flow.advance(&other.r, &other.c, age);

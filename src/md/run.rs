@@ -4,7 +4,6 @@
 //! bin can be taken.
 
 use super::{Record, Simulation};
-use crate::md::scheduler::Calendar;
 
 impl Simulation {
     /// Process every event up to and including time `t`, then stand at `t`.
@@ -30,7 +29,7 @@ impl Simulation {
         mut keep_going: impl FnMut(&Self) -> bool,
     ) -> (Option<Record>, bool) {
         let mut last = None;
-        while let Some((_, next)) = self.calendar.peek() {
+        while let Some(next) = self.next_time() {
             if next > t {
                 break;
             }

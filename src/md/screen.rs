@@ -68,6 +68,26 @@ impl Screen {
         }
     }
 
+    /// The multiple of `Lx` to add to `shift` for the x-image of the particle stored at
+    /// `(r, c)` `age` ago that is nearest the scanning particle in x now, from the straight
+    /// line's separation (which departs from the true one by far less than `Lx / 2`).
+    #[inline]
+    pub fn nearest_x_image(&self, (r, c, age): (&Vec3, &Vec3, f64), shift: &Vec3) -> f64 {
+        let half = 0.5 * self.lx;
+        let mut dx = self.r.x - r.x - age * (c.x + self.shear * r.y) - shift.x;
+        let mut image = 0.0;
+        // Positions are within a fraction of a period of the box, so this takes a step or two.
+        while dx > half {
+            dx -= self.lx;
+            image += self.lx;
+        }
+        while dx < -half {
+            dx += self.lx;
+            image -= self.lx;
+        }
+        image
+    }
+
     /// Whether the scanning particle may touch, within `w` from now, the particle stored at
     /// `(r, c)` `age` ago, seen through an image displaced by `shift` (and through every
     /// x-image if `any_x_image`: a pair across the sliding faces).

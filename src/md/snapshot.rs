@@ -153,7 +153,7 @@ impl Simulation {
     /// collisions and bins are bit for bit those of the system the snapshot was taken of.
     pub fn restore(setup: Setup, snapshot: Snapshot) -> Result<Self, SnapshotError> {
         let n = snapshot.stored.len();
-        let mut grid = Grid::new(&setup.bx, setup.cells, n, snapshot.now);
+        let mut grid = Grid::new(&setup.bx, setup.cells, setup.sigma, n, snapshot.now);
         let cells = setup.cells.iter().product::<usize>();
         check(&snapshot, n, cells)?;
         // Insertion puts a particle first in its cell, so inserting in reverse keeps the order.
@@ -176,7 +176,7 @@ impl Simulation {
         sim.grid = grid;
         sim.plans = snapshot.plans;
         sim.collisions = snapshot.collisions;
-        sim.calendar = DefaultCalendar::with_slots(n + 1);
+        sim.calendar = DefaultCalendar::with_slots(n);
         sim.observer = Observer::resume(setup.flow, snapshot.bin);
         sim.counters = snapshot.counters;
         for p in 0..n {

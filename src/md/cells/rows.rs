@@ -9,32 +9,20 @@
 //!
 //! Adjacent layers slide past each other by `D(t) = gamma wy t / wx` cells, the same for every
 //! pair of adjacent layers and for the top layer and the image of the bottom one (the sliding
-//! brick's offset `gamma Ly t` is the sum of the layers' steps `gamma wy`). While `D` lies in
-//! `[k, k + 1]`, cell `b` of layer `j` reaches, within one cell width, only cells `b - 2 - k ..=
-//! b + 1 - k` of layer `j + 1` and `b - 1 + k ..= b + 2 + k` of layer `j - 1`: four cells, complete
-//! for every `D` in the interval. When `D` crosses an integer (a *row shift*, every
+//! brick's offset `gamma Ly t` is the sum of the layers' steps `gamma wy`). Cell `b` must see
+//! every cell of the adjacent rows that comes within `s = sigma / wx` cells of it. While `D`
+//! stays in an interval of one cell, that is the cells overlapping an x-range `2 + 2s + 1` cells
+//! long, and the interval's placement decides how many: with `s` below a half (with a margin),
+//! `D` in `[k - 1/2, k + 1/2]` leaves exactly three, `b - 1 - k ..= b + 1 - k` above and
+//! `b - 1 + k ..= b + 1 + k` below, as many as without shear, each at least `1/2 - s` cells from
+//! reach; otherwise `D` in `[k, k + 1]` leaves four, `b - 2 - k ..= b + 1 - k` above and
+//! `b - 1 + k ..= b + 2 + k` below. When `D` leaves its interval (a *row shift*, every
 //! `wx / (|gamma| wy)`) one cell of each upper row enters the neighbourhood and one leaves; the
 //! entering cells are scanned then, from the lower side of each pair of layers only, since a pair
 //! of cells is one cell's upper neighbour exactly when it is the other's lower one.
 
 use super::{Grid, Neighbourhood, wrap_index};
 use crate::physics::boundary::SlidingBrick;
-
-/// The x-row of cells seen by one neighbourhood in one `(y, z)` row: `len` consecutive cells
-/// (cyclic in x) from `lo`, through the y and z image `(ny, nz)`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Row {
-    /// Flat index of the row's first cell (x = 0).
-    pub base: u32,
-    /// First cell's x index, in `0..nx`.
-    pub lo: u32,
-    /// Cells taken, at most `nx`.
-    pub len: u32,
-    /// Image through which the row is seen.
-    pub ny: i32,
-    /// Image through which the row is seen.
-    pub nz: i32,
-}
 
 /// The streaming layers of a sheared grid.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,17 +37,25 @@ pub struct Layers {
     period: f64,
     /// `+1` or `-1`: the direction `D` moves in.
     sign: i64,
-    /// Row shifts carried out: the `m` with `m period <= t < (m + 1) period`, the shifts being
-    /// due at the times `m period` (`m >= 1`) as rounded.
+    /// Cells each adjacent row holds, 3 or 4 (see the module doc).
+    len: u32,
+    /// Where the shifts fall within a period: `1/2` for rows of three, `0` for rows of four.
+    phase: f64,
+    /// Row shifts carried out: the `m` with `t_m <= t < t_(m+1)`, the shifts being due at the
+    /// times `t_m = (m - phase) period` (`m >= 1`) as rounded.
     done: i64,
 }
 
 impl Layers {
-    /// The layers of a grid of `n` cells over `bx` (sheared), at time `t`.
-    pub fn new(bx: &SlidingBrick, n: [usize; 3], t: f64) -> Self {
+    /// The layers of a grid of `n` cells over `bx` (sheared) for spheres of diameter `sigma`
+    /// (at most a cell wide), at time `t`.
+    pub fn new(bx: &SlidingBrick, n: [usize; 3], sigma: f64, t: f64) -> Self {
         let wy = bx.l.y / n[1] as f64;
         let wx = bx.l.x / n[0] as f64;
         let du = bx.shear * wy;
+        // Rows of three leave at least 0.05 cells between the reach and the cells left out, far
+        // above the rounding of positions and faces.
+        let narrow = sigma / wx <= 0.45;
         let mut layers = Layers {
             u0: bx.shear * (-0.5 * bx.l.y + 0.5 * wy),
             du,
@@ -68,26 +64,36 @@ impl Layers {
             nx: n[0] as u32,
             period: wx / du.abs(),
             sign: if du > 0.0 { 1 } else { -1 },
+            len: if narrow { 3 } else { 4 },
+            phase: if narrow { 0.5 } else { 0.0 },
             done: 0,
         };
-        // Every shift due by `t` counts as done, as in a run that stood at `t` after processing
-        // every event up to it (the calendar serves the shift after any particle event at the
-        // same time): so a state restored at `t` continues exactly.
+        // Every shift due by `t` counts as done, as in a run that stands at `t` between events:
+        // the engine serves a shift before any particle event at or after its time, so a state
+        // at `t` has carried out exactly these, and a state restored at `t` continues exactly.
         let mut m = (t / layers.period).floor().max(0.0) as i64;
-        while (m + 1) as f64 * layers.period <= t {
+        while layers.due(m + 1) <= t {
             m += 1;
         }
-        while m > 0 && m as f64 * layers.period > t {
+        while m > 0 && layers.due(m) > t {
             m -= 1;
         }
         layers.done = m;
         layers
     }
 
-    /// The current `k`: `D(t)` is in `[k, k + 1]` (`D` starts at 0 and moves with the shear).
+    /// The time shift `m` is due at, as rounded (the one formula for running and restoring).
+    fn due(&self, m: i64) -> f64 {
+        (m as f64 - self.phase) * self.period
+    }
+
+    /// The current `k`: `D(t)` is in `[k - phase, k + 1 - phase]` (`D` starts at 0 and moves
+    /// with the shear; with rows of four it starts at the interval's upper end when falling).
     pub fn shift(&self) -> i64 {
         if self.sign > 0 {
             self.done
+        } else if self.len == 3 {
+            -self.done
         } else {
             -1 - self.done
         }
@@ -95,7 +101,7 @@ impl Layers {
 
     /// Time of the next row shift.
     pub fn next_shift(&self) -> f64 {
-        (self.done + 1) as f64 * self.period
+        self.due(self.done + 1)
     }
 
     /// Carry out the row shift due at [`Layers::next_shift`].
@@ -143,20 +149,26 @@ impl Layers {
         self.wx
     }
 
-    /// The x-interval `(first, len)` that cell `b` sees in the row `dy` layers above it, at
-    /// shift count `k`; the whole row when the interval would wrap onto itself.
+    /// The x-intervals `(first, len)` that cell `b` sees in the rows one layer below, level
+    /// with and one layer above it (in that order), at shift count `k`; the whole row where an
+    /// interval would wrap onto itself.
     #[inline]
-    pub fn interval(&self, b: usize, dy: i64, k: i64) -> (u32, u32) {
-        let (lo, len) = match dy {
-            0 => (b as i64 - 1, 3),
-            1 => (b as i64 - 2 - k, 4),
-            _ => (b as i64 - 1 + k, 4),
+    pub fn intervals(&self, b: usize, k: i64) -> [(u32, u32); 3] {
+        let (nx, len) = (self.nx, self.len);
+        let (b, km) = (b as u32, k.rem_euclid(i64::from(nx)) as u32);
+        // Each first index below is in `0..3 nx`, so two conditional steps bring it into range.
+        let interval = |lo: u32, len: u32| {
+            if len >= nx {
+                (0, nx)
+            } else {
+                (wrap_once(wrap_once(lo, nx), nx), len)
+            }
         };
-        if len >= self.nx {
-            (0, self.nx)
-        } else {
-            (lo.rem_euclid(i64::from(self.nx)) as u32, len)
-        }
+        [
+            interval(b + nx - 1 + km, len),
+            interval(b + nx - 1, 3),
+            interval(b + 2 * nx + 2 - len - km, len),
+        ]
     }
 
     /// Cells per row.
@@ -166,64 +178,94 @@ impl Layers {
     }
 }
 
-impl Row {
-    /// Whether x index `i` is among this row's cells, in a row of `nx`.
-    #[inline]
-    pub fn holds(&self, i: u32, nx: u32) -> bool {
-        (i + nx - self.lo) % nx < self.len
-    }
-
-    /// Whether `other` is the same row seen through the same image.
-    #[inline]
-    pub fn same_row(&self, other: &Row) -> bool {
-        self.base == other.base && self.ny == other.ny && self.nz == other.nz
-    }
-}
-
 /// `i < 2 nx` brought into `0..nx`.
 #[inline]
 fn wrap_once(i: u32, nx: u32) -> u32 {
     if i >= nx { i - nx } else { i }
 }
 
-impl Grid {
-    /// The nine x-rows that cell `c` sees at shift count `k`, z-row by z-row.
-    fn layer_rows(&self, layers: &Layers, c: usize, k: i64) -> [Row; 9] {
-        let [b, j, z] = self.coords(c);
-        // The y rows and their intervals are the same in every z-row.
-        let dys = [-1i64, 0, 1];
-        let ys = dys.map(|dy| wrap_index(j as i64 + dy, self.n[1] as i64));
-        let intervals = dys.map(|dy| layers.interval(b, dy, k));
-        let mut rows = [Row::default(); 9];
-        for (zi, dz) in dys.into_iter().enumerate() {
-            let (jz, nz) = wrap_index(z as i64 + dz, self.n[2] as i64);
-            for (yi, &(jy, ny)) in ys.iter().enumerate() {
-                let (lo, len) = intervals[yi];
-                rows[3 * zi + yi] = Row {
-                    base: self.flat([0, jy, jz]) as u32,
-                    lo,
-                    len,
-                    ny,
-                    nz,
-                };
+/// The rows one neighbourhood sees along y or z: index and image of offsets -1, 0 and +1.
+type Lines = [(usize, i32); 3];
+
+/// Cells `lo..lo + len` of a row of `nx` (cyclic) that are not among `old`'s, as at most two
+/// runs `(first, len)` that do not wrap, each `len` 0 if absent.
+#[inline]
+fn difference((lo, len): (u32, u32), (olo, olen): (u32, u32), nx: u32) -> [(u32, u32); 2] {
+    let mut runs = [(0, 0); 2];
+    let mut n = 0;
+    for m in 0..len {
+        let i = wrap_once(lo + m, nx);
+        // Position of `i` from the old interval's start, in `0..nx`.
+        if wrap_once(i + nx - olo, nx) < olen {
+            continue;
+        }
+        match runs[..n].last_mut() {
+            Some(last) if last.0 + last.1 == i => last.1 += 1,
+            _ => {
+                // The cells of an arc of at most four that are not in an arc of at least three
+                // (or of the whole row) form one arc, so at most two runs once it wraps.
+                debug_assert!(n < 2, "{lo} {len} {olo} {olen} {nx}");
+                runs[n] = (i, 1);
+                n += 1;
             }
         }
-        rows
+    }
+    runs
+}
+
+impl Grid {
+    /// The y and z rows around cell coordinates `(j, z)`.
+    #[inline]
+    fn lines(&self, j: usize, z: usize) -> (Lines, Lines) {
+        let around = |i: usize, n: usize| {
+            let (i, n) = (i as i64, n as i64);
+            [wrap_index(i - 1, n), (i as usize, 0), wrap_index(i + 1, n)]
+        };
+        (around(j, self.n[1]), around(z, self.n[2]))
+    }
+
+    /// Flat index of cell 0 of row `(jy, jz)`.
+    #[inline]
+    fn row_base(&self, jy: usize, jz: usize) -> u32 {
+        ((jz * self.n[1] + jy) * self.n[0]) as u32
+    }
+
+    /// Cells `lo..lo + len` of row `(jy, jz)` seen through `(ny, nz)`, into `out`.
+    #[inline]
+    fn push_cells(
+        &self,
+        out: &mut Neighbourhood,
+        (jy, ny): (usize, i32),
+        (jz, nz): (usize, i32),
+        (lo, len): (u32, u32),
+    ) {
+        out.push_row(
+            self.row_base(jy, jz),
+            [0, ny, nz],
+            lo,
+            len,
+            self.n[0] as u32,
+        );
     }
 
     /// The neighbourhood of cell `c` under shear, as for [`Grid::neighbours`].
     pub(super) fn collect_layers(&self, layers: &Layers, c: usize, out: &mut Neighbourhood) {
+        let [b, j, z] = self.coords(c);
+        let intervals = layers.intervals(b, layers.shift());
+        let (ys, zs) = self.lines(j, z);
         out.clear();
-        for row in self.layer_rows(layers, c, layers.shift()) {
-            out.push_row(&row, row.lo, row.len, layers.cells());
+        for zr in zs {
+            for (yr, interval) in ys.into_iter().zip(intervals) {
+                self.push_cells(out, yr, zr, interval);
+            }
         }
     }
 
     /// Under shear, the neighbours that cell `to` has and cell `from` had not, both at the
     /// current shift count: what a particle that has just moved from `from` to `to` across
-    /// face `(axis, dir)` of `from` must scan. Across an x face every row gains its far cell, and
-    /// across a z face the three rows of the new z-row are new; across a y face, where the x
-    /// index changes too, the rows are compared cell by cell.
+    /// face `(axis, dir)` of `from` must scan. Across an x face every row gains its far cell;
+    /// across a z face the three rows of the new z-row are new; across a y face the row beyond
+    /// is new, and the two rows both cells see gain their intervals' difference.
     pub fn gained(&self, from: usize, to: usize, axis: u8, dir: i8, out: &mut Neighbourhood) {
         let layers = self
             .layers
@@ -231,27 +273,46 @@ impl Grid {
             .expect("gained cells are for streaming layers");
         let k = layers.shift();
         let nx = layers.cells();
-        let after = self.layer_rows(layers, to, k);
+        let [b, j, z] = self.coords(to);
+        let after = layers.intervals(b, k);
+        let (ys, zs) = self.lines(j, z);
+        out.clear();
         match axis {
             0 => {
-                out.clear();
-                for row in after.iter().filter(|r| r.len < nx) {
-                    let far = if dir > 0 {
-                        row.lo + row.len - 1
-                    } else {
-                        row.lo
-                    };
-                    out.push_row(row, wrap_once(far, nx), 1, nx);
+                for zr in zs {
+                    for (yr, (lo, len)) in ys.into_iter().zip(after) {
+                        if len < nx {
+                            let far = if dir > 0 { lo + len - 1 } else { lo };
+                            self.push_cells(out, yr, zr, (wrap_once(far, nx), 1));
+                        }
+                    }
                 }
             }
             2 => {
-                out.clear();
-                let z = if dir > 0 { 6 } else { 0 };
-                for row in &after[z..z + 3] {
-                    out.push_row(row, row.lo, row.len, nx);
+                let zr = zs[if dir > 0 { 2 } else { 0 }];
+                for (yr, interval) in ys.into_iter().zip(after) {
+                    self.push_cells(out, yr, zr, interval);
                 }
             }
-            _ => self.difference(layers, &after, &self.layer_rows(layers, from, k), out),
+            _ => {
+                // `to` is one layer from `from` inside the box (a y transit through a box face
+                // is a box-face crossing, fully predicted): the rows at offsets 0 and -dir of
+                // `to` are the rows at +dir and 0 of `from`, seen through the same image.
+                let before = layers.intervals(self.coords(from)[0], k);
+                let (old, same, beyond) = if dir > 0 { (2, 0, 2) } else { (0, 2, 0) };
+                let kept = [
+                    difference(after[same], before[1], nx),
+                    difference(after[1], before[old], nx),
+                ];
+                for zr in zs {
+                    self.push_cells(out, ys[beyond], zr, after[beyond]);
+                    for (yr, runs) in [(ys[same], kept[0]), (ys[1], kept[1])] {
+                        for run in runs.into_iter().filter(|r| r.1 > 0) {
+                            self.push_cells(out, yr, zr, run);
+                        }
+                    }
+                }
+            }
         }
     }
 
@@ -264,33 +325,16 @@ impl Grid {
             .as_ref()
             .expect("row shifts are for streaming layers");
         let nx = layers.cells();
-        let after = self.layer_rows(layers, c, layers.following());
-        // `k` rising moves the upper rows' interval down by a cell, falling moves it up.
-        let rising = layers.following() > layers.shift();
+        let [b, j, z] = self.coords(c);
+        let (lo, len) = layers.intervals(b, layers.following())[2];
+        let (ys, zs) = self.lines(j, z);
         out.clear();
-        for row in [after[2], after[5], after[8]].iter().filter(|r| r.len < nx) {
-            let new = if rising { row.lo } else { row.lo + row.len - 1 };
-            out.push_row(row, wrap_once(new, nx), 1, nx);
-        }
-    }
-
-    /// The cells of `after` that `before` lacks, as runs in `out`.
-    fn difference(
-        &self,
-        layers: &Layers,
-        after: &[Row; 9],
-        before: &[Row; 9],
-        out: &mut Neighbourhood,
-    ) {
-        out.clear();
-        let nx = layers.cells();
-        for row in after {
-            let old = before.iter().find(|o| o.same_row(row));
-            for m in 0..row.len {
-                let i = (row.lo + m) % nx;
-                if !old.is_some_and(|o| o.holds(i, nx)) {
-                    out.push_row(row, i, 1, nx);
-                }
+        if len < nx {
+            // `k` rising moves the upper rows' interval down by a cell, falling moves it up.
+            let rising = layers.following() > layers.shift();
+            let new = wrap_once(if rising { lo } else { lo + len - 1 }, nx);
+            for zr in zs {
+                self.push_cells(out, ys[2], zr, (new, 1));
             }
         }
     }
@@ -301,31 +345,32 @@ mod tests {
     use super::*;
 
     #[test]
-    fn adjacent_rows_hold_every_cell_within_a_width_for_every_offset() {
+    fn adjacent_rows_hold_every_cell_within_reach_for_every_offset() {
         let bx = SlidingBrick::cube(10.0, 1.0);
-        let layers = Layers::new(&bx, [10, 10, 10], 0.0);
-        let nx = layers.cells();
-        for k in -3i64..=3 {
-            for step in 0..=20 {
-                let d = k as f64 + f64::from(step) / 20.0;
-                // A point of cell 5 and another within one cell width, in the rows above
-                // (offset d cells) and below (offset -d), in units of cells.
-                for (dy, offset) in [(1i64, d), (-1, -d)] {
-                    let row = {
-                        let (lo, len) = layers.interval(5, dy, k);
-                        Row {
-                            lo,
-                            len,
-                            ..Row::default()
-                        }
-                    };
-                    for i in 0..=10 {
-                        for j in -10..=10 {
-                            let xp = 5.0 + f64::from(i) / 10.0 * 0.999;
-                            let xq = xp + f64::from(j) / 10.0;
-                            let b = (xq - offset).floor() as i64;
-                            let b = b.rem_euclid(i64::from(nx)) as u32;
-                            assert!(row.holds(b, nx), "k {k} d {d} dy {dy}: {xp} {xq} in {b}");
+        // Cells one unit wide: spheres of 0.45 take rows of three, of 1 rows of four.
+        for (sigma, len) in [(0.45, 3), (0.46, 4), (1.0, 4)] {
+            let layers = Layers::new(&bx, [10, 10, 10], sigma, 0.0);
+            assert_eq!(layers.len, len);
+            let nx = layers.cells();
+            for k in -3i64..=3 {
+                for step in 0..=20 {
+                    let d = k as f64 - layers.phase + f64::from(step) / 20.0;
+                    // A point of cell 5 and another within reach, in the rows above (offset d
+                    // cells) and below (offset -d), in units of cells.
+                    for (dy, offset) in [(1i64, d), (-1, -d)] {
+                        let (lo, len) = layers.intervals(5, k)[(dy + 1) as usize];
+                        let holds = |i: u32| (i + nx - lo) % nx < len;
+                        for i in 0..=10 {
+                            for j in -10..=10 {
+                                let xp = 5.0 + f64::from(i) / 10.0 * 0.999;
+                                let xq = xp + f64::from(j) / 10.0 * sigma;
+                                let b = (xq - offset).floor() as i64;
+                                let b = b.rem_euclid(i64::from(nx)) as u32;
+                                assert!(
+                                    holds(b),
+                                    "sigma {sigma} k {k} d {d} dy {dy}: {xp} {xq} in {b}"
+                                );
+                            }
                         }
                     }
                 }
@@ -336,12 +381,19 @@ mod tests {
     #[test]
     fn shifts_fall_on_whole_periods_and_a_restart_counts_them_alike() {
         let bx = SlidingBrick::cube(10.0, -0.5);
-        let mut layers = Layers::new(&bx, [10, 10, 10], 0.0);
+        let mut layers = Layers::new(&bx, [10, 10, 10], 1.0, 0.0);
         // gamma wy / wx = -0.5: a shift every 2 time units, D falling from 0.
         assert_eq!((layers.shift(), layers.next_shift()), (-1, 2.0));
         layers.advance();
         assert_eq!((layers.shift(), layers.next_shift()), (-2, 4.0));
-        assert_eq!(Layers::new(&bx, [10, 10, 10], 2.0), layers);
-        assert_eq!(Layers::new(&bx, [10, 10, 10], 3.9), layers);
+        assert_eq!(Layers::new(&bx, [10, 10, 10], 1.0, 2.0), layers);
+        assert_eq!(Layers::new(&bx, [10, 10, 10], 1.0, 3.9), layers);
+        // Rows of three shift half a period earlier, when D is half-way between integers.
+        let mut layers = Layers::new(&bx, [10, 10, 10], 0.4, 0.0);
+        assert_eq!((layers.shift(), layers.next_shift()), (0, 1.0));
+        layers.advance();
+        assert_eq!((layers.shift(), layers.next_shift()), (-1, 3.0));
+        assert_eq!(Layers::new(&bx, [10, 10, 10], 0.4, 1.0), layers);
+        assert_eq!(Layers::new(&bx, [10, 10, 10], 0.4, 2.9), layers);
     }
 }
