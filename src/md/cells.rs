@@ -14,8 +14,10 @@
 use crate::Vec3;
 use crate::physics::boundary::SlidingBrick;
 
+mod patch;
 mod rows;
 mod transit;
+pub use patch::Patch;
 pub use rows::Layers;
 pub use transit::{Exit, Transit};
 
@@ -329,6 +331,7 @@ impl Grid {
 
     /// Every neighbour of cell `c` (itself included), once per image, as runs of cells in
     /// visiting order, into `out` (its previous content is dropped).
+    #[inline]
     pub fn neighbours(&self, c: usize, out: &mut Neighbourhood) {
         match &self.layers {
             Some(layers) => self.collect_layers(layers, c, out),
@@ -339,6 +342,7 @@ impl Grid {
     /// The neighbours that cell `c` has and the cell it was entered from, across its face
     /// `(axis, -dir)`, does not: the layer at offset `dir` along `axis`. Requires three or more cells a side, and no shear (see
     /// [`Grid::gained`]). Output as for [`Grid::neighbours`].
+    #[inline]
     pub fn new_neighbours(&self, c: usize, axis: u8, dir: i8, out: &mut Neighbourhood) {
         self.collect(c, Some((axis, dir)), out);
     }
@@ -374,7 +378,10 @@ impl Grid {
         })
     }
 
-    fn collect(&self, c: usize, only: Option<(u8, i8)>, out: &mut Neighbourhood) {
+    /// Without shear, the neighbourhood of cell `c` (`only: None`) or the layer `only` of
+    /// [`Grid::new_neighbours`], into `out`.
+    #[inline(always)]
+    pub fn collect(&self, c: usize, only: Option<(u8, i8)>, out: &mut Neighbourhood) {
         out.len = 0;
         out.any_y_image = false;
         if let Some(block) = self.interior(c, only) {
@@ -432,15 +439,31 @@ impl Grid {
         }
     }
 
-    /// The cell beyond face `(axis, dir)` of cell `c` for a particle at `x` at time `t`, or
-    /// `None` at a box face. Under shear a streaming x-row has no box face (its cells slide
-    /// across the box's x faces), and the cell entered through a y face is the one of the next
-    /// layer that holds `x`.
-    pub fn across(&self, c: usize, axis: u8, dir: i8, x: f64, t: f64) -> Option<usize> {
+    /// The cell beyond face `(axis, dir)` of cell `c` of a grid without shear, or `None` at
+    /// the box face.
+    #[inline]
+    pub fn across(&self, c: usize, axis: u8, dir: i8) -> Option<usize> {
         let mut k = self.coords(c);
         let a = axis as usize;
         let j = k[a] as i64 + dir as i64;
-        if axis == 0 && self.layers.is_some() {
+        if j < 0 || j >= self.n[a] as i64 {
+            return None;
+        }
+        k[a] = j as usize;
+        Some(self.flat(k))
+    }
+
+    /// [`Grid::across`] under shear, for a particle at `x` at time `t`: a streaming x-row has
+    /// no box face (its cells slide across the box's x faces), and the cell entered through a
+    /// y face is the one of the next layer that holds `x`. Out of line, so that the grid
+    /// without shear keeps its small inlined step.
+    #[inline(never)]
+    pub fn across_streaming(&self, c: usize, axis: u8, dir: i8, x: f64, t: f64) -> Option<usize> {
+        let layers = self.layers.as_ref()?;
+        let mut k = self.coords(c);
+        let a = axis as usize;
+        let j = k[a] as i64 + dir as i64;
+        if axis == 0 {
             k[0] = j.rem_euclid(self.n[0] as i64) as usize;
             return Some(self.flat(k));
         }
@@ -448,9 +471,7 @@ impl Grid {
             return None;
         }
         k[a] = j as usize;
-        if axis == 1
-            && let Some(layers) = &self.layers
-        {
+        if axis == 1 {
             k[0] = layers.locate(k[1], x, t);
         }
         Some(self.flat(k))

@@ -31,7 +31,7 @@
 //! - the calendar: [`scheduler`];
 //! - the check: [`audit`] (overlaps, with parry, sharing no code with the engine).
 
-use crate::md::cells::{Exit, Grid, Neighbourhood};
+use crate::md::cells::{Exit, Grid, Neighbourhood, Patch};
 use crate::md::scheduler::{Calendar, DefaultCalendar};
 use crate::measure::observe::{Bin, Observer};
 use crate::physics::boundary::SlidingBrick;
@@ -215,11 +215,17 @@ impl Setup {
     #[inline]
     pub fn state_after(&self, r: &Vec3, c: &Vec3, dt: f64) -> (Vec3, Vec3) {
         let (mut r, c) = self.flow.advance(r, c, dt);
+        self.wrap_x(&mut r);
+        (r, c)
+    }
+
+    /// Under shear, `r.x` brought into the box (see [`Setup::state_after`]).
+    #[inline(always)]
+    fn wrap_x(&self, r: &mut Vec3) {
         let lx = self.bx.l.x;
         if self.bx.shear != 0.0 && !(-0.5 * lx..0.5 * lx).contains(&r.x) {
             r.x -= ((r.x + 0.5 * lx) / lx).floor() * lx;
         }
-        (r, c)
     }
 }
 
@@ -240,8 +246,9 @@ pub struct Simulation {
     horizon_reach: f64,
     observer: Observer,
     counters: Counters,
-    /// Buffer for the neighbourhood of the cell being scanned.
+    /// Buffers for the neighbourhood of the cell being scanned, as a list or as a patch.
     hood: Neighbourhood,
+    patch: Patch,
     /// Buffer for a cell's members during a row shift.
     shift_members: Vec<usize>,
     /// Time of the next row shift (infinite without shear). Not in the calendar: it is served
@@ -291,6 +298,7 @@ impl Simulation {
             observer: Observer::new(setup.flow, t0, energy),
             counters: Counters::default(),
             hood: Neighbourhood::default(),
+            patch: Patch::default(),
             shift_members: Vec::new(),
             shift_at: f64::INFINITY,
         };
@@ -372,7 +380,8 @@ impl Simulation {
         let dt = t - q.t;
         if dt > 0.0 {
             self.observer.flight(&q.c, dt);
-            let (r, c) = self.setup.state_after(&q.r, &q.c, dt);
+            let (mut r, c) = self.setup.flow.advance(&q.r, &q.c, dt);
+            self.setup.wrap_x(&mut r);
             q.r = r;
             q.c = c;
             q.t = t;
@@ -430,13 +439,12 @@ impl Simulation {
             self.counters.transits += 1;
             let (axis, dir) = plan.transit;
             let cell = self.grid.cell_of(p);
-            // The cell a streaming layer is entered at is found from the position.
-            let x = if axis == 1 && self.grid.layers().is_some() {
-                self.state_at(p, t).0.x
+            let target = if self.grid.layers().is_some() {
+                self.across_streaming(p, cell, axis, dir)
             } else {
-                0.0
+                self.grid.across(cell, axis, dir)
             };
-            match self.grid.across(cell, axis, dir, x, t) {
+            match target {
                 Some(target) => {
                     self.grid.relocate(p, target);
                     self.predict_after_transit(p, cell, axis, dir);
@@ -504,64 +512,28 @@ impl Simulation {
         self.reschedule(p);
     }
 
-    /// After an interior transit from cell `from` across its face `(axis, dir)`: the new
-    /// transit, and contacts with the cells that have just become neighbours (the rest were
-    /// scanned before, with windows that outlast the transit).
-    fn predict_after_transit(&mut self, p: usize, from: usize, axis: u8, dir: i8) {
-        self.predict_transit(p);
-        let scope = if !self.grid.dims().iter().all(|&k| k >= 3) {
-            Scope::Full
-        } else if self.grid.layers().is_some() {
-            self.grid
-                .gained(from, self.grid.cell_of(p), axis, dir, &mut self.hood);
-            Scope::Hood
+    /// Under shear, the cell that `p`, in cell `cell`, enters now across its face
+    /// `(axis, dir)`; the one a streaming layer is entered at is found from the position.
+    #[inline(never)]
+    fn across_streaming(&self, p: usize, cell: usize, axis: u8, dir: i8) -> Option<usize> {
+        let t = self.now;
+        let x = if axis == 1 {
+            self.state_at(p, t).0.x
         } else {
-            Scope::Layer(axis, dir)
+            0.0
         };
-        self.scan(p, scope);
-        self.reschedule(p);
-    }
-
-    /// A row shift (docs/physics.md §4): every particle scans the cells its upper rows gain,
-    /// cell by cell in flat order, and the shift count moves on.
-    fn row_shift(&mut self) {
-        let cells = self.grid.dims().iter().product::<usize>();
-        let mut members = std::mem::take(&mut self.shift_members);
-        for c in 0..cells {
-            members.clear();
-            members.extend(self.grid.members(c));
-            if members.is_empty() {
-                continue;
-            }
-            self.grid.shift_gained(c, &mut self.hood);
-            for &p in &members {
-                let before = self.plans[p].contact_t;
-                self.scan(p, Scope::Hood);
-                if self.plans[p].contact_t != before {
-                    self.reschedule(p);
-                }
-            }
-        }
-        self.shift_members = members;
-        self.grid.advance_shift();
-        self.schedule_row_shift();
+        self.grid.across_streaming(cell, axis, dir, x, t)
     }
 
     fn predict_transit(&mut self, p: usize) {
         let t = self.now;
         let me = &self.particles[p];
-        // Streaming faces are placed from the particle's position now (see `Grid::exit`).
-        let x = if self.grid.layers().is_some() {
-            self.setup.flow.advance(&me.r, &me.c, t - me.t).0.x
-        } else {
-            0.0
-        };
         let plan = &mut self.plans[p];
         match self.grid.exit(
             &self.setup.flow,
             self.grid.cell_of(p),
             (&me.r, &me.c, me.t),
-            (t, x),
+            t,
             plan.horizon_t,
         ) {
             Exit::Transit(tr) => {

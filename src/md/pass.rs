@@ -18,25 +18,75 @@ pub(super) enum Scope {
     Layer(u8, i8),
     /// The cells already listed in the simulation's neighbourhood buffer.
     Hood,
+    /// The cells already in the simulation's patch buffer.
+    Patch,
 }
 
 impl Simulation {
-    /// Contacts of `p` with the particles of the cells `scope` names, improving `p`'s plan.
-    pub(super) fn scan(&mut self, p: usize, scope: Scope) {
-        let t = self.now;
-        let setup = &self.setup;
-        let me = &self.particles[p];
-        let (rp, cp) = setup.flow.advance(&me.r, &me.c, t - me.t);
-        let pass = Pass {
-            p,
-            t,
-            setup,
-            particles: &self.particles,
-            collisions: &self.collisions,
-            screen: Screen::new(&setup.flow, setup.sigma, setup.bx.l.x, &rp, &cp),
-            rp,
-            cp,
+    /// After an interior transit from cell `from` across its face `(axis, dir)`: the new
+    /// transit, and contacts with the cells that have just become neighbours (the rest were
+    /// scanned before, with windows that outlast the transit).
+    pub(super) fn predict_after_transit(&mut self, p: usize, from: usize, axis: u8, dir: i8) {
+        self.predict_transit(p);
+        let grid = &self.grid;
+        let to = grid.cell_of(p);
+        let scope = if !grid.dims().iter().all(|&k| k >= 3) {
+            Scope::Full
+        } else if grid.layers().is_none() {
+            Scope::Layer(axis, dir)
+        } else if grid.gained_patch(from, to, axis, dir, &mut self.patch) {
+            Scope::Patch
+        } else {
+            grid.gained(from, to, axis, dir, &mut self.hood);
+            Scope::Hood
         };
+        self.scan(p, scope);
+        self.reschedule(p);
+    }
+
+    /// A row shift (docs/physics.md §4): every particle scans the cells its upper rows gain,
+    /// cell by cell in flat order, and the shift count moves on.
+    pub(super) fn row_shift(&mut self) {
+        let cells = self.grid.dims().iter().product::<usize>();
+        let mut members = std::mem::take(&mut self.shift_members);
+        for c in 0..cells {
+            members.clear();
+            members.extend(self.grid.members(c));
+            if members.is_empty() {
+                continue;
+            }
+            let scope = if self.grid.shift_gained_patch(c, &mut self.patch) {
+                Scope::Patch
+            } else {
+                self.grid.shift_gained(c, &mut self.hood);
+                Scope::Hood
+            };
+            for &p in &members {
+                let before = self.plans[p].contact_t;
+                self.scan(p, scope);
+                if self.plans[p].contact_t != before {
+                    self.reschedule(p);
+                }
+            }
+        }
+        self.shift_members = members;
+        self.grid.advance_shift();
+        self.schedule_row_shift();
+    }
+
+    /// Contacts of `p` with the particles of the cells `scope` names, improving `p`'s plan.
+    #[inline(always)]
+    pub(super) fn scan(&mut self, p: usize, scope: Scope) {
+        if self.grid.layers().is_some() {
+            self.scan_streaming(p, scope);
+        } else {
+            self.scan_fixed(p, scope);
+        }
+    }
+
+    /// [`Simulation::scan`] on a grid without shear.
+    fn scan_fixed(&mut self, p: usize, scope: Scope) {
+        let pass = Pass::new(p, self.now, &self.setup, &self.particles, &self.collisions);
         let grid = &self.grid;
         let mut plan = self.plans[p];
         let cell = grid.cell_of(p);
@@ -44,11 +94,9 @@ impl Simulation {
             Scope::Layer(axis, dir) => Some((axis, dir)),
             _ => None,
         };
-        if scope != Scope::Hood
-            && let Some(block) = grid.interior(cell, entered)
-        {
-            // Interior (most cells): no displacement and no x-image search, known here once for
-            // all runs, and no list of runs to fill.
+        if let Some(block) = grid.interior(cell, entered) {
+            // Interior (most cells): no displacement, known here once for all runs, and no list
+            // of runs to fill.
             let zero = Vec3::zeros();
             for i in 0..3 {
                 for j in 0..block.inners() {
@@ -60,27 +108,64 @@ impl Simulation {
                     }
                 }
             }
-            self.plans[p] = plan;
-            return;
-        }
-        let hood = &mut self.hood;
-        match scope {
-            Scope::Layer(axis, dir) => grid.new_neighbours(cell, axis, dir, hood),
-            Scope::Full => grid.neighbours(cell, hood),
-            Scope::Hood => {}
-        }
-        // The sliding offset (an exact but slow `fmod`) only matters for runs seen through a y
-        // image; `image_at_offset` ignores it for the others.
-        let delta = if hood.any_y_image() {
-            setup.bx.offset(t)
         } else {
-            0.0
+            let hood = &mut self.hood;
+            grid.collect(cell, entered, hood);
+            // Every run has its own image, with no sliding offset.
+            for nb in hood.runs() {
+                let shift = pass.setup.bx.image_at_offset(nb.image, 0.0);
+                for &head in grid.heads(nb.first, nb.end) {
+                    for q in grid.chain(head) {
+                        pass.pair(&mut plan, q, &shift, XImage::Given);
+                    }
+                }
+            }
+        }
+        self.plans[p] = plan;
+    }
+
+    /// [`Simulation::scan`] under shear.
+    fn scan_streaming(&mut self, p: usize, scope: Scope) {
+        let pass = Pass::new(p, self.now, &self.setup, &self.particles, &self.collisions);
+        let grid = &self.grid;
+        let mut plan = self.plans[p];
+        let cell = grid.cell_of(p);
+        let patched = match scope {
+            Scope::Patch => true,
+            Scope::Full => grid.patch(cell, &mut self.patch),
+            _ => false,
         };
-        for nb in hood.runs() {
-            let shift = setup.bx.image_at_offset(nb.image, delta);
-            for &head in grid.heads(nb.first, nb.end) {
-                for q in grid.chain(head) {
-                    pass.pair(&mut plan, q, &shift, nb.x);
+        if patched {
+            // Inside the grid in y and z: no displacement, the nearest x-image.
+            let (patch, zero) = (&self.patch, Vec3::zeros());
+            for m in 0..patch.zrows() {
+                let offset = patch.offset(m);
+                for &(first, end) in patch.runs() {
+                    for &head in grid.heads(first + offset, end + offset) {
+                        for q in grid.chain(head) {
+                            pass.pair(&mut plan, q, &zero, XImage::Nearest);
+                        }
+                    }
+                }
+            }
+        } else {
+            let hood = &mut self.hood;
+            if scope == Scope::Full {
+                grid.neighbours(cell, hood);
+            }
+            // The sliding offset (an exact but slow `fmod`) only matters for runs seen through
+            // a y image; `image_at_offset` ignores it for the others.
+            let delta = if hood.any_y_image() {
+                pass.setup.bx.offset(pass.t)
+            } else {
+                0.0
+            };
+            for nb in hood.runs() {
+                let shift = pass.setup.bx.image_at_offset(nb.image, delta);
+                for &head in grid.heads(nb.first, nb.end) {
+                    for q in grid.chain(head) {
+                        pass.pair(&mut plan, q, &shift, nb.x);
+                    }
                 }
             }
         }
@@ -101,7 +186,30 @@ pub(super) struct Pass<'a> {
     pub(super) cp: Vec3,
 }
 
-impl Pass<'_> {
+impl<'a> Pass<'a> {
+    /// The pass of a scan of `p` at `t`.
+    #[inline(always)]
+    fn new(
+        p: usize,
+        t: f64,
+        setup: &'a Setup,
+        particles: &'a [Particle],
+        collisions: &'a [u32],
+    ) -> Self {
+        let me = &particles[p];
+        let (rp, cp) = setup.flow.advance(&me.r, &me.c, t - me.t);
+        Pass {
+            p,
+            t,
+            setup,
+            particles,
+            collisions,
+            screen: Screen::new(&setup.flow, setup.sigma, setup.bx.l.x, &rp, &cp),
+            rp,
+            cp,
+        }
+    }
+
     /// Improve `plan` (`p`'s) by the contact with `q`, seen through an image displaced by
     /// `shift`, its x-image chosen as `x` says. Inlined into each of the scan's loops, so that
     /// the interior one folds the zero displacement away.

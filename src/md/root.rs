@@ -53,6 +53,10 @@ const CONVERGED: f64 = 1e-14;
 /// pass, where steps shrink) the floor is also tightened over a span a few steps long while that
 /// lengthens the step: the floor over a long window can lie below the local `f''` by orders of
 /// magnitude, which would crawl past shallow minima.
+///
+/// Always inlined: each caller's closures then fold into the search (the cell exit's, inlined
+/// into two kinds of exit, would otherwise be called out of line).
+#[inline(always)]
 pub fn first_root<B: Fn(f64) -> f64>(
     mut sample: impl FnMut(f64) -> Sample<B>,
     t0: f64,

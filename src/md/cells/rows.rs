@@ -123,15 +123,19 @@ impl Layers {
     /// Where cell 0 of layer `j` starts at time `t`, from `-Lx/2`, in `[0, Lx)`.
     #[inline]
     fn offset(&self, j: usize, t: f64) -> f64 {
-        (self.velocity(j) * t).rem_euclid(self.lx)
+        // Not `rem_euclid`, whose exact `fmod` costs tens of instructions: the result need only
+        // be the same wherever it is used, in `[0, Lx)` up to rounding, since both users reduce
+        // further (to a cell index, to the period nearest a position).
+        let v = self.velocity(j) * t;
+        let r = v - floor(v / self.lx) as f64 * self.lx;
+        if r < 0.0 { r + self.lx } else { r }
     }
 
     /// The x index of the cell of layer `j` that holds `x` at time `t`.
     #[inline]
     pub fn locate(&self, j: usize, x: f64, t: f64) -> usize {
         let from = x + 0.5 * self.lx - self.offset(j, t);
-        let b = (from / self.wx).floor() as i64;
-        b.rem_euclid(i64::from(self.nx)) as usize
+        floor(from / self.wx).rem_euclid(i64::from(self.nx)) as usize
     }
 
     /// The lower x face at time `t` of cell `b` of layer `j`, in the period nearest `x` (for a
@@ -140,7 +144,13 @@ impl Layers {
     pub fn lower_face(&self, j: usize, b: usize, x: f64, t: f64) -> f64 {
         let face = -0.5 * self.lx + self.offset(j, t) + b as f64 * self.wx;
         let d = x - face - 0.5 * self.wx;
-        face + (d / self.lx).round() * self.lx
+        face + floor(d / self.lx + 0.5) as f64 * self.lx
+    }
+
+    /// Box length in x, the period of the rows.
+    #[inline]
+    pub fn period_length(&self) -> f64 {
+        self.lx
     }
 
     /// Cell width in x.
@@ -178,32 +188,72 @@ impl Layers {
     }
 }
 
+/// `q.floor() as i64` for `|q| < 2^53`, without the library call that `floor` is on the
+/// baseline x86-64 target.
+#[inline]
+fn floor(q: f64) -> i64 {
+    let t = q as i64;
+    if t as f64 > q { t - 1 } else { t }
+}
+
 /// `i < 2 nx` brought into `0..nx`.
 #[inline]
-fn wrap_once(i: u32, nx: u32) -> u32 {
+pub(super) fn wrap_once(i: u32, nx: u32) -> u32 {
     if i >= nx { i - nx } else { i }
 }
 
 /// The rows one neighbourhood sees along y or z: index and image of offsets -1, 0 and +1.
 type Lines = [(usize, i32); 3];
 
+/// Cells of a neighbourhood, or of what one gains, by row: the z-rows at offsets
+/// `z0 - 1 .. z0 - 1 + zrows` from the cell's, and a sink taking the x-intervals `(lo, len)`
+/// (cyclic), each with the `dy` of the layer at offset `dy - 1` it is in. The sink is a
+/// closure, inlined into each user: no list in between.
+pub(super) struct ZRows {
+    pub(super) z0: usize,
+    pub(super) zrows: usize,
+}
+
+/// A list of `(dy, interval)` for the users that keep one.
+#[derive(Debug, Clone, Copy, Default)]
+struct Items {
+    len: usize,
+    items: [(usize, (u32, u32)); 5],
+}
+
+impl Items {
+    fn add(&mut self, dy: usize, interval: (u32, u32)) {
+        self.items[self.len] = (dy, interval);
+        self.len += 1;
+    }
+}
+
 /// Cells `lo..lo + len` of a row of `nx` (cyclic) that are not among `old`'s, as at most two
-/// runs `(first, len)` that do not wrap, each `len` 0 if absent.
+/// runs `(first, len)` (cyclic), each `len` 0 if absent.
 #[inline]
 fn difference((lo, len): (u32, u32), (olo, olen): (u32, u32), nx: u32) -> [(u32, u32); 2] {
+    // Position of the new interval's start from the old one's, in `0..nx`.
+    let o = wrap_once(lo + nx - olo, nx);
+    if len + olen <= nx && len <= olen + 1 {
+        // Neither interval can reach round the row onto the other, and the new one cannot
+        // stick out of the old one at both ends: one run, from the first cell past the old
+        // interval to the new one's end (or the row's end past which the old one starts).
+        let from = o.max(olen);
+        let to = if o < olen { o + len } else { (o + len).min(nx) };
+        return [(wrap_once(olo + from, nx), to.saturating_sub(from)), (0, 0)];
+    }
     let mut runs = [(0, 0); 2];
     let mut n = 0;
     for m in 0..len {
         let i = wrap_once(lo + m, nx);
-        // Position of `i` from the old interval's start, in `0..nx`.
         if wrap_once(i + nx - olo, nx) < olen {
             continue;
         }
         match runs[..n].last_mut() {
-            Some(last) if last.0 + last.1 == i => last.1 += 1,
+            Some(last) if wrap_once(last.0 + last.1, nx) == i => last.1 += 1,
             _ => {
-                // The cells of an arc of at most four that are not in an arc of at least three
-                // (or of the whole row) form one arc, so at most two runs once it wraps.
+                // What a short arc lacks of an arc at least as long minus one, or of the whole
+                // row, is one arc.
                 debug_assert!(n < 2, "{lo} {len} {olo} {olen} {nx}");
                 runs[n] = (i, 1);
                 n += 1;
@@ -211,6 +261,83 @@ fn difference((lo, len): (u32, u32), (olo, olen): (u32, u32), nx: u32) -> [(u32,
         }
     }
     runs
+}
+
+impl Layers {
+    /// The rows of the whole neighbourhood of a cell of x index `b`, into `add`.
+    #[inline(always)]
+    pub(super) fn full(&self, b: usize, mut add: impl FnMut(usize, (u32, u32))) -> ZRows {
+        for (dy, interval) in self.intervals(b, self.shift()).into_iter().enumerate() {
+            add(dy, interval);
+        }
+        ZRows { z0: 0, zrows: 3 }
+    }
+
+    /// The rows of what a particle gains that has just moved from a cell of x index `from` to
+    /// one of x index `to` across face `(axis, dir)` of the first, at the current shift count,
+    /// into `add`. Across an x face every row gains its far cell; across a z face the three
+    /// rows of the new z-row are new; across a y face (inside the box: through a box face a
+    /// particle is fully predicted) the layer beyond is new, and the layers at offsets `-dir`
+    /// and 0 of the new cell, those at 0 and `+dir` of the old one, gain their intervals'
+    /// difference.
+    #[inline(always)]
+    pub(super) fn gained(
+        &self,
+        (from, to): (usize, usize),
+        (axis, dir): (u8, i8),
+        mut add: impl FnMut(usize, (u32, u32)),
+    ) -> ZRows {
+        let (k, nx) = (self.shift(), self.nx);
+        let after = self.intervals(to, k);
+        match axis {
+            0 => {
+                for (dy, (lo, len)) in after.into_iter().enumerate() {
+                    if len < nx {
+                        let far = if dir > 0 { lo + len - 1 } else { lo };
+                        add(dy, (wrap_once(far, nx), 1));
+                    }
+                }
+                ZRows { z0: 0, zrows: 3 }
+            }
+            2 => {
+                for (dy, interval) in after.into_iter().enumerate() {
+                    add(dy, interval);
+                }
+                ZRows {
+                    z0: if dir > 0 { 2 } else { 0 },
+                    zrows: 1,
+                }
+            }
+            _ => {
+                let before = self.intervals(from, k);
+                let (old, same, beyond) = if dir > 0 { (2, 0, 2) } else { (0, 2, 0) };
+                add(beyond, after[beyond]);
+                for (dy, runs) in [
+                    (same, difference(after[same], before[1], nx)),
+                    (1, difference(after[1], before[old], nx)),
+                ] {
+                    for run in runs.into_iter().filter(|r| r.1 > 0) {
+                        add(dy, run);
+                    }
+                }
+                ZRows { z0: 0, zrows: 3 }
+            }
+        }
+    }
+
+    /// The rows a cell of x index `b` gains at the next row shift, into `add`: one cell in
+    /// each upper row (see the module doc); the lower rows' are the same pairs seen from the
+    /// other layer.
+    #[inline(always)]
+    pub(super) fn shift_gained(&self, b: usize, mut add: impl FnMut(usize, (u32, u32))) -> ZRows {
+        let (lo, len) = self.intervals(b, self.following())[2];
+        if len < self.nx {
+            // `k` rising moves the upper rows' interval down by a cell, falling moves it up.
+            let new = if self.sign > 0 { lo } else { lo + len - 1 };
+            add(2, (wrap_once(new, self.nx), 1));
+        }
+        ZRows { z0: 0, zrows: 3 }
+    }
 }
 
 impl Grid {
@@ -224,119 +351,54 @@ impl Grid {
         (around(j, self.n[1]), around(z, self.n[2]))
     }
 
-    /// Flat index of cell 0 of row `(jy, jz)`.
-    #[inline]
-    fn row_base(&self, jy: usize, jz: usize) -> u32 {
-        ((jz * self.n[1] + jy) * self.n[0]) as u32
+    /// The cells of `items` in the z-rows `z` of around cell `c`, as runs into `out` (its
+    /// previous content dropped).
+    fn emit(&self, c: usize, (z, items): (ZRows, Items), out: &mut Neighbourhood) {
+        let [_, j, zc] = self.coords(c);
+        let (ys, zs) = self.lines(j, zc);
+        let nx = self.n[0] as u32;
+        out.clear();
+        for &(jz, nz) in &zs[z.z0..z.z0 + z.zrows] {
+            for &(dy, (lo, len)) in &items.items[..items.len] {
+                let (jy, ny) = ys[dy];
+                let base = ((jz * self.n[1] + jy) * self.n[0]) as u32;
+                out.push_row(base, [0, ny, nz], lo, len, nx);
+            }
+        }
     }
 
-    /// Cells `lo..lo + len` of row `(jy, jz)` seen through `(ny, nz)`, into `out`.
-    #[inline]
-    fn push_cells(
-        &self,
-        out: &mut Neighbourhood,
-        (jy, ny): (usize, i32),
-        (jz, nz): (usize, i32),
-        (lo, len): (u32, u32),
-    ) {
-        out.push_row(
-            self.row_base(jy, jz),
-            [0, ny, nz],
-            lo,
-            len,
-            self.n[0] as u32,
-        );
+    fn streaming(&self) -> &Layers {
+        self.layers
+            .as_ref()
+            .expect("streaming neighbourhoods are for sheared grids")
     }
 
     /// The neighbourhood of cell `c` under shear, as for [`Grid::neighbours`].
     pub(super) fn collect_layers(&self, layers: &Layers, c: usize, out: &mut Neighbourhood) {
-        let [b, j, z] = self.coords(c);
-        let intervals = layers.intervals(b, layers.shift());
-        let (ys, zs) = self.lines(j, z);
-        out.clear();
-        for zr in zs {
-            for (yr, interval) in ys.into_iter().zip(intervals) {
-                self.push_cells(out, yr, zr, interval);
-            }
-        }
+        let b = self.coords(c)[0];
+        let mut items = Items::default();
+        let z = layers.full(b, |dy, iv| items.add(dy, iv));
+        self.emit(c, (z, items), out);
     }
 
     /// Under shear, the neighbours that cell `to` has and cell `from` had not, both at the
     /// current shift count: what a particle that has just moved from `from` to `to` across
-    /// face `(axis, dir)` of `from` must scan. Across an x face every row gains its far cell;
-    /// across a z face the three rows of the new z-row are new; across a y face the row beyond
-    /// is new, and the two rows both cells see gain their intervals' difference.
+    /// face `(axis, dir)` of `from` must scan (see [`Layers::gained`]).
     pub fn gained(&self, from: usize, to: usize, axis: u8, dir: i8, out: &mut Neighbourhood) {
-        let layers = self
-            .layers
-            .as_ref()
-            .expect("gained cells are for streaming layers");
-        let k = layers.shift();
-        let nx = layers.cells();
-        let [b, j, z] = self.coords(to);
-        let after = layers.intervals(b, k);
-        let (ys, zs) = self.lines(j, z);
-        out.clear();
-        match axis {
-            0 => {
-                for zr in zs {
-                    for (yr, (lo, len)) in ys.into_iter().zip(after) {
-                        if len < nx {
-                            let far = if dir > 0 { lo + len - 1 } else { lo };
-                            self.push_cells(out, yr, zr, (wrap_once(far, nx), 1));
-                        }
-                    }
-                }
-            }
-            2 => {
-                let zr = zs[if dir > 0 { 2 } else { 0 }];
-                for (yr, interval) in ys.into_iter().zip(after) {
-                    self.push_cells(out, yr, zr, interval);
-                }
-            }
-            _ => {
-                // `to` is one layer from `from` inside the box (a y transit through a box face
-                // is a box-face crossing, fully predicted): the rows at offsets 0 and -dir of
-                // `to` are the rows at +dir and 0 of `from`, seen through the same image.
-                let before = layers.intervals(self.coords(from)[0], k);
-                let (old, same, beyond) = if dir > 0 { (2, 0, 2) } else { (0, 2, 0) };
-                let kept = [
-                    difference(after[same], before[1], nx),
-                    difference(after[1], before[old], nx),
-                ];
-                for zr in zs {
-                    self.push_cells(out, ys[beyond], zr, after[beyond]);
-                    for (yr, runs) in [(ys[same], kept[0]), (ys[1], kept[1])] {
-                        for run in runs.into_iter().filter(|r| r.1 > 0) {
-                            self.push_cells(out, yr, zr, run);
-                        }
-                    }
-                }
-            }
-        }
+        let (b0, b1) = (self.coords(from)[0], self.coords(to)[0]);
+        let layers = self.streaming();
+        let mut items = Items::default();
+        let z = layers.gained((b0, b1), (axis, dir), |dy, iv| items.add(dy, iv));
+        self.emit(to, (z, items), out);
     }
 
-    /// Under shear, the neighbours that cell `c` gains at the next row shift: one cell in each
-    /// upper row (see the module doc); the lower rows' are the same pairs seen from the other
-    /// layer.
+    /// Under shear, the neighbours that cell `c` gains at the next row shift.
     pub fn shift_gained(&self, c: usize, out: &mut Neighbourhood) {
-        let layers = self
-            .layers
-            .as_ref()
-            .expect("row shifts are for streaming layers");
-        let nx = layers.cells();
-        let [b, j, z] = self.coords(c);
-        let (lo, len) = layers.intervals(b, layers.following())[2];
-        let (ys, zs) = self.lines(j, z);
-        out.clear();
-        if len < nx {
-            // `k` rising moves the upper rows' interval down by a cell, falling moves it up.
-            let rising = layers.following() > layers.shift();
-            let new = wrap_once(if rising { lo } else { lo + len - 1 }, nx);
-            for zr in zs {
-                self.push_cells(out, ys[2], zr, (new, 1));
-            }
-        }
+        let b = self.coords(c)[0];
+        let layers = self.streaming();
+        let mut items = Items::default();
+        let z = layers.shift_gained(b, |dy, iv| items.add(dy, iv));
+        self.emit(c, (z, items), out);
     }
 }
 

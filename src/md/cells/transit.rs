@@ -33,49 +33,111 @@ pub enum Exit {
 
 impl Grid {
     /// First exit from cell `c` of a particle at `(r0, c0)` at time `t0`, searched over
-    /// `[t_from, t_end]` (`t_from >= t0`). Under shear the particle is at `x_from` at `t_from`
-    /// (in the frame of `r0.x`, and in cell `c`): its x faces stream with its layer, and the
-    /// period of the box they are taken in is the one the particle is in then.
+    /// `[t_from, t_end]` (`t_from >= t0`), the particle being in cell `c` at `t_from`. Under
+    /// shear its x faces stream with its layer, and the period of the box they are taken in is
+    /// the one the particle is in at `t_from`.
+    #[inline]
     pub fn exit(
         &self,
         flow: &Flow,
         c: usize,
         (r0, c0, t0): (&Vec3, &Vec3, f64),
-        (t_from, x_from): (f64, f64),
+        t_from: f64,
         t_end: f64,
     ) -> Exit {
+        if self.layers().is_some() {
+            return self.exit_streaming(flow, c, (r0, c0, t0), t_from, t_end);
+        }
         let (lo, hi) = self.faces(c);
-        let mut best = Exit::NotBefore(t_end);
-        for axis in [1u8, 2] {
-            let a = axis as usize;
-            let v = c0[a];
-            if v == 0.0 {
-                continue;
-            }
-            let (face, dir) = if v > 0.0 { (hi[a], 1) } else { (lo[a], -1) };
-            if let Some(dt) = monotone_crossing(flow.drag, face - r0[a], v) {
-                keep_earlier(&mut best, max_num(t0 + dt, t_from), axis, dir);
-            }
-        }
-        let (xlo, xhi, u) = match self.layers() {
-            Some(layers) => {
-                let [b, j, _] = self.coords(c);
-                let u = layers.velocity(j);
-                let lo = layers.lower_face(j, b, x_from, t_from) - u * (t_from - t0);
-                (lo, lo + layers.width(), u)
-            }
-            None => (lo.x, hi.x, 0.0),
-        };
-        match x_exit(flow, (r0, c0, t0), (xlo, xhi, u), t_from, best.time()) {
-            Exit::Transit(t) => keep_earlier(&mut best, max_num(t.time, t_from), 0, t.dir),
-            Exit::NotBefore(t) => {
-                if t < best.time() {
-                    best = Exit::NotBefore(t);
-                }
-            }
-        }
-        best
+        let best = yz_exit(flow, (lo, hi), (r0, c0, t0), t_from, t_end);
+        x_exit_after(flow, (r0, c0, t0), (lo.x, hi.x, 0.0), t_from, best)
     }
+
+    /// [`Grid::exit`] under shear: the x faces are placed in the period of the position at
+    /// `t_from` (in the frame of `r0.x`), with no stored state brought forward.
+    #[inline(never)]
+    fn exit_streaming(
+        &self,
+        flow: &Flow,
+        c: usize,
+        (r0, c0, t0): (&Vec3, &Vec3, f64),
+        t_from: f64,
+        t_end: f64,
+    ) -> Exit {
+        let layers = self
+            .layers()
+            .expect("streaming faces are for sheared grids");
+        let (lo, hi) = self.faces(c);
+        let best = yz_exit(flow, (lo, hi), (r0, c0, t0), t_from, t_end);
+        // The period needs the position only to well within `Lx / 2 - wx`: the straight line
+        // departs from the path by at most `max |C| dt^2 / (2 tau)` (the lab acceleration is
+        // `-C / tau`), and costs no flight when that is under `Lx / 4 - wx`.
+        let dt = t_from - t0;
+        let line = r0.x + dt * (c0.x + flow.shear * r0.y);
+        let near = match flow.drag {
+            Drag::None => true,
+            Drag::Linear { tau } => {
+                let wobble = flow.speed_bound(c0, dt) * dt * dt / (2.0 * tau);
+                wobble < 0.25 * layers.period_length() - layers.width()
+            }
+        };
+        let x_from = if near {
+            line
+        } else {
+            flow.advance(r0, c0, dt).0.x
+        };
+        let [b, j, _] = self.coords(c);
+        let u = layers.velocity(j);
+        let xlo = layers.lower_face(j, b, x_from, t_from) - u * (t_from - t0);
+        let faces = (xlo, xlo + layers.width(), u);
+        x_exit_after(flow, (r0, c0, t0), faces, t_from, best)
+    }
+}
+
+/// The first exit through the y and z faces `(lo, hi)` over `[t_from, t_end]` (y and z
+/// motion is monotone, and faces there do not move).
+#[inline(always)]
+fn yz_exit(
+    flow: &Flow,
+    (lo, hi): (Vec3, Vec3),
+    (r0, c0, t0): (&Vec3, &Vec3, f64),
+    t_from: f64,
+    t_end: f64,
+) -> Exit {
+    let mut best = Exit::NotBefore(t_end);
+    for axis in [1u8, 2] {
+        let a = axis as usize;
+        let v = c0[a];
+        if v == 0.0 {
+            continue;
+        }
+        let (face, dir) = if v > 0.0 { (hi[a], 1) } else { (lo[a], -1) };
+        if let Some(dt) = monotone_crossing(flow.drag, face - r0[a], v) {
+            keep_earlier(&mut best, max_num(t0 + dt, t_from), axis, dir);
+        }
+    }
+    best
+}
+
+/// `best` improved by the first crossing of the x faces `(lo, hi)` moving at `u` (see
+/// [`x_exit`]).
+#[inline(always)]
+fn x_exit_after(
+    flow: &Flow,
+    state: (&Vec3, &Vec3, f64),
+    faces: (f64, f64, f64),
+    t_from: f64,
+    mut best: Exit,
+) -> Exit {
+    match x_exit(flow, state, faces, t_from, best.time()) {
+        Exit::Transit(t) => keep_earlier(&mut best, max_num(t.time, t_from), 0, t.dir),
+        Exit::NotBefore(t) => {
+            if t < best.time() {
+                best = Exit::NotBefore(t);
+            }
+        }
+    }
+    best
 }
 
 impl Exit {
@@ -134,6 +196,8 @@ fn neg_ln_1m(q: f64) -> f64 {
 
 /// First crossing of `x = lo + u (t - t0)` or `x = hi + u (t - t0)` over `[t_from, t_end]`:
 /// faces at `lo` and `hi` at `t0` that move at `u` (a streaming layer's; 0 for fixed cells).
+/// Inlined into both kinds of [`Grid::exit`], as it was into the one.
+#[inline(always)]
 fn x_exit(
     flow: &Flow,
     (r0, c0, t0): (&Vec3, &Vec3, f64),
