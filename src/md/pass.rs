@@ -1,7 +1,8 @@
-//! The neighbour scan of one particle and its pair visitor (docs/physics.md §3, §4): which cells
-//! are walked, then per pair the screen, the exact contact search, and the scanning particle's
-//! plan improved by what it finds. Contract: a pair is skipped only when the screen proves no
-//! contact within its window, so the scan stays as complete as the neighbourhood it walks.
+//! The neighbour scans (docs/physics.md §3, §4): which cells a scan walks (the whole
+//! neighbourhood, the cells gained at a transit, or those gained at a row shift), then per pair
+//! the screen, the exact contact search, and the scanning particle's plan improved by what it
+//! finds. Contract: a pair is skipped only when the screen proves no contact within its window,
+//! so the scan stays as complete as the neighbourhood it walks.
 
 use super::{Interaction, Particle, Plan, Setup, Simulation};
 use crate::md::cells::XImage;

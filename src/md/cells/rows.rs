@@ -252,8 +252,7 @@ fn difference((lo, len): (u32, u32), (olo, olen): (u32, u32), nx: u32) -> [(u32,
         match runs[..n].last_mut() {
             Some(last) if wrap_once(last.0 + last.1, nx) == i => last.1 += 1,
             _ => {
-                // What a short arc lacks of an arc at least as long minus one, or of the whole
-                // row, is one arc.
+                // An arc less another arc is at most two arcs.
                 debug_assert!(n < 2, "{lo} {len} {olo} {olen} {nx}");
                 runs[n] = (i, 1);
                 n += 1;
