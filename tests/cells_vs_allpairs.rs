@@ -3,10 +3,11 @@
 //! the same next collision (pair and time). Comparing step by step from a common state, rather than
 //! two free runs, keeps chaos from amplifying rounding into a different history. Under shear the
 //! cells stream with their layers: the sheared cases run through many row shifts (one every
-//! `1/|gamma|` in a cube) with both signs of the shear, on grids from 4 to 16 cells a side: adjacent
-//! rows of four cells (cells about a diameter wide) and of three (cells over 2.2 diameters wide,
-//! shifting at half-integer offsets), rows short enough that every x-image is searched and rows
-//! of seven or more where only the nearest is; they count collisions across the sliding faces.
+//! `1/|gamma|` in a cube) with both signs of the shear, on grids from 4 to 16 cells a side:
+//! adjacent rows of four cells (cells about a diameter wide) and of three (cells over 2.2
+//! diameters wide, shifting at half-integer offsets), rows short enough that every x-image is
+//! searched and rows of seven or more where only the nearest is; they count collisions across
+//! the sliding faces.
 
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;

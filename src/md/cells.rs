@@ -6,8 +6,9 @@
 //! (unique for grids of three or more cells a side, and still complete for one or two). Under
 //! shear each y-layer of cells streams with the mean flow (the `rows` submodule): a cell sees
 //! three cells of its own x-row and three or four of each adjacent one, in three z-rows, and
-//! chooses each pair's x-image at the scan, since its cells slide across the box's x faces. A grid of one cell a
-//! side is the all-pairs-with-images reference.
+//! chooses each pair's x-image at the scan, since its cells slide across the box's x faces; cells
+//! inside the grid in y and z have their neighbourhoods as patches of flat-index runs (the
+//! `patch` submodule). A grid of one cell a side is the all-pairs-with-images reference.
 //!
 //! Cell transits, the times at which a particle leaves its cell, are in the `transit` submodule.
 
@@ -340,8 +341,8 @@ impl Grid {
     }
 
     /// The neighbours that cell `c` has and the cell it was entered from, across its face
-    /// `(axis, -dir)`, does not: the layer at offset `dir` along `axis`. Requires three or more cells a side, and no shear (see
-    /// [`Grid::gained`]). Output as for [`Grid::neighbours`].
+    /// `(axis, -dir)`, does not: the layer at offset `dir` along `axis`. Requires three or more
+    /// cells a side, and no shear (see [`Grid::gained`]). Output as for [`Grid::neighbours`].
     #[inline]
     pub fn new_neighbours(&self, c: usize, axis: u8, dir: i8, out: &mut Neighbourhood) {
         self.collect(c, Some((axis, dir)), out);

@@ -3,10 +3,10 @@
 //!
 //! A cell with a layer on both sides in y and a z-row on both sides in z sees no y or z image,
 //! and in streaming rows of seven cells or more each pair's x-image is the nearest one (see
-//! [`super::XImage::Nearest`]). Its neighbours, or the cells it gains at a transit or a row shift, are
-//! then runs of consecutive cells repeated in one to three consecutive z-rows, with nothing per
-//! run but two indices: the scan walks them as it walks an interior block without shear.
-//! Other cells use [`Neighbourhood`] lists.
+//! [`super::XImage::Nearest`]). Its neighbours, or the cells it gains at a transit or a row
+//! shift, are then runs of consecutive cells repeated in one to three consecutive z-rows, with
+//! nothing per run but two indices: the scan walks them as it walks an interior block without
+//! shear. Other cells use [`super::Neighbourhood`] lists.
 
 use super::rows::ZRows;
 use super::{Grid, Layers};
