@@ -47,7 +47,7 @@ fn logging(c: &mut Criterion) {
     sim.snapshot_into(&mut snap);
     let mut bytes = Vec::new();
     encode::encode_snapshot(&setup, 0.0, &snap, &mut bytes);
-    let stored: Vec<_> = sim.particles().iter().map(|q| (q.r, q.c, q.t)).collect();
+    let stored: Vec<_> = (0..sim.len()).map(|p| sim.stored(p)).collect();
     let painter = Painter::new(2.0 * shearbox::physics::RADIUS);
     let mut text = String::new();
     painter.frame(&setup, &stored, sim.now(), &mut text);

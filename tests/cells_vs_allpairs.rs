@@ -36,7 +36,7 @@ fn system(n: usize, phi: f64, flow: Flow, temperature: f64, seed: u64) -> Simula
 fn brute_force_next(sim: &Simulation, window: f64) -> Option<(f64, usize, usize)> {
     let s = *sim.setup();
     let t = sim.now();
-    let n = sim.particles().len();
+    let n = sim.len();
     let states: Vec<(Vec3, Vec3)> = (0..n).map(|p| sim.state_at(p, t)).collect();
     let mut best: Option<(f64, usize, usize)> = None;
     let reach_x = if s.flow.shear != 0.0 { 4 } else { 1 };

@@ -38,13 +38,13 @@ fn a_collision_carries_the_image_hit_and_the_impulse_of_the_engine() {
     let (bx, flow) = (setup.bx, setup.flow);
     let (mut seen, mut through_y) = (0, 0);
     while seen < 2000 {
-        let before = sim.particles().to_vec();
+        let before: Vec<_> = (0..sim.len()).map(|p| sim.stored(p)).collect();
         let Some(Record::Collision { t, i, j, image, dp }) = sim.step() else {
             continue;
         };
         seen += 1;
-        let (ri, ci) = flow.advance(&before[i].r, &before[i].c, t - before[i].t);
-        let (rj, cj) = flow.advance(&before[j].r, &before[j].c, t - before[j].t);
+        let (ri, ci) = flow.advance(&before[i].0, &before[i].1, t - before[i].2);
+        let (rj, cj) = flow.advance(&before[j].0, &before[j].1, t - before[j].2);
         // The image of j that i hit, as the layout documents it, touches i.
         let dr = ri - rj - bx.image(image, t);
         assert!(

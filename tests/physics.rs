@@ -21,7 +21,7 @@ fn totals(sim: &Simulation) -> (f64, [f64; 3]) {
     let t = sim.now();
     let mut energy = 0.0;
     let mut momentum = [0.0; 3];
-    for p in 0..sim.particles().len() {
+    for p in 0..sim.len() {
         let c = sim.state_at(p, t).1;
         energy += 0.5 * c.norm_squared();
         for a in 0..3 {

@@ -12,6 +12,7 @@
 //! Cell transits, the times at which a particle leaves its cell, are in the `transit` submodule.
 
 use crate::Vec3;
+use crate::md::memory;
 use crate::physics::boundary::SlidingBrick;
 
 mod transit;
@@ -138,10 +139,10 @@ impl Grid {
             width,
             half: bx.l / 2.0,
             sliding: bx.shear != 0.0,
-            head: vec![NIL; n[0] * n[1] * n[2]],
-            next: vec![NIL; particles],
-            prev: vec![NIL; particles],
-            cell: vec![NIL; particles],
+            head: memory::filled(n[0] * n[1] * n[2], NIL),
+            next: memory::filled(particles, NIL),
+            prev: memory::filled(particles, NIL),
+            cell: memory::filled(particles, NIL),
         }
     }
 
@@ -207,6 +208,26 @@ impl Grid {
     /// with [`Grid::cells`], every cell's member list.
     pub fn successors(&self) -> &[u32] {
         &self.next
+    }
+
+    /// Relabel the particles: `old_of[k]` becomes `k`, and `new_of` is its inverse. Every
+    /// cell keeps its members in their order.
+    pub fn relabel(&mut self, old_of: &[u32], new_of: &[u32]) {
+        let map = |p: u32| if p == NIL { NIL } else { new_of[p as usize] };
+        for h in &mut self.head {
+            *h = map(*h);
+        }
+        let n = old_of.len();
+        let moved = |v: &[u32]| memory::collected(n, old_of.iter().map(|&p| map(v[p as usize])));
+        self.next = moved(&self.next);
+        self.prev = moved(&self.prev);
+        self.cell = memory::collected(n, old_of.iter().map(|&p| self.cell[p as usize]));
+    }
+
+    /// Ask for the cache line of `p`'s successor link (see [`crate::md::memory`]).
+    #[inline(always)]
+    pub fn prefetch_successor(&self, p: u32) {
+        memory::prefetch(&self.next[p as usize]);
     }
 
     /// Put `p` (not in any cell) into cell `c`.

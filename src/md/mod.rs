@@ -28,7 +28,7 @@
 //! - the calendar: [`scheduler`];
 //! - the check: [`audit`] (overlaps, with parry, sharing no code with the engine).
 
-use crate::md::cells::{Exit, Grid, Neighbourhood};
+use crate::md::cells::{Exit, Grid, NIL, Neighbourhood};
 use crate::md::scheduler::{Calendar, DefaultCalendar};
 use crate::md::screen::Screen;
 use crate::measure::observe::{Bin, Observer};
@@ -48,8 +48,10 @@ const HORIZON_SPACINGS: f64 = 10.0;
 
 pub mod audit;
 pub mod cells;
+mod order;
 mod pass;
 pub mod predict;
+mod memory;
 pub mod root;
 mod run;
 pub mod scheduler;
@@ -225,6 +227,13 @@ pub struct Simulation {
     counters: Counters,
     /// Buffer for the neighbourhood of the cell being scanned.
     hood: Neighbourhood,
+    /// Storage order (see [`order`]): the particle stored in each slot, and the slot of each
+    /// particle. The engine's arrays are indexed by slot; the calendar and everything shown
+    /// outside are indexed by particle.
+    ids: Vec<u32>,
+    slots: Vec<u32>,
+    /// Event count at which storage is next put in cell order.
+    renumber_at: u64,
 }
 
 impl Simulation {
@@ -232,15 +241,15 @@ impl Simulation {
     pub fn new(setup: Setup, states: Vec<(Vec3, Vec3)>, t0: f64) -> Self {
         let n = states.len();
         let mut grid = Grid::new(&setup.bx, setup.cells, n);
-        let particles: Vec<Particle> = states
-            .into_iter()
-            .map(|(r, c)| Particle {
+        let particles = memory::collected(
+            n,
+            states.into_iter().map(|(r, c)| Particle {
                 r,
                 c,
                 t: t0,
                 full_at: f64::INFINITY,
-            })
-            .collect();
+            }),
+        );
         for (p, q) in particles.iter().enumerate() {
             let c = grid.flat(grid.locate(&q.r));
             grid.insert(p, c);
@@ -258,8 +267,8 @@ impl Simulation {
             setup,
             particles,
             grid,
-            plans: vec![Plan::EMPTY; n],
-            collisions: vec![0; n],
+            plans: memory::filled(n, Plan::EMPTY),
+            collisions: memory::filled(n, 0),
             calendar: DefaultCalendar::with_slots(n),
             now: t0,
             horizon,
@@ -267,7 +276,11 @@ impl Simulation {
             observer: Observer::new(setup.flow, t0, energy),
             counters: Counters::default(),
             hood: Neighbourhood::default(),
+            ids: memory::collected(n, 0..n as u32),
+            slots: memory::collected(n, 0..n as u32),
+            renumber_at: 0,
         };
+        sim.renumber_at = sim.renumber_period();
         for p in 0..n {
             sim.predict_full(p);
         }
@@ -289,16 +302,30 @@ impl Simulation {
         self.counters
     }
 
-    /// Stored particle states (each at its own time; see [`Simulation::state_at`]).
-    pub fn particles(&self) -> &[Particle] {
-        &self.particles
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.particles.len()
+    }
+
+    /// Whether the system has no particles.
+    pub fn is_empty(&self) -> bool {
+        self.particles.is_empty()
+    }
+
+    /// Stored state of particle `id`: position, peculiar velocity, and the time they are
+    /// stored at (its own; see [`Simulation::state_at`]).
+    #[inline]
+    pub fn stored(&self, id: usize) -> (Vec3, Vec3, f64) {
+        let q = &self.particles[self.slots[id] as usize];
+        (q.r, q.c, q.t)
     }
 
     /// Bytes of simulation state on the heap: particles, plans, cells and calendar.
     pub fn state_bytes(&self) -> usize {
         self.particles.capacity() * std::mem::size_of::<Particle>()
             + self.plans.capacity() * std::mem::size_of::<Plan>()
-            + self.collisions.capacity() * std::mem::size_of::<u32>()
+            + (self.collisions.capacity() + self.ids.capacity() + self.slots.capacity())
+                * std::mem::size_of::<u32>()
             + self.grid.heap_bytes()
             + self.calendar.heap_bytes()
     }
@@ -308,10 +335,10 @@ impl Simulation {
         self.calendar.peek().map(|(_, t)| t)
     }
 
-    /// Position and peculiar velocity of particle `p` at time `t` (not before its stored time).
+    /// Position and peculiar velocity of particle `id` at time `t` (not before its stored time).
     #[inline]
-    pub fn state_at(&self, p: usize, t: f64) -> (Vec3, Vec3) {
-        let q = &self.particles[p];
+    pub fn state_at(&self, id: usize, t: f64) -> (Vec3, Vec3) {
+        let q = &self.particles[self.slots[id] as usize];
         self.setup.flow.advance(&q.r, &q.c, t - q.t)
     }
 
@@ -345,7 +372,11 @@ impl Simulation {
 
     /// Process the next event. `None` when nothing is pending at all.
     pub fn step(&mut self) -> Option<Record> {
-        let (p, t) = self.calendar.pop()?;
+        if self.counters.events >= self.renumber_at {
+            self.renumber();
+        }
+        let (id, t) = self.calendar.pop()?;
+        let p = self.slots[id] as usize;
         self.now = t;
         self.counters.events += 1;
         let plan = self.plans[p];
@@ -356,22 +387,23 @@ impl Simulation {
                     if self.collisions[q] != stamp {
                         self.counters.stale += 1;
                         self.predict_full(p);
-                        Record::Virtual { t }
-                    } else if let Some((image, dp)) = self.collide(p, q) {
-                        self.predict_full(p);
-                        self.predict_full(q);
-                        Record::Collision {
+                        return Some(Record::Virtual { t });
+                    }
+                    let done = self.collide(p, q);
+                    self.predict_full(p);
+                    self.predict_full(q);
+                    match done {
+                        Some((image, dp)) => Record::Collision {
                             t,
-                            i: p,
-                            j: q,
+                            i: self.ids[p] as usize,
+                            j: self.ids[q] as usize,
                             image,
                             dp,
+                        },
+                        None => {
+                            self.counters.grazes += 1;
+                            Record::Virtual { t }
                         }
-                    } else {
-                        self.counters.grazes += 1;
-                        self.predict_full(p);
-                        self.predict_full(q);
-                        Record::Virtual { t }
                     }
                 }
                 Interaction::Recheck | Interaction::Nothing => {
@@ -488,10 +520,11 @@ impl Simulation {
     fn reschedule(&mut self, p: usize) {
         self.particles[p].full_at = self.plans[p].full_at();
         let next = self.plans[p].next();
+        let id = self.ids[p] as usize;
         if next.is_finite() {
-            self.calendar.schedule(p, next);
+            self.calendar.schedule(id, next);
         } else {
-            self.calendar.cancel(p);
+            self.calendar.cancel(id);
         }
     }
 
@@ -518,15 +551,29 @@ impl Simulation {
         if let Some(block) = grid.interior(cell, entered) {
             // Interior (most cells): no displacement and no x-image search, known here once for
             // all runs, and no list of runs to fill.
-            let zero = Vec3::zeros();
+            // The heads are read in one go, and the first members asked for, before any pair
+            // is looked at: at large N each is a cache miss, and together they overlap.
+            let mut heads = [NIL; 27];
+            let mut k = 0;
             for i in 0..3 {
                 for j in 0..block.inners() {
                     let (first, end) = block.run(i, j);
                     for &head in grid.heads(first, end) {
-                        for q in grid.chain(head) {
-                            pass.pair(&mut plan, q, &zero, false);
-                        }
+                        heads[k] = head;
+                        k += 1;
                     }
+                }
+            }
+            for &head in &heads[..k] {
+                if head != NIL {
+                    memory::prefetch(&self.particles[head as usize]);
+                    grid.prefetch_successor(head);
+                }
+            }
+            let zero = Vec3::zeros();
+            for &head in &heads[..k] {
+                for q in grid.chain(head) {
+                    pass.pair(&mut plan, q, &zero, false);
                 }
             }
             self.plans[p] = plan;
@@ -557,15 +604,17 @@ impl Simulation {
 
     /// Close the current observation bin at the current time: every particle's flight is recorded
     /// up to now and its stored state brought to now.
+    /// Particles are visited in their own order, not storage order, so that the sums do not
+    /// depend on where each is stored.
     pub fn close_bin(&mut self) -> Bin {
         let t = self.now;
-        for p in 0..self.particles.len() {
-            self.advance(p, t);
+        for id in 0..self.particles.len() {
+            self.advance(self.slots[id] as usize, t);
         }
         let energy = self
-            .particles
+            .slots
             .iter()
-            .map(|q| 0.5 * q.c.norm_squared())
+            .map(|&p| 0.5 * self.particles[p as usize].c.norm_squared())
             .sum();
         self.observer.close(t, energy)
     }

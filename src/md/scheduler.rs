@@ -174,7 +174,7 @@ pub(crate) struct Stamps {
 impl Stamps {
     fn new(slots: usize) -> Self {
         Stamps {
-            of: vec![0; slots],
+            of: crate::md::memory::filled(slots, 0),
             pending: 0,
         }
     }

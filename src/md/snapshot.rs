@@ -8,6 +8,7 @@
 
 use crate::Vec3;
 use crate::md::cells::{Grid, NIL};
+use crate::md::memory;
 use crate::md::scheduler::{Calendar, DefaultCalendar};
 use crate::measure::observe::{Bin, Observer};
 
@@ -112,19 +113,34 @@ impl Simulation {
     /// [`Simulation::snapshot`] into `snap`, whatever it held, reusing its memory: a log takes
     /// a state every thousand collisions, and fresh megabytes each time cost page faults.
     pub fn snapshot_into(&self, snap: &mut Snapshot) {
-        let grid = &self.grid;
+        // In particle order, whatever the storage order (see `order`).
+        let (grid, slots, ids) = (&self.grid, &self.slots, &self.ids);
+        let id = |p: u32| if p == NIL { NIL } else { ids[p as usize] };
         snap.now = self.now;
         snap.counters = self.counters;
         snap.bin = *self.observer.current();
         snap.stored.clear();
-        snap.stored
-            .extend(self.particles.iter().map(|q| (q.r, q.c, q.t)));
-        snap.plans.clone_from(&self.plans);
-        snap.collisions.clone_from(&self.collisions);
+        snap.stored.extend(slots.iter().map(|&p| {
+            let q = &self.particles[p as usize];
+            (q.r, q.c, q.t)
+        }));
+        snap.plans.clear();
+        snap.plans.extend(slots.iter().map(|&p| {
+            let mut plan = self.plans[p as usize];
+            if let Interaction::Collision { partner, .. } = &mut plan.contact {
+                *partner = id(*partner);
+            }
+            plan
+        }));
+        snap.collisions.clear();
+        snap.collisions
+            .extend(slots.iter().map(|&p| self.collisions[p as usize]));
         snap.cells.clear();
-        snap.cells.extend_from_slice(grid.cells());
+        snap.cells
+            .extend(slots.iter().map(|&p| grid.cells()[p as usize]));
         snap.next.clear();
-        snap.next.extend_from_slice(grid.successors());
+        snap.next
+            .extend(slots.iter().map(|&p| id(grid.successors()[p as usize])));
     }
 
     /// The open bin as [`Simulation::close_bin`] would close it now, leaving the system as it
@@ -133,9 +149,10 @@ impl Simulation {
         let t = self.now;
         let mut observer = self.observer.clone();
         let energy = self
-            .particles
+            .slots
             .iter()
-            .map(|q| {
+            .map(|&p| {
+                let q = &self.particles[p as usize];
                 let dt = t - q.t;
                 let c = if dt > 0.0 {
                     observer.flight(&q.c, dt);
@@ -163,22 +180,24 @@ impl Simulation {
         let mut sim = Simulation::new(setup, Vec::new(), snapshot.now);
         // Built empty, so its horizon reach is that of one particle.
         sim.horizon_reach = super::horizon_reach(&setup, n);
-        sim.particles = snapshot
-            .stored
-            .iter()
-            .map(|&(r, c, t)| Particle {
+        sim.particles = memory::collected(
+            n,
+            snapshot.stored.iter().map(|&(r, c, t)| Particle {
                 r,
                 c,
                 t,
                 full_at: f64::INFINITY,
-            })
-            .collect();
+            }),
+        );
         sim.grid = grid;
-        sim.plans = snapshot.plans;
-        sim.collisions = snapshot.collisions;
+        sim.plans = memory::collected(n, snapshot.plans);
+        sim.collisions = memory::collected(n, snapshot.collisions);
         sim.calendar = DefaultCalendar::with_slots(n);
         sim.observer = Observer::resume(setup.flow, snapshot.bin);
         sim.counters = snapshot.counters;
+        sim.ids = memory::collected(n, 0..n as u32);
+        sim.slots = memory::collected(n, 0..n as u32);
+        sim.renumber_at = sim.counters.events + sim.renumber_period();
         for p in 0..n {
             sim.reschedule(p);
         }
@@ -252,7 +271,7 @@ mod tests {
         let snap = sim.snapshot();
         let cells = sim.grid.dims().iter().product::<usize>();
         let walked: Vec<u32> = (0..cells)
-            .flat_map(|c| sim.grid.members(c).map(|p| p as u32))
+            .flat_map(|c| sim.grid.members(c).map(|p| sim.ids[p]))
             .collect();
         assert_eq!(snap.order().unwrap(), walked);
         let mut copy = Simulation::restore(*sim.setup(), snap.clone()).unwrap();

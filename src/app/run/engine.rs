@@ -193,7 +193,7 @@ impl Engine for Md<'_, '_> {
     }
 
     fn temperature(&self, bin: &Bin) -> f64 {
-        Moments::of(&[bin], self.sim.particles().len(), &self.flow).temperature()
+        Moments::of(&[bin], self.sim.len(), &self.flow).temperature()
     }
 
     fn binned(&mut self, phased: &Phased) -> Result<(), RunError> {

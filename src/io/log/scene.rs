@@ -159,10 +159,7 @@ mod tests {
         )
         .unwrap();
         let sim = run::build(&sc).unwrap();
-        let stored: Vec<_> = sim.particles()[..25]
-            .iter()
-            .map(|q| (q.r, q.c, q.t))
-            .collect();
+        let stored: Vec<_> = (0..25).map(|p| sim.stored(p)).collect();
         let mut text = String::new();
         Painter::new(2.0).frame(sim.setup(), &stored, 1.5, &mut text);
         let v: serde_json::Value = serde_json::from_str(&text).expect("valid JSON");

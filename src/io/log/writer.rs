@@ -511,10 +511,10 @@ impl Sink for FileSink {
         if !self.logs_scene {
             return Ok(());
         }
-        let n = sim.particles().len().min(self.shown);
+        let n = sim.len().min(self.shown);
         let mut stored = self.scene_spares.try_recv().unwrap_or_default();
         stored.clear();
-        stored.extend(sim.particles()[..n].iter().map(|q| (q.r, q.c, q.t)));
+        stored.extend((0..n).map(|p| sim.stored(p)));
         self.send(Job::Scene {
             t,
             setup: *sim.setup(),
@@ -523,7 +523,7 @@ impl Sink for FileSink {
     }
 
     fn observables(&mut self, sim: &Simulation, bin: &Phased) -> Result<(), LogError> {
-        let n = sim.particles().len();
+        let n = sim.len();
         let m = Moments::of(&[&bin.bin], n, &sim.setup().flow);
         let p = m.total();
         let json = serde_json::json!({

@@ -219,7 +219,7 @@ impl Calendar for Blocks {
             inverse: 1.0,
             current: 0,
             near: BinaryHeap::new(),
-            ring: vec![Vec::new(); slots.max(1).next_power_of_two()],
+            ring: crate::md::memory::filled(slots.max(1).next_power_of_two(), Vec::new()),
             in_ring: 0,
             far: Vec::new(),
             far_min: u64::MAX,

@@ -1,0 +1,63 @@
+//! Where the engine's state sits in memory: huge pages for its large arrays, and software
+//! prefetch for the neighbour scan (docs/performance.md, "Scaling with N").
+//!
+//! At N = 10^6 the state is some 250 MB, and every event reads it at a few random places: a
+//! particle, the heads of its neighbourhood's cells, their first members, its calendar slot.
+//! With 4 KiB pages nearly each of those reads also misses the address-translation cache,
+//! which covers a few megabytes; with 2 MiB pages it covers gigabytes. Both tools here are
+//! hints: they never change a value, so results do not depend on them.
+
+/// Arrays at least this long (in bytes) are asked for huge pages: smaller ones fit the
+/// translation cache anyway.
+const HUGE_FROM: usize = 2 << 20;
+
+/// A vector of `n` copies of `value`, on huge pages where the system grants them.
+pub fn filled<T: Clone>(n: usize, value: T) -> Vec<T> {
+    let mut v = Vec::with_capacity(n);
+    advise_huge(&v);
+    v.resize(n, value);
+    v
+}
+
+/// The `n` items of `items` collected into a vector on huge pages where the system grants them.
+pub fn collected<T>(n: usize, items: impl IntoIterator<Item = T>) -> Vec<T> {
+    let mut v = Vec::with_capacity(n);
+    advise_huge(&v);
+    v.extend(items);
+    v
+}
+
+/// Ask for huge pages under `v`'s capacity before it is first written (when the pages are
+/// still unmapped, so they can be huge from the start).
+fn advise_huge<T>(v: &Vec<T>) {
+    let bytes = v.capacity() * std::mem::size_of::<T>();
+    if bytes < HUGE_FROM {
+        return;
+    }
+    #[cfg(target_os = "linux")]
+    {
+        const PAGE: usize = 4096;
+        let start = (v.as_ptr() as usize).next_multiple_of(PAGE);
+        let end = (v.as_ptr() as usize + bytes) & !(PAGE - 1);
+        // SAFETY: the range lies inside `v`'s allocation, and MADV_HUGEPAGE changes how its
+        // pages are backed, never their contents. A kernel without transparent huge pages
+        // refuses, which changes nothing.
+        unsafe {
+            libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
+        }
+    }
+}
+
+/// Ask for the cache line holding `x`.
+#[inline(always)]
+pub fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: `_mm_prefetch` reads nothing architecturally and cannot fault; SSE, which it
+    // needs, is part of the x86_64 baseline.
+    unsafe {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
