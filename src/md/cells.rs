@@ -224,12 +224,6 @@ impl Grid {
         self.cell = memory::collected(n, old_of.iter().map(|&p| self.cell[p as usize]));
     }
 
-    /// Ask for the cache line of `p`'s successor link (see [`crate::md::memory`]).
-    #[inline(always)]
-    pub fn prefetch_successor(&self, p: u32) {
-        memory::prefetch(&self.next[p as usize]);
-    }
-
     /// Put `p` (not in any cell) into cell `c`.
     pub fn insert(&mut self, p: usize, c: usize) {
         let h = self.head[c];

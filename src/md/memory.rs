@@ -1,11 +1,10 @@
-//! Where the engine's state sits in memory: huge pages for its large arrays, and software
-//! prefetch for the neighbour scan (docs/performance.md, "Scaling with N").
+//! Huge pages for the engine's large arrays (docs/performance.md, "Scaling with N").
 //!
 //! At N = 10^6 the state is some 250 MB, and every event reads it at a few random places: a
 //! particle, the heads of its neighbourhood's cells, their first members, its calendar slot.
 //! With 4 KiB pages nearly each of those reads also misses the address-translation cache,
-//! which covers a few megabytes; with 2 MiB pages it covers gigabytes. Both tools here are
-//! hints: they never change a value, so results do not depend on them.
+//! which covers a few megabytes; with 2 MiB pages it covers gigabytes. The request is a hint:
+//! it never changes a value, so results do not depend on it.
 
 /// Arrays at least this long (in bytes) are asked for huge pages: smaller ones fit the
 /// translation cache anyway.
@@ -46,18 +45,4 @@ fn advise_huge<T>(v: &Vec<T>) {
             libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
         }
     }
-}
-
-/// Ask for the cache line holding `x`.
-#[inline(always)]
-pub fn prefetch<T>(x: &T) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: `_mm_prefetch` reads nothing architecturally and cannot fault; SSE, which it
-    // needs, is part of the x86_64 baseline.
-    unsafe {
-        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>());
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = x;
 }

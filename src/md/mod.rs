@@ -28,7 +28,7 @@
 //! - the calendar: [`scheduler`];
 //! - the check: [`audit`] (overlaps, with parry, sharing no code with the engine).
 
-use crate::md::cells::{Exit, Grid, NIL, Neighbourhood};
+use crate::md::cells::{Exit, Grid, Neighbourhood};
 use crate::md::scheduler::{Calendar, DefaultCalendar};
 use crate::md::screen::Screen;
 use crate::measure::observe::{Bin, Observer};
@@ -48,10 +48,10 @@ const HORIZON_SPACINGS: f64 = 10.0;
 
 pub mod audit;
 pub mod cells;
+mod memory;
 mod order;
 mod pass;
 pub mod predict;
-mod memory;
 pub mod root;
 mod run;
 pub mod scheduler;
@@ -551,29 +551,15 @@ impl Simulation {
         if let Some(block) = grid.interior(cell, entered) {
             // Interior (most cells): no displacement and no x-image search, known here once for
             // all runs, and no list of runs to fill.
-            // The heads are read in one go, and the first members asked for, before any pair
-            // is looked at: at large N each is a cache miss, and together they overlap.
-            let mut heads = [NIL; 27];
-            let mut k = 0;
+            let zero = Vec3::zeros();
             for i in 0..3 {
                 for j in 0..block.inners() {
                     let (first, end) = block.run(i, j);
                     for &head in grid.heads(first, end) {
-                        heads[k] = head;
-                        k += 1;
+                        for q in grid.chain(head) {
+                            pass.pair(&mut plan, q, &zero, false);
+                        }
                     }
-                }
-            }
-            for &head in &heads[..k] {
-                if head != NIL {
-                    memory::prefetch(&self.particles[head as usize]);
-                    grid.prefetch_successor(head);
-                }
-            }
-            let zero = Vec3::zeros();
-            for &head in &heads[..k] {
-                for q in grid.chain(head) {
-                    pass.pair(&mut plan, q, &zero, false);
                 }
             }
             self.plans[p] = plan;

@@ -17,8 +17,8 @@
 //! that never is (tests/reorder.rs).
 
 use super::{Interaction, Simulation};
-use crate::md::memory;
 use crate::md::cells::NIL;
+use crate::md::memory;
 
 /// Events per particle between two relabellings. One relabelling costs about as much as a few
 /// events per particle; in 8 events per particle (one or two cell transits each) the order

@@ -3,8 +3,9 @@
 //! A run's future depends on more than its particles' positions and velocities: each particle
 //! is stored at its own last-update time, its pending [`Plan`] was predicted from earlier
 //! states, cell members are scanned in insertion order, and the open observation bin holds
-//! partial sums. A [`Snapshot`] keeps all of it. The calendar is not stored: it orders events by
-//! time and then slot, so rescheduling every plan rebuilds the same event order.
+//! partial sums. A [`Snapshot`] keeps all of it, in particle order whatever the storage order
+//! ([`super::order`]). The calendar is not stored: it orders events by time and then particle,
+//! so rescheduling every plan rebuilds the same event order.
 
 use crate::Vec3;
 use crate::md::cells::{Grid, NIL};

@@ -186,9 +186,7 @@ impl FinalState {
             time: t,
             box_side: sim.setup().bx.l.x,
             shear_rate: sim.setup().bx.shear,
-            particles: (0..sim.len())
-                .map(|p| sim.state_at(p, t))
-                .collect(),
+            particles: (0..sim.len()).map(|p| sim.state_at(p, t)).collect(),
         }
     }
 }
