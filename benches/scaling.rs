@@ -46,6 +46,18 @@ fn env_list(name: &str, default: &[u64]) -> Vec<u64> {
     )
 }
 
+/// CPU seconds this thread has run, from `/proc/thread-self/stat` (Linux; `None` elsewhere):
+/// on a shared machine the wall clock also counts the time other processes held the core.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    // Fields after the parenthesised command name; utime and stime are the 14th and 15th.
+    let rest = stat.rsplit_once(')')?.1;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    // USER_HZ is 100 on every Linux target.
+    Some(ticks / 100.0)
+}
+
 fn main() {
     // Criterion's `cargo bench` passes `--bench`; a filter argument selects cases by name.
     let filter: Vec<String> = std::env::args()
@@ -56,9 +68,9 @@ fn main() {
     let events = env_list("SCALING_EVENTS", &[EVENTS])[0];
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     println!(
-        "| case | N | collisions/s | events/collision | transits/collision | state bytes/particle |"
+        "| case | N | collisions/s | collisions/CPU s | events/collision | transits/collision | state bytes/particle |"
     );
-    println!("|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|");
     for (name, file, extra) in CASES {
         if !filter.is_empty() && !filter.iter().any(|f| name.contains(f.as_str())) {
             continue;
@@ -68,24 +80,26 @@ fn main() {
             overrides.extend([format!("particles={n}"), "warmup=0.0".into()]);
             let sc = Scenario::load(&root.join(file), &overrides).expect("bench scenario loads");
             let mut sim = run::build(&sc).expect("bench system builds");
-            for _ in 0..sim.particles().len().max(200_000) {
+            for _ in 0..sim.len().max(200_000) {
                 sim.step();
             }
             let before = sim.counters();
-            let start = Instant::now();
+            let (start, cpu) = (Instant::now(), cpu_seconds());
             for _ in 0..events {
                 sim.step();
             }
             let wall = start.elapsed().as_secs_f64();
+            let cpu = cpu.and_then(|c| Some(cpu_seconds()? - c)).unwrap_or(wall);
             let after = sim.counters();
             let collisions = (after.collisions - before.collisions) as f64;
             println!(
-                "| {name} | {} | {:.3e} | {:.2} | {:.2} | {} |",
-                sim.particles().len(),
+                "| {name} | {} | {:.3e} | {:.3e} | {:.2} | {:.2} | {} |",
+                sim.len(),
                 collisions / wall,
+                collisions / cpu,
                 (after.events - before.events) as f64 / collisions,
                 (after.transits - before.transits) as f64 / collisions,
-                sim.state_bytes() / sim.particles().len(),
+                sim.state_bytes() / sim.len(),
             );
         }
     }

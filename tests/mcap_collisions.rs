@@ -38,15 +38,15 @@ fn a_collision_carries_the_image_hit_and_the_impulse_of_the_engine() {
     let bx = setup.bx;
     let (mut seen, mut through_y) = (0, 0);
     while seen < 2000 {
-        let before = sim.particles().to_vec();
+        let before: Vec<_> = (0..sim.len()).map(|p| sim.stored(p)).collect();
         let Some(Record::Collision { t, i, j, image, dp }) = sim.step() else {
             continue;
         };
         seen += 1;
         // At t in the primary box, as the layout has them (under shear a stored x may be past
         // an x face, which is no cell face there).
-        let (ri, ci) = setup.state_after(&before[i].r, &before[i].c, t - before[i].t);
-        let (rj, cj) = setup.state_after(&before[j].r, &before[j].c, t - before[j].t);
+        let (ri, ci) = setup.state_after(&before[i].0, &before[i].1, t - before[i].2);
+        let (rj, cj) = setup.state_after(&before[j].0, &before[j].1, t - before[j].2);
         // The image of j that i hit, as the layout documents it, touches i.
         let dr = ri - rj - bx.image(image, t);
         assert!(

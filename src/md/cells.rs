@@ -13,6 +13,7 @@
 //! Cell transits, the times at which a particle leaves its cell, are in the `transit` submodule.
 
 use crate::Vec3;
+use crate::md::memory;
 use crate::physics::boundary::SlidingBrick;
 
 mod patch;
@@ -191,10 +192,10 @@ impl Grid {
             width,
             half: bx.l / 2.0,
             layers: (bx.shear != 0.0).then(|| Layers::new(bx, n, sigma, t)),
-            head: vec![NIL; n[0] * n[1] * n[2]],
-            next: vec![NIL; particles],
-            prev: vec![NIL; particles],
-            cell: vec![NIL; particles],
+            head: memory::filled(n[0] * n[1] * n[2], NIL),
+            next: memory::filled(particles, NIL),
+            prev: memory::filled(particles, NIL),
+            cell: memory::filled(particles, NIL),
         }
     }
 
@@ -274,6 +275,20 @@ impl Grid {
     /// with [`Grid::cells`], every cell's member list.
     pub fn successors(&self) -> &[u32] {
         &self.next
+    }
+
+    /// Relabel the particles: `old_of[k]` becomes `k`, and `new_of` is its inverse. Every
+    /// cell keeps its members in their order.
+    pub fn relabel(&mut self, old_of: &[u32], new_of: &[u32]) {
+        let map = |p: u32| if p == NIL { NIL } else { new_of[p as usize] };
+        for h in &mut self.head {
+            *h = map(*h);
+        }
+        let n = old_of.len();
+        let moved = |v: &[u32]| memory::collected(n, old_of.iter().map(|&p| map(v[p as usize])));
+        self.next = moved(&self.next);
+        self.prev = moved(&self.prev);
+        self.cell = memory::collected(n, old_of.iter().map(|&p| self.cell[p as usize]));
     }
 
     /// Put `p` (not in any cell) into cell `c`.

@@ -50,6 +50,8 @@ const HORIZON_SPACINGS: f64 = 10.0;
 
 pub mod audit;
 pub mod cells;
+mod memory;
+mod order;
 mod pass;
 pub mod predict;
 pub mod root;
@@ -256,6 +258,13 @@ pub struct Simulation {
     /// `t` has carried out exactly the shifts due at or before `t`, the count
     /// [`cells::Layers::new`] restores.
     shift_at: f64,
+    /// Storage order (see [`order`]): the particle stored in each slot, and the slot of each
+    /// particle. The engine's arrays are indexed by slot; the calendar and everything shown
+    /// outside are indexed by particle.
+    ids: Vec<u32>,
+    slots: Vec<u32>,
+    /// Event count at which storage is next put in cell order.
+    renumber_at: u64,
 }
 
 impl Simulation {
@@ -263,15 +272,15 @@ impl Simulation {
     pub fn new(setup: Setup, states: Vec<(Vec3, Vec3)>, t0: f64) -> Self {
         let n = states.len();
         let mut grid = Grid::new(&setup.bx, setup.cells, setup.sigma, n, t0);
-        let particles: Vec<Particle> = states
-            .into_iter()
-            .map(|(r, c)| Particle {
+        let particles = memory::collected(
+            n,
+            states.into_iter().map(|(r, c)| Particle {
                 r,
                 c,
                 t: t0,
                 full_at: f64::INFINITY,
-            })
-            .collect();
+            }),
+        );
         for (p, q) in particles.iter().enumerate() {
             let c = grid.flat(grid.locate(&q.r, t0));
             grid.insert(p, c);
@@ -289,8 +298,8 @@ impl Simulation {
             setup,
             particles,
             grid,
-            plans: vec![Plan::EMPTY; n],
-            collisions: vec![0; n],
+            plans: memory::filled(n, Plan::EMPTY),
+            collisions: memory::filled(n, 0),
             calendar: DefaultCalendar::with_slots(n),
             now: t0,
             horizon,
@@ -301,7 +310,11 @@ impl Simulation {
             patch: Patch::default(),
             shift_members: Vec::new(),
             shift_at: f64::INFINITY,
+            ids: memory::collected(n, 0..n as u32),
+            slots: memory::collected(n, 0..n as u32),
+            renumber_at: 0,
         };
+        sim.renumber_at = sim.renumber_period();
         for p in 0..n {
             sim.predict_full(p);
         }
@@ -332,16 +345,30 @@ impl Simulation {
         self.counters
     }
 
-    /// Stored particle states (each at its own time; see [`Simulation::state_at`]).
-    pub fn particles(&self) -> &[Particle] {
-        &self.particles
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.particles.len()
+    }
+
+    /// Whether the system has no particles.
+    pub fn is_empty(&self) -> bool {
+        self.particles.is_empty()
+    }
+
+    /// Stored state of particle `id`: position, peculiar velocity, and the time they are
+    /// stored at (its own; see [`Simulation::state_at`]).
+    #[inline]
+    pub fn stored(&self, id: usize) -> (Vec3, Vec3, f64) {
+        let q = &self.particles[self.slots[id] as usize];
+        (q.r, q.c, q.t)
     }
 
     /// Bytes of simulation state on the heap: particles, plans, cells and calendar.
     pub fn state_bytes(&self) -> usize {
         self.particles.capacity() * std::mem::size_of::<Particle>()
             + self.plans.capacity() * std::mem::size_of::<Plan>()
-            + self.collisions.capacity() * std::mem::size_of::<u32>()
+            + (self.collisions.capacity() + self.ids.capacity() + self.slots.capacity())
+                * std::mem::size_of::<u32>()
             + self.grid.heap_bytes()
             + self.calendar.heap_bytes()
     }
@@ -352,10 +379,10 @@ impl Simulation {
         self.calendar.peek().map(|(_, t)| min_num(t, shift))
     }
 
-    /// Position and peculiar velocity of particle `p` at time `t` (not before its stored time).
+    /// Position and peculiar velocity of particle `id` at time `t` (not before its stored time).
     #[inline]
-    pub fn state_at(&self, p: usize, t: f64) -> (Vec3, Vec3) {
-        let q = &self.particles[p];
+    pub fn state_at(&self, id: usize, t: f64) -> (Vec3, Vec3) {
+        let q = &self.particles[self.slots[id] as usize];
         self.setup.state_after(&q.r, &q.c, t - q.t)
     }
 
@@ -390,16 +417,20 @@ impl Simulation {
 
     /// Process the next event. `None` when nothing is pending at all.
     pub fn step(&mut self) -> Option<Record> {
-        let (p, t) = self.calendar.pop()?;
+        if self.counters.events >= self.renumber_at {
+            self.renumber();
+        }
+        let (id, t) = self.calendar.pop()?;
         if t >= self.shift_at {
             // The row shift comes first: the particle's event goes back to wait for it.
-            self.calendar.schedule(p, t);
+            self.calendar.schedule(id, t);
             let t = self.shift_at;
             self.now = t;
             self.counters.events += 1;
             self.row_shift();
             return Some(Record::Virtual { t });
         }
+        let p = self.slots[id] as usize;
         self.now = t;
         self.counters.events += 1;
         let plan = self.plans[p];
@@ -410,22 +441,23 @@ impl Simulation {
                     if self.collisions[q] != stamp {
                         self.counters.stale += 1;
                         self.predict_full(p);
-                        Record::Virtual { t }
-                    } else if let Some((image, dp)) = self.collide(p, q) {
-                        self.predict_full(p);
-                        self.predict_full(q);
-                        Record::Collision {
+                        return Some(Record::Virtual { t });
+                    }
+                    let done = self.collide(p, q);
+                    self.predict_full(p);
+                    self.predict_full(q);
+                    match done {
+                        Some((image, dp)) => Record::Collision {
                             t,
-                            i: p,
-                            j: q,
+                            i: self.ids[p] as usize,
+                            j: self.ids[q] as usize,
                             image,
                             dp,
+                        },
+                        None => {
+                            self.counters.grazes += 1;
+                            Record::Virtual { t }
                         }
-                    } else {
-                        self.counters.grazes += 1;
-                        self.predict_full(p);
-                        self.predict_full(q);
-                        Record::Virtual { t }
                     }
                 }
                 Interaction::Recheck | Interaction::Nothing => {
@@ -518,7 +550,8 @@ impl Simulation {
     fn across_streaming(&self, p: usize, cell: usize, axis: u8, dir: i8) -> Option<usize> {
         let t = self.now;
         let x = if axis == 1 {
-            self.state_at(p, t).0.x
+            let q = &self.particles[p];
+            self.setup.state_after(&q.r, &q.c, t - q.t).0.x
         } else {
             0.0
         };
@@ -550,24 +583,27 @@ impl Simulation {
     fn reschedule(&mut self, p: usize) {
         self.particles[p].full_at = self.plans[p].full_at();
         let next = self.plans[p].next();
+        let id = self.ids[p] as usize;
         if next.is_finite() {
-            self.calendar.schedule(p, next);
+            self.calendar.schedule(id, next);
         } else {
-            self.calendar.cancel(p);
+            self.calendar.cancel(id);
         }
     }
 
     /// Close the current observation bin at the current time: every particle's flight is recorded
     /// up to now and its stored state brought to now.
+    /// Particles are visited in their own order, not storage order, so that the sums do not
+    /// depend on where each is stored.
     pub fn close_bin(&mut self) -> Bin {
         let t = self.now;
-        for p in 0..self.particles.len() {
-            self.advance(p, t);
+        for id in 0..self.particles.len() {
+            self.advance(self.slots[id] as usize, t);
         }
         let energy = self
-            .particles
+            .slots
             .iter()
-            .map(|q| 0.5 * q.c.norm_squared())
+            .map(|&p| 0.5 * self.particles[p as usize].c.norm_squared())
             .sum();
         self.observer.close(t, energy)
     }
