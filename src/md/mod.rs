@@ -50,6 +50,7 @@ const HORIZON_SPACINGS: f64 = 10.0;
 
 pub mod audit;
 pub mod cells;
+mod counters;
 mod memory;
 mod order;
 mod pass;
@@ -59,6 +60,7 @@ mod run;
 pub mod scheduler;
 pub mod screen;
 mod snapshot;
+pub use counters::Counters;
 use pass::Scope;
 pub use snapshot::{Snapshot, SnapshotError};
 
@@ -164,35 +166,6 @@ pub enum Record {
         /// Time.
         t: f64,
     },
-}
-
-/// Event counters.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct Counters {
-    /// All events popped from the calendar.
-    pub events: u64,
-    /// Collisions executed.
-    pub collisions: u64,
-    /// Cell transits (box-face crossings included).
-    pub transits: u64,
-    /// Rechecks (horizon ends and undecided searches).
-    pub rechecks: u64,
-    /// Collision predictions invalidated before they fired.
-    pub stale: u64,
-    /// Predicted contacts found not approaching when executed (rounding), skipped.
-    pub grazes: u64,
-}
-
-impl Counters {
-    /// Add another run's counts (replicas of one sweep point).
-    pub fn add(&mut self, other: &Counters) {
-        self.events += other.events;
-        self.collisions += other.collisions;
-        self.transits += other.transits;
-        self.rechecks += other.rechecks;
-        self.stale += other.stale;
-        self.grazes += other.grazes;
-    }
 }
 
 /// Physical and numerical setup of an MD system.

@@ -382,7 +382,7 @@ impl Grid {
 
     /// Under shear, the neighbours that cell `to` has and cell `from` had not, both at the
     /// current shift count: what a particle that has just moved from `from` to `to` across
-    /// face `(axis, dir)` of `from` must scan (see [`Layers::gained`]).
+    /// face `(axis, dir)` of `from` must scan (the streaming layers' `gained`, for the rows).
     pub fn gained(&self, from: usize, to: usize, axis: u8, dir: i8, out: &mut Neighbourhood) {
         let (b0, b1) = (self.coords(from)[0], self.coords(to)[0]);
         let layers = self.streaming();
