@@ -2,8 +2,8 @@
 //!
 //! At N = 10^6 the state is some 250 MB, and every event reads it at a few random places: a
 //! particle, the heads of its neighbourhood's cells, their first members, its calendar slot.
-//! With 4 KiB pages nearly each of those reads also misses the address-translation cache,
-//! which covers a few megabytes; with 2 MiB pages it covers gigabytes. The request is a hint:
+//! With 4 KiB pages such reads also miss the address-translation cache, which covers a few
+//! megabytes; with 2 MiB pages it covers gigabytes. The request is a hint:
 //! it never changes a value, so results do not depend on it.
 
 /// Arrays at least this long (in bytes) are asked for huge pages: smaller ones fit the

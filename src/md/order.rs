@@ -20,9 +20,9 @@ use super::{Interaction, Simulation};
 use crate::md::cells::NIL;
 use crate::md::memory;
 
-/// Events per particle between two relabellings. One relabelling costs about as much as a few
-/// events per particle; in 8 events per particle (one or two cell transits each) the order
-/// decays only part of the way.
+/// Events per particle between two relabellings. A relabelling is one pass over the cells and
+/// the arrays; at this spacing the relabelling and the calendar's particle keys together add
+/// 0.6–1.6% to the instructions per collision at N = 10^4 (docs/performance.md).
 pub const RENUMBER_EVENTS_PER_PARTICLE: u64 = 8;
 
 impl Simulation {
