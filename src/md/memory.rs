@@ -26,6 +26,25 @@ pub fn collected<T>(n: usize, items: impl IntoIterator<Item = T>) -> Vec<T> {
     v
 }
 
+/// An empty vector with room for `n` items, on huge pages where the system grants them.
+pub fn with_room<T>(n: usize) -> Vec<T> {
+    let v = Vec::with_capacity(n);
+    advise_huge(&v);
+    v
+}
+
+/// Push `item` onto `v`; when `v` is full it moves to a buffer twice as large, itself on huge
+/// pages where the system grants them (a plain push would grow onto ordinary pages).
+#[inline]
+pub fn push<T>(v: &mut Vec<T>, item: T) {
+    if v.len() == v.capacity() {
+        let mut grown = with_room((2 * v.capacity()).max(64));
+        grown.append(v);
+        *v = grown;
+    }
+    v.push(item);
+}
+
 /// Ask for huge pages under `v`'s capacity before it is first written (when the pages are
 /// still unmapped, so they can be huge from the start).
 fn advise_huge<T>(v: &Vec<T>) {

@@ -34,7 +34,8 @@
 //! ballistic gas at phi = 0.3, 36.7k against 38.8k at phi = 0.01. Each
 //! schedule is a push onto a short list instead of a sift through a heap of
 //! one entry per particle, and the heap that is sifted holds a few entries.
-//! It costs memory: about 170 more bytes per particle (the ring's lists).
+//! It costs memory: 30–60 more bytes per particle (a head per block of the
+//! ring, a 24-byte node per entry held; see `ring`).
 //!
 //! Between the two heaps, [`LazyHeap`] was the faster at both sizes in the
 //! EDMD "hold" benchmark (`cargo bench --bench scheduler`: pop the earliest
@@ -61,6 +62,7 @@ use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 mod blocks;
+mod ring;
 pub use blocks::Blocks;
 
 use foldhash::fast::FixedState;

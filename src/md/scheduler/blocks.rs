@@ -10,6 +10,7 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
+use super::ring::Ring;
 use super::{Calendar, Entry, Stamps, Time, debug_check_time};
 
 /// Served events per block the width is tuned for, and the band outside which it is re-tuned.
@@ -31,9 +32,8 @@ pub struct Blocks {
     /// Absolute index of the block being served; every entry of a block up to it is in `near`.
     current: u64,
     near: BinaryHeap<Reverse<Entry>>,
-    /// `ring[b % len]` holds the entries of block `b` for `current < b < current + len`.
-    ring: Vec<Vec<Entry>>,
-    in_ring: usize,
+    /// List `b % len` holds the entries of block `b` for `current < b < current + len`.
+    ring: Ring,
     /// Entries of blocks `current + ring.len()` and later, brought into the ring when `current`
     /// passes a multiple of its length.
     far: Vec<Entry>,
@@ -68,9 +68,7 @@ impl Blocks {
         if b <= self.current {
             self.near.push(Reverse(e));
         } else if b - self.current < self.ring.len() as u64 {
-            let mask = self.ring.len() as u64 - 1;
-            self.ring[(b & mask) as usize].push(e);
-            self.in_ring += 1;
+            self.ring.push(b, e);
         } else {
             self.far_min = self.far_min.min(b);
             self.far.push(e);
@@ -96,12 +94,9 @@ impl Blocks {
             .into_iter()
             .map(|Reverse(e)| e)
             .collect();
-        for list in &mut self.ring {
-            all.append(list);
-        }
+        self.ring.take_all(&mut all);
         all.append(&mut self.far);
         all.retain(|e| self.stamps.live(e.slot, e.stamp));
-        self.in_ring = 0;
         self.far_min = u64::MAX;
         all
     }
@@ -156,7 +151,7 @@ impl Blocks {
                 self.near.pop();
                 self.stored -= 1;
             }
-            if self.in_ring == 0 {
+            if self.ring.held() == 0 {
                 if self.far.is_empty() {
                     return None;
                 }
@@ -173,17 +168,14 @@ impl Blocks {
             if self.current & mask == 0 && self.current + mask >= self.far_min {
                 self.redistribute();
             }
-            let mut list = std::mem::take(&mut self.ring[(self.current & mask) as usize]);
-            self.in_ring -= list.len();
-            for e in list.drain(..) {
-                if self.live(&e) {
-                    self.near.push(Reverse(e));
+            let (near, stamps, stored) = (&mut self.near, &self.stamps, &mut self.stored);
+            self.ring.drain(self.current, |e| {
+                if stamps.live(e.slot, e.stamp) {
+                    near.push(Reverse(e));
                 } else {
-                    self.stored -= 1;
+                    *stored -= 1;
                 }
-            }
-            // Keep the list's allocation for the block it will hold next.
-            self.ring[(self.current & mask) as usize] = list;
+            });
             if self.advanced == self.ring.len() as u64 {
                 let density = self.served as f64 / self.advanced as f64;
                 if !(RETUNE_BELOW..=RETUNE_ABOVE).contains(&density) {
@@ -219,8 +211,7 @@ impl Calendar for Blocks {
             inverse: 1.0,
             current: 0,
             near: BinaryHeap::new(),
-            ring: crate::md::memory::filled(slots.max(1).next_power_of_two(), Vec::new()),
-            in_ring: 0,
+            ring: Ring::new(slots.max(1).next_power_of_two(), slots),
             far: Vec::new(),
             far_min: u64::MAX,
             stamps: Stamps::new(slots),
@@ -284,8 +275,7 @@ impl Calendar for Blocks {
     fn heap_bytes(&self) -> usize {
         let entry = std::mem::size_of::<Entry>();
         self.near.capacity() * entry
-            + self.ring.capacity() * std::mem::size_of::<Vec<Entry>>()
-            + self.ring.iter().map(Vec::capacity).sum::<usize>() * entry
+            + self.ring.heap_bytes()
             + self.far.capacity() * entry
             + self.stamps.bytes()
     }

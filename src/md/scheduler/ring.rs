@@ -1,0 +1,159 @@
+//! The ring of [`super::Blocks`]: one unsorted list of entries per block, all lists threaded
+//! through a single arena of nodes.
+//!
+//! A vector per block would put every non-empty list in its own small heap allocation: at
+//! N = 10^6 a million of them, scattered over the heap's 4 KiB pages, each filing a miss of the
+//! address-translation cache besides the cache miss. Here a block is one `u32` head, and its
+//! entries are nodes of one array that can sit on huge pages (see [`crate::md::memory`]); freed
+//! nodes are reused last-in first-out, so the next push writes a line that is still cached.
+//!
+//! Contract: a list yields its entries in some order (the last pushed first); [`super::Blocks`]
+//! orders them itself, so nothing served depends on that order.
+
+use super::Entry;
+use crate::md::memory;
+
+/// End of a list, and of the free list.
+const NIL: u32 = u32::MAX;
+
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    entry: Entry,
+    next: u32,
+}
+
+/// `len` lists of entries (a power of two, indexed modulo `len`).
+#[derive(Clone, Debug)]
+pub(super) struct Ring {
+    heads: Vec<u32>,
+    nodes: Vec<Node>,
+    /// First free node (`NIL` if none): freed nodes are chained through `next`.
+    free: u32,
+    /// Entries held in all lists.
+    held: usize,
+}
+
+impl Ring {
+    /// `len` empty lists (`len` a power of two), with room for `room` entries before the arena
+    /// grows.
+    pub(super) fn new(len: usize, room: usize) -> Self {
+        debug_assert!(len.is_power_of_two());
+        Ring {
+            heads: memory::filled(len, NIL),
+            nodes: memory::with_room(room),
+            free: NIL,
+            held: 0,
+        }
+    }
+
+    /// Number of lists.
+    #[inline]
+    pub(super) fn len(&self) -> usize {
+        self.heads.len()
+    }
+
+    /// Entries held in all lists.
+    #[inline]
+    pub(super) fn held(&self) -> usize {
+        self.held
+    }
+
+    /// Add `entry` to list `b % len`.
+    #[inline]
+    pub(super) fn push(&mut self, b: u64, entry: Entry) {
+        let list = (b & (self.heads.len() as u64 - 1)) as usize;
+        let node = Node {
+            entry,
+            next: self.heads[list],
+        };
+        let at = if self.free != NIL {
+            let at = self.free;
+            self.free = self.nodes[at as usize].next;
+            self.nodes[at as usize] = node;
+            at
+        } else {
+            let at = u32::try_from(self.nodes.len()).expect("fewer than 2^32 calendar entries");
+            memory::push(&mut self.nodes, node);
+            at
+        };
+        self.heads[list] = at;
+        self.held += 1;
+    }
+
+    /// Empty list `b % len`, handing each of its entries to `f`.
+    #[inline]
+    pub(super) fn drain(&mut self, b: u64, mut f: impl FnMut(Entry)) {
+        let list = (b & (self.heads.len() as u64 - 1)) as usize;
+        let mut at = std::mem::replace(&mut self.heads[list], NIL);
+        while at != NIL {
+            let node = &mut self.nodes[at as usize];
+            let (entry, next) = (node.entry, node.next);
+            node.next = self.free;
+            self.free = at;
+            self.held -= 1;
+            f(entry);
+            at = next;
+        }
+    }
+
+    /// Every entry of every list, appended to `out`; the ring is left empty.
+    pub(super) fn take_all(&mut self, out: &mut Vec<Entry>) {
+        for list in 0..self.heads.len() {
+            let mut at = std::mem::replace(&mut self.heads[list], NIL);
+            while at != NIL {
+                let node = &self.nodes[at as usize];
+                out.push(node.entry);
+                at = node.next;
+            }
+        }
+        self.nodes.clear();
+        self.free = NIL;
+        self.held = 0;
+    }
+
+    /// Bytes held on the heap.
+    pub(super) fn heap_bytes(&self) -> usize {
+        self.heads.capacity() * std::mem::size_of::<u32>()
+            + self.nodes.capacity() * std::mem::size_of::<Node>()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::md::scheduler::Time;
+
+    fn entry(slot: u32) -> Entry {
+        Entry {
+            time: Time::new(slot as f64),
+            slot,
+            stamp: 1,
+        }
+    }
+
+    /// Lists stay apart, drained nodes are reused, and `take_all` returns exactly what is held.
+    #[test]
+    fn lists_keep_their_entries_and_reuse_freed_nodes() {
+        let mut ring = Ring::new(4, 0);
+        for s in 0..12 {
+            ring.push(u64::from(s), entry(s));
+        }
+        assert_eq!(ring.held(), 12);
+        let mut got = Vec::new();
+        ring.drain(5, |e| got.push(e.slot));
+        got.sort_unstable();
+        assert_eq!(got, [1, 5, 9]);
+        let arena = ring.nodes.len();
+        for s in 12..15 {
+            ring.push(1, entry(s));
+        }
+        assert_eq!(ring.nodes.len(), arena, "freed nodes are reused");
+        let mut all = Vec::new();
+        ring.take_all(&mut all);
+        let mut slots: Vec<u32> = all.iter().map(|e| e.slot).collect();
+        slots.sort_unstable();
+        assert_eq!(slots, [0, 2, 3, 4, 6, 7, 8, 10, 11, 12, 13, 14]);
+        assert_eq!(ring.held(), 0);
+        ring.drain(1, |_| panic!("the ring was emptied"));
+    }
+}
