@@ -2,10 +2,11 @@
 //! through a single arena of nodes.
 //!
 //! A vector per block would put every non-empty list in its own small heap allocation: at
-//! N = 10^6 a million of them, scattered over the heap's 4 KiB pages, each filing a miss of the
-//! address-translation cache besides the cache miss. Here a block is one `u32` head, and its
-//! entries are nodes of one array that can sit on huge pages (see [`crate::md::memory`]); freed
-//! nodes are reused last-in first-out, so the next push writes a line that is still cached.
+//! N = 10^6 a million of them, scattered over the heap's 4 KiB pages, some 170 bytes per
+//! particle in all. Here a block is one `u32` head, and its entries are nodes of one array that
+//! can sit on huge pages (see [`crate::md::memory`]): 30–60 bytes per particle, for the same
+//! instructions per event (docs/performance.md, "Scaling with N"). Freed nodes are reused last
+//! in first out, so the next push writes a line that is still cached.
 //!
 //! Contract: a list yields its entries in some order (the last pushed first); [`super::Blocks`]
 //! orders them itself, so nothing served depends on that order.
