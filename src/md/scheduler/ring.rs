@@ -4,7 +4,7 @@
 //! A vector per block would put every non-empty list in its own small heap allocation: at
 //! N = 10^6 a million of them, scattered over the heap's 4 KiB pages, some 170 bytes per
 //! particle in all. Here a block is one `u32` head, and its entries are nodes of one array that
-//! can sit on huge pages (see [`crate::md::memory`]): 30–60 bytes per particle, for the same
+//! can sit on huge pages (see [`crate::md::memory`]): 40–65 bytes per particle, for the same
 //! instructions per event (docs/performance.md, "Scaling with N"). Freed nodes are reused last
 //! in first out, so the next push writes a line that is still cached.
 //!
