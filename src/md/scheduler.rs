@@ -34,8 +34,8 @@
 //! ballistic gas at phi = 0.3, 36.7k against 38.8k at phi = 0.01. Each
 //! schedule is a push onto a short list instead of a sift through a heap of
 //! one entry per particle, and the heap that is sifted holds a few entries.
-//! It costs memory: 40–65 more bytes per particle (a head per block of the
-//! ring, a 24-byte node per entry held; see `ring`).
+//! It takes 40–65 bytes per particle in all (a head per block of the ring, a
+//! 24-byte node per entry held, see `ring`; the stamps; the overflow list).
 //!
 //! Between the two heaps, [`LazyHeap`] was the faster at both sizes in the
 //! EDMD "hold" benchmark (`cargo bench --bench scheduler`: pop the earliest
