@@ -72,22 +72,70 @@ fn random_addition(
         ]
     };
     let flat = |b: [usize; 3]| (b[2] * bins[1] + b[1]) * bins[0] + b[0];
+    let wrap = |i: usize, d: i64, n: usize| {
+        let k = i as i64 + d;
+        if k < 0 {
+            (k + n as i64) as usize
+        } else if k >= n as i64 {
+            (k - n as i64) as usize
+        } else {
+            k as usize
+        }
+    };
+    let draw = |g: &mut Xoshiro256PlusPlus| {
+        Vec3::new(
+            (g.random::<f64>() - 0.5) * bx.l.x,
+            (g.random::<f64>() - 0.5) * bx.l.y,
+            (g.random::<f64>() - 0.5) * bx.l.z,
+        )
+    };
+    // The candidates' draws do not depend on which were accepted, so copies of the generator
+    // run ahead and warm the cache: the bins of the candidate `HEADS_AHEAD` on, and the first
+    // members of the bins of the one `MEMBERS_AHEAD` on. The copies are discarded, so `rng`
+    // draws exactly what it drew without them, and the positions are the same.
+    const HEADS_AHEAD: usize = 8;
+    const MEMBERS_AHEAD: usize = 4;
+    let (mut heads_ahead, mut members_ahead) = (rng.clone(), rng.clone());
+    for _ in 0..HEADS_AHEAD {
+        draw(&mut heads_ahead);
+    }
+    for _ in 0..MEMBERS_AHEAD {
+        draw(&mut members_ahead);
+    }
     let mut out: Vec<Vec3> = Vec::with_capacity(n);
     while out.len() < n {
-        let r = Vec3::new(
-            (rng.random::<f64>() - 0.5) * bx.l.x,
-            (rng.random::<f64>() - 0.5) * bx.l.y,
-            (rng.random::<f64>() - 0.5) * bx.l.z,
-        );
+        let b = bin_of(&draw(&mut heads_ahead));
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                let nb = [b[0], wrap(b[1], dy, bins[1]), wrap(b[2], dz, bins[2])];
+                prefetch(&head[flat(nb)]);
+            }
+        }
+        let b = bin_of(&draw(&mut members_ahead));
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let nb = [
+                        wrap(b[0], dx, bins[0]),
+                        wrap(b[1], dy, bins[1]),
+                        wrap(b[2], dz, bins[2]),
+                    ];
+                    if let Some(r) = out.get(head[flat(nb)] as usize) {
+                        prefetch(r);
+                    }
+                }
+            }
+        }
+        let r = draw(rng);
         let b = bin_of(&r);
         let mut clear = true;
         'scan: for dz in -1i64..=1 {
             for dy in -1i64..=1 {
                 for dx in -1i64..=1 {
                     let nb = [
-                        (b[0] as i64 + dx).rem_euclid(bins[0] as i64) as usize,
-                        (b[1] as i64 + dy).rem_euclid(bins[1] as i64) as usize,
-                        (b[2] as i64 + dz).rem_euclid(bins[2] as i64) as usize,
+                        wrap(b[0], dx, bins[0]),
+                        wrap(b[1], dy, bins[1]),
+                        wrap(b[2], dz, bins[2]),
                     ];
                     let mut j = head[flat(nb)];
                     while j != NIL {
@@ -113,6 +161,21 @@ fn random_addition(
         }
     }
     out
+}
+
+/// Ask for the cache line holding `x`; a hint that never changes a value.
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch reads nothing into the program and cannot fault; `x` is a valid
+    // reference anyway.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+            (x as *const T).cast::<i8>(),
+        );
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
 }
 
 fn lattice(
