@@ -18,6 +18,8 @@ use crate::physics::boundary::SlidingBrick;
 
 mod patch;
 mod rows;
+#[cfg(test)]
+mod tests;
 mod transit;
 pub use patch::Patch;
 pub use rows::Layers;
@@ -25,6 +27,11 @@ pub use transit::{Exit, Transit};
 
 /// End of a cell's member list.
 pub const NIL: u32 = u32::MAX;
+
+/// Marks a cell's entry in [`Grid::heads`] whose member is its only one, so that walking it
+/// reads no successor link: at a third of a particle per cell most occupied cells hold one, and
+/// the link would be one more cache miss per neighbour cell in a large system.
+const ONLY: u32 = 1 << 31;
 
 /// How the x-image of a pair in a run of neighbour cells is chosen.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -167,6 +174,7 @@ pub struct Grid {
     half: Vec3,
     /// The streaming layers, under shear.
     layers: Option<Layers>,
+    /// First member per cell, with [`ONLY`] set when it is the only one; [`NIL`] if empty.
     head: Vec<u32>,
     next: Vec<u32>,
     prev: Vec<u32>,
@@ -181,6 +189,10 @@ impl Grid {
         assert!(
             u32::try_from(n[0] * n[1] * n[2]).is_ok(),
             "cell indices are stored as u32"
+        );
+        assert!(
+            particles < ONLY as usize,
+            "particle indices must leave the top bit of u32 free"
         );
         let width = Vec3::new(
             bx.l.x / n[0] as f64,
@@ -282,7 +294,9 @@ impl Grid {
     pub fn relabel(&mut self, old_of: &[u32], new_of: &[u32]) {
         let map = |p: u32| if p == NIL { NIL } else { new_of[p as usize] };
         for h in &mut self.head {
-            *h = map(*h);
+            if *h != NIL {
+                *h = map(*h & !ONLY) | (*h & ONLY);
+            }
         }
         let n = old_of.len();
         let moved = |v: &[u32]| memory::collected(n, old_of.iter().map(|&p| map(v[p as usize])));
@@ -294,26 +308,37 @@ impl Grid {
     /// Put `p` (not in any cell) into cell `c`.
     pub fn insert(&mut self, p: usize, c: usize) {
         let h = self.head[c];
-        self.next[p] = h;
         self.prev[p] = NIL;
-        if h != NIL {
-            self.prev[h as usize] = p as u32;
+        if h == NIL {
+            self.next[p] = NIL;
+            self.head[c] = p as u32 | ONLY;
+        } else {
+            let first = h & !ONLY;
+            self.next[p] = first;
+            self.prev[first as usize] = p as u32;
+            self.head[c] = p as u32;
         }
-        self.head[c] = p as u32;
         self.cell[p] = c as u32;
     }
 
     /// Take `p` out of its cell.
     pub fn remove(&mut self, p: usize) {
         let (n, pr) = (self.next[p], self.prev[p]);
-        if pr == NIL {
-            self.head[self.cell[p] as usize] = n;
+        let c = self.cell[p] as usize;
+        let first = if pr == NIL {
+            n
         } else {
             self.next[pr as usize] = n;
-        }
+            self.head[c] & !ONLY
+        };
         if n != NIL {
             self.prev[n as usize] = pr;
         }
+        self.head[c] = if first == NIL || self.next[first as usize] != NIL {
+            first
+        } else {
+            first | ONLY
+        };
         self.cell[p] = NIL;
     }
 
@@ -329,8 +354,8 @@ impl Grid {
         self.chain(self.head[c])
     }
 
-    /// The first member of each cell `first..end`, in flat order ([`Grid::chain`] walks the
-    /// rest): one slice, so the scan walks a run's cells without a bounds check per cell.
+    /// The entry of each cell `first..end`, in flat order, from which [`Grid::chain`] walks
+    /// its members: one slice, so the scan walks a run's cells without a bounds check per cell.
     #[inline]
     pub fn heads(&self, first: u32, end: u32) -> &[u32] {
         &self.head[first as usize..end as usize]
@@ -525,8 +550,12 @@ impl Iterator for Members<'_> {
         if self.at == NIL {
             return None;
         }
-        let p = self.at as usize;
-        self.at = self.grid.next[p];
+        let p = (self.at & !ONLY) as usize;
+        self.at = if self.at & ONLY != 0 {
+            NIL
+        } else {
+            self.grid.next[p]
+        };
         Some(p)
     }
 }

@@ -287,9 +287,13 @@ impl Simulation {
             slots: memory::collected(n, 0..n as u32),
             renumber_at: 0,
         };
-        sim.renumber_at = sim.renumber_period();
-        for p in 0..n {
-            sim.predict_full(p);
+        // Particles are created in random order: storing them cell by cell from the start gives
+        // the events before the first periodic relabelling the locality that relabelling keeps.
+        // The first predictions still run in particle order, since which of a pair's two scans
+        // finds its contact (and so the contact time's last bit) depends on that order.
+        sim.renumber();
+        for id in 0..n {
+            sim.predict_full(sim.slots[id] as usize);
         }
         sim.schedule_row_shift();
         sim

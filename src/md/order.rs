@@ -6,7 +6,8 @@
 //! (N of about 10^5 and more) each is a memory access of its own. Every
 //! [`RENUMBER_EVENTS_PER_PARTICLE`] events per particle the slots are relabelled cell by cell,
 //! in flat cell order and each cell's members in scanning order, so that the particles of one
-//! x-run of cells are neighbours in memory, and so are their cell-list links.
+//! x-run of cells are neighbours in memory, and so are their cell-list links. A system is also
+//! relabelled when it is built or restored, since it is created in random order.
 //!
 //! Contract: relabelling changes no result. It moves no particle and keeps every cell's
 //! scanning order, so every event sees the same pairs in the same order. The calendar knows

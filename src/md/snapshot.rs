@@ -198,10 +198,11 @@ impl Simulation {
         sim.counters = snapshot.counters;
         sim.ids = memory::collected(n, 0..n as u32);
         sim.slots = memory::collected(n, 0..n as u32);
-        sim.renumber_at = sim.counters.events + sim.renumber_period();
         for p in 0..n {
             sim.reschedule(p);
         }
+        // Stored in particle order; cell order gives the resumed events their locality at once.
+        sim.renumber();
         sim.schedule_row_shift();
         Ok(sim)
     }

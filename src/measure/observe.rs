@@ -59,6 +59,14 @@ const J_SERIES: [[f64; SERIES_TERMS]; 3] = {
 
 /// `[J0, J1, J2]` for `a >= 0` (a = 0: no drag).
 fn moments(a: f64, t: f64) -> [f64; 3] {
+    if a == 0.0 {
+        // Straight flights: the series' leading terms, the bits the series gives at x = 0.
+        return [
+            J_SERIES[0][0] * t,
+            J_SERIES[1][0] * t * t,
+            J_SERIES[2][0] * t * t * t,
+        ];
+    }
     let x = a * t;
     if x < J_SERIES_BELOW {
         let series = |c: &[f64; SERIES_TERMS]| c.iter().rev().fold(0.0, |acc, &ck| acc * x + ck);
@@ -340,6 +348,18 @@ mod tests {
         let propagated = propagate_moments(&k, &sum(&cs));
         for (d, p) in direct.iter().zip(&propagated) {
             assert!((d - p).abs() < 1e-13 * (1.0 + d.abs()), "{d} vs {p}");
+        }
+    }
+
+    #[test]
+    fn straight_flights_take_the_series_bits_and_the_elementary_integrals() {
+        for t in [1e-9, 0.37, 2.0, 1234.5] {
+            let straight = moments(0.0, t);
+            assert_eq!(straight, moments(f64::MIN_POSITIVE, t));
+            let exact = [t, t * t / 2.0, t * t * t / 3.0];
+            for (s, e) in straight.iter().zip(&exact) {
+                assert!((s - e).abs() <= 4.0 * f64::EPSILON * e, "{s} vs {e}");
+            }
         }
     }
 
