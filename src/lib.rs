@@ -62,3 +62,19 @@ pub(crate) fn min_num(a: f64, b: f64) -> f64 {
 pub(crate) fn max_num(a: f64, b: f64) -> f64 {
     if a > b { a } else { b }
 }
+
+/// Ask for the cache line holding `x`: a hint that changes no value, for reads known to come
+/// later than the memory could deliver them.
+#[inline(always)]
+pub(crate) fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch reads nothing into the program and cannot fault; `x` is a valid
+    // reference anyway.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+            (x as *const T).cast::<i8>(),
+        );
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}

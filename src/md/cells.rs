@@ -361,6 +361,22 @@ impl Grid {
         &self.head[first as usize..end as usize]
     }
 
+    /// Ask for the entries of cells `first..end`, a hint that changes no value; a run is a few
+    /// cells, so its ends cover it.
+    #[inline]
+    pub fn warm_heads(&self, first: u32, end: u32) {
+        if first < end {
+            crate::prefetch(&self.head[first as usize]);
+            crate::prefetch(&self.head[end as usize - 1]);
+        }
+    }
+
+    /// The first member of a cell from its entry in [`Grid::heads`], if any.
+    #[inline]
+    pub fn first(head: u32) -> Option<usize> {
+        (head != NIL).then_some((head & !ONLY) as usize)
+    }
+
     /// The members of a cell from its entry in [`Grid::heads`].
     #[inline]
     pub fn chain(&self, head: u32) -> Members<'_> {

@@ -398,6 +398,7 @@ impl Simulation {
             self.renumber();
         }
         let (id, t) = self.calendar.pop()?;
+        self.warm_upcoming();
         if t >= self.shift_at {
             // The row shift comes first: the particle's event goes back to wait for it.
             self.calendar.schedule(id, t);

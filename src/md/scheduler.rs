@@ -102,6 +102,11 @@ pub trait Calendar {
     /// the observable state is unchanged.
     fn peek(&mut self) -> Option<(usize, f64)>;
 
+    /// A guess at the slot served next, with no work (possibly stale): for warming the cache.
+    fn upcoming(&self) -> Option<usize> {
+        None
+    }
+
     /// Number of slots with a pending event.
     fn len(&self) -> usize;
 
@@ -185,6 +190,14 @@ impl Stamps {
     #[inline]
     fn live(&self, slot: u32, stamp: u32) -> bool {
         self.of[slot as usize] == stamp
+    }
+
+    /// Ask for `slot`'s stamp, to be read soon (a hint that changes no value).
+    #[inline]
+    fn warm(&self, slot: u32) {
+        if let Some(s) = self.of.get(slot as usize) {
+            crate::prefetch(s);
+        }
     }
 
     /// The stamp of a new event for `slot` (the next odd one: +1 from idle, +2 when replacing),

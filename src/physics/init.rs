@@ -12,6 +12,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 use crate::Vec3;
 use crate::physics::boundary::SlidingBrick;
+use crate::prefetch;
 
 /// Volume fraction up to which random sequential addition is used.
 pub const RSA_UP_TO: f64 = 0.25;
@@ -161,21 +162,6 @@ fn random_addition(
         }
     }
     out
-}
-
-/// Ask for the cache line holding `x`; a hint that never changes a value.
-#[inline(always)]
-fn prefetch<T>(x: &T) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch reads nothing into the program and cannot fault; `x` is a valid
-    // reference anyway.
-    unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-            (x as *const T).cast::<i8>(),
-        );
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = x;
 }
 
 fn lattice(

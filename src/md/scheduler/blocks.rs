@@ -176,6 +176,11 @@ impl Blocks {
                     *stored -= 1;
                 }
             });
+            // Two blocks ahead the nodes, one block ahead (nodes asked for a block ago) the
+            // stamps that draining it will check: each a cache miss in a large system.
+            self.ring.warm(self.current + 2);
+            let stamps = &self.stamps;
+            self.ring.each(self.current + 1, |e| stamps.warm(e.slot));
             if self.advanced == self.ring.len() as u64 {
                 let density = self.served as f64 / self.advanced as f64;
                 if !(RETUNE_BELOW..=RETUNE_ABOVE).contains(&density) {
@@ -266,6 +271,10 @@ impl Calendar for Blocks {
 
     fn peek(&mut self) -> Option<(usize, f64)> {
         self.live_top().map(|e| (e.slot as usize, e.time.get()))
+    }
+
+    fn upcoming(&self) -> Option<usize> {
+        self.near.peek().map(|Reverse(e)| e.slot as usize)
     }
 
     fn len(&self) -> usize {

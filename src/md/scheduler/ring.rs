@@ -13,6 +13,7 @@
 
 use super::Entry;
 use crate::md::memory;
+use crate::prefetch;
 
 /// End of a list, and of the free list.
 const NIL: u32 = u32::MAX;
@@ -79,6 +80,26 @@ impl Ring {
         };
         self.heads[list] = at;
         self.held += 1;
+    }
+
+    /// Ask for the first node of list `b % len` (a hint, see [`crate::prefetch`]): the block
+    /// after the one being served is drained soon, and its nodes lie anywhere in the arena.
+    #[inline]
+    pub(super) fn warm(&self, b: u64) {
+        let at = self.heads[(b & (self.heads.len() as u64 - 1)) as usize];
+        if let Some(node) = self.nodes.get(at as usize) {
+            prefetch(node);
+        }
+    }
+
+    /// Hand each entry of list `b % len` to `f`, leaving the list as it is.
+    #[inline]
+    pub(super) fn each(&self, b: u64, mut f: impl FnMut(&Entry)) {
+        let mut at = self.heads[(b & (self.heads.len() as u64 - 1)) as usize];
+        while let Some(node) = self.nodes.get(at as usize) {
+            f(&node.entry);
+            at = node.next;
+        }
     }
 
     /// Empty list `b % len`, handing each of its entries to `f`.
