@@ -19,7 +19,7 @@ const LAYERS: [(&str, u8); 8] = [
 ];
 
 /// Items of the crate root every module may use.
-const ROOT_ITEMS: [&str; 3] = ["Vec3", "min_num", "max_num"];
+const ROOT_ITEMS: [&str; 4] = ["Vec3", "min_num", "max_num", "prefetch"];
 
 fn rust_files(dir: &Path, found: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).expect("src/ is readable") {

@@ -1,45 +1,16 @@
-//! The engine's memory: huge pages for its large arrays, and prefetching in large systems
+//! The engine's memory: huge pages for its large arrays, and the size from which it prefetches
 //! (docs/performance.md, "Scaling with N").
 //!
 //! At N = 10^6 the state is some 180 MB, and every event reads it at a few random places: a
 //! particle, the heads of its neighbourhood's cells, their first members, its calendar slot.
 //! With 4 KiB pages such reads also miss the address-translation cache, which covers a few
 //! megabytes; with 2 MiB pages it covers gigabytes. And each is a wait on memory unless it was
-//! asked for ahead: the next event's particle while this event is served, a scan's partners
-//! before its first pair. Both are hints: they never change a value, so results do not depend
-//! on them.
+//! asked for ahead (`md::ahead`, the calendar's next blocks). Both are hints: they never change
+//! a value, so results do not depend on them.
 
-use super::Simulation;
-use crate::md::scheduler::Calendar;
-use crate::prefetch;
-
-/// Particles from which the engine prefetches (see [`Simulation::prefetching`]): about 180 bytes
-/// of state each, so from here the state is several times a 32 MiB last-level cache.
-const PREFETCH_FROM: usize = 500_000;
-
-impl Simulation {
-    /// Whether the state outgrows the cache, so that reads known ahead are prefetched: below
-    /// [`PREFETCH_FROM`] particles the hints would only add instructions.
-    #[inline]
-    pub(super) fn prefetching(&self) -> bool {
-        self.particles.len() >= PREFETCH_FROM
-    }
-
-    /// Ask for the state, plan, cell and identity of the particle whose event is most likely
-    /// next, so that they arrive while the current event is served.
-    #[inline]
-    pub(super) fn warm_upcoming(&self) {
-        if self.prefetching()
-            && let Some(next) = self.calendar.upcoming()
-        {
-            let p = self.slots[next] as usize;
-            prefetch(&self.particles[p]);
-            prefetch(&self.plans[p]);
-            prefetch(&self.grid.cells()[p]);
-            prefetch(&self.ids[p]);
-        }
-    }
-}
+/// Particles (and calendar slots) from which the engine prefetches (see `md::ahead`): about
+/// 180 bytes of state each, so from here the state is several times a 32 MiB last-level cache.
+pub(crate) const PREFETCH_FROM: usize = 500_000;
 
 /// Arrays at least this long (in bytes) are asked for huge pages: smaller ones fit the
 /// translation cache anyway.

@@ -48,6 +48,7 @@ use crate::{Vec3, min_num};
 /// for nearly every particle.
 const HORIZON_SPACINGS: f64 = 10.0;
 
+mod ahead;
 pub mod audit;
 pub mod cells;
 mod counters;

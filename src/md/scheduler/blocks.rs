@@ -12,6 +12,7 @@ use std::collections::BinaryHeap;
 
 use super::ring::Ring;
 use super::{Calendar, Entry, Stamps, Time, debug_check_time};
+use crate::md::memory::PREFETCH_FROM;
 
 /// Served events per block the width is tuned for, and the band outside which it is re-tuned.
 const PER_BLOCK: f64 = 2.0;
@@ -44,6 +45,9 @@ pub struct Blocks {
     /// Entries held anywhere, stale ones included.
     stored: usize,
     tuned: bool,
+    /// Whether to ask ahead for the next blocks' nodes and stamps: only where the calendar
+    /// outgrows the cache (see [`crate::md::memory`]); below, the hints only add instructions.
+    ahead: bool,
     /// Blocks moved on to and events served since the width was last checked.
     advanced: u64,
     served: u64,
@@ -176,11 +180,13 @@ impl Blocks {
                     *stored -= 1;
                 }
             });
-            // Two blocks ahead the nodes, one block ahead (nodes asked for a block ago) the
-            // stamps that draining it will check: each a cache miss in a large system.
-            self.ring.warm(self.current + 2);
-            let stamps = &self.stamps;
-            self.ring.each(self.current + 1, |e| stamps.warm(e.slot));
+            if self.ahead {
+                // Two blocks ahead the nodes, one block ahead (nodes asked for a block ago) the
+                // stamps that draining it will check: each a cache miss in a large system.
+                self.ring.warm(self.current + 2);
+                let stamps = &self.stamps;
+                self.ring.each(self.current + 1, |e| stamps.warm(e.slot));
+            }
             if self.advanced == self.ring.len() as u64 {
                 let density = self.served as f64 / self.advanced as f64;
                 if !(RETUNE_BELOW..=RETUNE_ABOVE).contains(&density) {
@@ -222,6 +228,7 @@ impl Calendar for Blocks {
             stamps: Stamps::new(slots),
             stored: 0,
             tuned: false,
+            ahead: slots >= PREFETCH_FROM,
             advanced: 0,
             served: 0,
         }
