@@ -8,9 +8,10 @@
 //! asked for ahead (`md::ahead`, the calendar's next blocks). Both are hints: they never change
 //! a value, so results do not depend on them.
 
-/// Particles (and calendar slots) from which the engine prefetches (see `md::ahead`): about
-/// 180 bytes of state each, so from here the state is several times a 32 MiB last-level cache.
-pub(crate) const PREFETCH_FROM: usize = 500_000;
+/// Particles (and calendar slots) from which the engine prefetches (see `md::ahead`). At about
+/// 200 bytes of state each that is 10 MB, far beyond the per-core caches. Measured: prefetching
+/// made N = 10^5 1.2-1.5x faster, and N = 10^4 up to 8% slower (docs/performance.md).
+pub(crate) const PREFETCH_FROM: usize = 50_000;
 
 /// Arrays at least this long (in bytes) are asked for huge pages: smaller ones fit the
 /// translation cache anyway.
