@@ -82,8 +82,8 @@ impl Ring {
         self.held += 1;
     }
 
-    /// Ask for the first node of list `b % len` (a hint, see [`crate::prefetch`]): the block
-    /// after the one being served is drained soon, and its nodes lie anywhere in the arena.
+    /// Ask for the first node of list `b % len` (a hint, see [`crate::prefetch`]): a block
+    /// about to be drained has its nodes anywhere in the arena.
     #[inline]
     pub(super) fn warm(&self, b: u64) {
         let at = self.heads[(b & (self.heads.len() as u64 - 1)) as usize];
