@@ -361,20 +361,22 @@ impl Grid {
         &self.head[first as usize..end as usize]
     }
 
-    /// Ask for the entries of cells `first..end`, a hint that changes no value; a run is a few
-    /// cells, so its ends cover it.
+    /// Ask for the entries of the cells of `runs` (flat `(first, end)`; a run is a few cells,
+    /// so its ends cover it), then for `of[p]` of each cell's first member `p`: hints that change
+    /// no value, all issued before any is needed, so that their cache misses overlap.
     #[inline]
-    pub fn warm_heads(&self, first: u32, end: u32) {
-        if first < end {
+    pub fn warm_runs<T>(&self, runs: impl Iterator<Item = (u32, u32)> + Clone, of: &[T]) {
+        for (first, end) in runs.clone().filter(|(first, end)| first < end) {
             crate::prefetch(&self.head[first as usize]);
             crate::prefetch(&self.head[end as usize - 1]);
         }
-    }
-
-    /// The first member of a cell from its entry in [`Grid::heads`], if any.
-    #[inline]
-    pub fn first(head: u32) -> Option<usize> {
-        (head != NIL).then_some((head & !ONLY) as usize)
+        for (first, end) in runs {
+            for &head in self.heads(first, end) {
+                if head != NIL {
+                    crate::prefetch(&of[(head & !ONLY) as usize]);
+                }
+            }
+        }
     }
 
     /// The members of a cell from its entry in [`Grid::heads`].

@@ -5,10 +5,10 @@
 //! so the scan stays as complete as the neighbourhood it walks.
 
 use super::{Interaction, Particle, Plan, Setup, Simulation};
-use crate::md::cells::{Grid, XImage};
+use crate::md::cells::XImage;
 use crate::md::predict::{Contact, contact, contact_any_x_image};
 use crate::md::screen::Screen;
-use crate::{Vec3, min_num, prefetch};
+use crate::{Vec3, min_num};
 
 /// The cells a scan walks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -100,23 +100,9 @@ impl Simulation {
             // of runs to fill.
             let zero = Vec3::zeros();
             if self.prefetching() {
-                // As in the streaming scan.
-                for i in 0..3 {
-                    for j in 0..block.inners() {
-                        let (first, end) = block.run(i, j);
-                        grid.warm_heads(first, end);
-                    }
-                }
-                for i in 0..3 {
-                    for j in 0..block.inners() {
-                        let (first, end) = block.run(i, j);
-                        for &head in grid.heads(first, end) {
-                            if let Some(q) = Grid::first(head) {
-                                prefetch(&pass.particles[q]);
-                            }
-                        }
-                    }
-                }
+                let b = &block;
+                let runs = (0..3).flat_map(|i| (0..b.inners()).map(move |j| b.run(i, j)));
+                grid.warm_runs(runs, pass.particles);
             }
             for i in 0..3 {
                 for j in 0..block.inners() {
@@ -159,24 +145,14 @@ impl Simulation {
             // Inside the grid in y and z: no displacement, the nearest x-image.
             let (patch, zero) = (&self.patch, Vec3::zeros());
             if self.prefetching() {
-                // The cells' entries, then the first members' states, each a cache miss of its
-                // own in a large system, asked for together before any pair needs one.
-                for m in 0..patch.zrows() {
-                    let offset = patch.offset(m);
-                    for &(first, end) in patch.runs() {
-                        grid.warm_heads(first + offset, end + offset);
-                    }
-                }
-                for m in 0..patch.zrows() {
-                    let offset = patch.offset(m);
-                    for &(first, end) in patch.runs() {
-                        for &head in grid.heads(first + offset, end + offset) {
-                            if let Some(q) = Grid::first(head) {
-                                prefetch(&pass.particles[q]);
-                            }
-                        }
-                    }
-                }
+                let runs = (0..patch.zrows()).flat_map(|m| {
+                    let o = patch.offset(m);
+                    patch
+                        .runs()
+                        .iter()
+                        .map(move |&(first, end)| (first + o, end + o))
+                });
+                grid.warm_runs(runs, pass.particles);
             }
             for m in 0..patch.zrows() {
                 let offset = patch.offset(m);
