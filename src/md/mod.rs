@@ -422,6 +422,7 @@ impl Simulation {
                         self.predict_full(p);
                         return Some(Record::Virtual { t });
                     }
+                    self.warm_hoods(p, q);
                     let done = self.collide(p, q);
                     self.predict_full(p);
                     self.predict_full(q);
@@ -456,10 +457,7 @@ impl Simulation {
                 self.grid.across(cell, axis, dir)
             };
             match target {
-                Some(target) => {
-                    self.grid.relocate(p, target);
-                    self.predict_after_transit(p, cell, axis, dir);
-                }
+                Some(target) => self.cross_into(p, (cell, target), axis, dir),
                 None => {
                     self.advance(p, t);
                     let mut r = self.particles[p].r;

@@ -24,13 +24,13 @@ pub(super) enum Scope {
 }
 
 impl Simulation {
-    /// After an interior transit from cell `from` across its face `(axis, dir)`: the new
-    /// transit, and contacts with the cells that have just become neighbours (the rest were
-    /// scanned before, with windows that outlast the transit).
-    pub(super) fn predict_after_transit(&mut self, p: usize, from: usize, axis: u8, dir: i8) {
-        self.predict_transit(p);
+    /// An interior transit of `p` from cell `from` into cell `to` across its face
+    /// `(axis, dir)`: the move, the new transit, and contacts with the cells that have just
+    /// become neighbours (the rest were scanned before, with windows that outlast the transit).
+    /// Which cells those are depends on the two cells alone, so they are known, and can be
+    /// asked for, before the move and the transit's prediction.
+    pub(super) fn cross_into(&mut self, p: usize, (from, to): (usize, usize), axis: u8, dir: i8) {
         let grid = &self.grid;
-        let to = grid.cell_of(p);
         let scope = if !grid.dims().iter().all(|&k| k >= 3) {
             Scope::Full
         } else if grid.layers().is_none() {
@@ -41,6 +41,9 @@ impl Simulation {
             grid.gained(from, to, axis, dir, &mut self.hood);
             Scope::Hood
         };
+        self.warm_scope(to, scope);
+        self.grid.relocate(p, to);
+        self.predict_transit(p);
         self.scan(p, scope);
         self.reschedule(p);
     }
@@ -90,6 +93,7 @@ impl Simulation {
         let pass = Pass::new(p, self.now, &self.setup, &self.particles, &self.collisions);
         let grid = &self.grid;
         let mut plan = self.plans[p];
+        let mut fresh = false;
         let cell = grid.cell_of(p);
         let entered = match scope {
             Scope::Layer(axis, dir) => Some((axis, dir)),
@@ -109,7 +113,7 @@ impl Simulation {
                     let (first, end) = block.run(i, j);
                     for &head in grid.heads(first, end) {
                         for q in grid.chain(head) {
-                            pass.pair(&mut plan, q, &zero, XImage::Given);
+                            fresh |= pass.pair(&mut plan, q, &zero, XImage::Given);
                         }
                     }
                 }
@@ -122,12 +126,12 @@ impl Simulation {
                 let shift = pass.setup.bx.image_at_offset(nb.image, 0.0);
                 for &head in grid.heads(nb.first, nb.end) {
                     for q in grid.chain(head) {
-                        pass.pair(&mut plan, q, &shift, XImage::Given);
+                        fresh |= pass.pair(&mut plan, q, &shift, XImage::Given);
                     }
                 }
             }
         }
-        self.plans[p] = plan;
+        self.plans[p] = pass.stamped(plan, fresh);
     }
 
     /// [`Simulation::scan`] under shear.
@@ -135,6 +139,7 @@ impl Simulation {
         let pass = Pass::new(p, self.now, &self.setup, &self.particles, &self.collisions);
         let grid = &self.grid;
         let mut plan = self.plans[p];
+        let mut fresh = false;
         let cell = grid.cell_of(p);
         let patched = match scope {
             Scope::Patch => true,
@@ -159,7 +164,7 @@ impl Simulation {
                 for &(first, end) in patch.runs() {
                     for &head in grid.heads(first + offset, end + offset) {
                         for q in grid.chain(head) {
-                            pass.pair(&mut plan, q, &zero, XImage::Nearest);
+                            fresh |= pass.pair(&mut plan, q, &zero, XImage::Nearest);
                         }
                     }
                 }
@@ -180,12 +185,12 @@ impl Simulation {
                 let shift = pass.setup.bx.image_at_offset(nb.image, delta);
                 for &head in grid.heads(nb.first, nb.end) {
                     for q in grid.chain(head) {
-                        pass.pair(&mut plan, q, &shift, nb.x);
+                        fresh |= pass.pair(&mut plan, q, &shift, nb.x);
                     }
                 }
             }
         }
-        self.plans[p] = plan;
+        self.plans[p] = pass.stamped(plan, fresh);
     }
 }
 
@@ -226,19 +231,32 @@ impl<'a> Pass<'a> {
         }
     }
 
-    /// Improve `plan` (`p`'s) by the contact with `q`, seen through an image displaced by
-    /// `shift`, its x-image chosen as `x` says. Inlined into each of the scan's loops, so that
-    /// the interior one folds the zero displacement away.
+    /// `plan` with the partner's collision count of a collision found by this pass (`fresh`,
+    /// see [`Pass::pair`]): read once, for the contact the scan kept, instead of for every
+    /// contact it found.
     #[inline(always)]
-    pub(super) fn pair(&self, plan: &mut Plan, q: usize, shift: &Vec3, x: XImage) {
+    fn stamped(&self, mut plan: Plan, fresh: bool) -> Plan {
+        if fresh && let Interaction::Collision { partner, stamp } = &mut plan.contact {
+            *stamp = self.collisions[*partner as usize];
+        }
+        plan
+    }
+
+    /// Improve `plan` (`p`'s) by the contact with `q`, seen through an image displaced by
+    /// `shift`, its x-image chosen as `x` says; `true` if that made `q` the partner, whose
+    /// collision count [`Pass::stamped`] then puts into the plan once the scan is done.
+    /// Inlined into each of the scan's loops, so that the interior one folds the zero
+    /// displacement away.
+    #[inline(always)]
+    pub(super) fn pair(&self, plan: &mut Plan, q: usize, shift: &Vec3, x: XImage) -> bool {
         if q == self.p {
-            return;
+            return false;
         }
         let (t, setup) = (self.t, self.setup);
         let other = &self.particles[q];
         let end = min_num(plan.full_at(), other.full_at);
         if end <= t {
-            return;
+            return false;
         }
         let (w, age) = (end - t, t - other.t);
         let stored = (&other.r, &other.c, age);
@@ -248,7 +266,7 @@ impl<'a> Pass<'a> {
         }
         let any_x_image = x == XImage::Every;
         if !self.screen.near(stored, w, &shift, any_x_image) {
-            return;
+            return false;
         }
         let (rq, cq) = setup.flow.advance(&other.r, &other.c, age);
         let dr = self.rp - rq - shift;
@@ -263,14 +281,17 @@ impl<'a> Pass<'a> {
                 plan.contact_t = t + u;
                 plan.contact = Interaction::Collision {
                     partner: q as u32,
-                    stamp: self.collisions[q],
+                    stamp: 0,
                 };
+                crate::prefetch(&self.collisions[q]);
+                true
             }
             Contact::Recheck(u) => {
                 plan.contact_t = t + u;
                 plan.contact = Interaction::Recheck;
+                false
             }
-            Contact::None => {}
+            Contact::None => false,
         }
     }
 }
