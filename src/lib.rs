@@ -78,3 +78,14 @@ pub(crate) fn prefetch<T>(x: &T) {
     #[cfg(not(target_arch = "x86_64"))]
     let _ = x;
 }
+
+/// [`prefetch`] of every line `x` spans: a value larger than its alignment may straddle two.
+#[inline(always)]
+pub(crate) fn prefetch_whole<T>(x: &T) {
+    prefetch(x);
+    let last = (x as *const T)
+        .cast::<u8>()
+        .wrapping_add(std::mem::size_of::<T>() - 1);
+    // SAFETY: `last` is the last byte of `x`, a valid reference.
+    prefetch(unsafe { &*last });
+}

@@ -2,15 +2,16 @@
 //! [`PREFETCH_FROM`] particles and more (docs/performance.md, "Prefetching").
 //!
 //! At N = 10^6 every event reads the state at a few random places, each a wait on memory of its
-//! own: the next event's particle while this event is served, and a scan's cells and first
-//! members before its first pair (`md::pass`), can be asked for early. A prefetch is a hint:
-//! it never changes a value, so results do not depend on it.
+//! own. Asked for early: the next event's particle while this event is served, and its partner
+//! once it is; a scan's cell entries before the move or collision that precedes it, and its
+//! first members before its first pair (`md::pass`). A prefetch is a hint: it never changes a
+//! value, so results do not depend on it.
 
-use super::Simulation;
 use super::pass::Scope;
+use super::{Interaction, Simulation};
 use crate::md::memory::PREFETCH_FROM;
 use crate::md::scheduler::Calendar;
-use crate::prefetch;
+use crate::{prefetch, prefetch_whole};
 
 impl Simulation {
     /// Whether the state outgrows the cache, so that reads known ahead are prefetched: below
@@ -20,18 +21,50 @@ impl Simulation {
         self.particles.len() >= PREFETCH_FROM
     }
 
-    /// Ask for the state, plan, cell and identity of the particle whose event is most likely
-    /// next, so that they arrive while the current event is served.
+    /// Ask for the state, plan, cell, identity and collision count of the particle whose event
+    /// is most likely next, so that they arrive while the current event is served; and for the
+    /// storage slots of the two candidates for the event after it, which the next call reads.
     #[inline]
     pub(super) fn warm_upcoming(&self) {
-        if self.prefetching()
-            && let Some(next) = self.calendar.upcoming()
-        {
+        if !self.prefetching() {
+            return;
+        }
+        if let Some(next) = self.calendar.upcoming(0) {
             let p = self.slots[next] as usize;
             prefetch(&self.particles[p]);
-            prefetch(&self.plans[p]);
+            prefetch_whole(&self.plans[p]);
             prefetch(&self.grid.cells()[p]);
             prefetch(&self.ids[p]);
+            prefetch(&self.collisions[p]);
+        }
+        for k in [1, 2] {
+            if let Some(id) = self.calendar.upcoming(k) {
+                prefetch(&self.slots[id]);
+            }
+        }
+    }
+
+    /// Once an event is served: if the next one is most likely a collision, ask for its
+    /// partner's state, plan, cell, identity and collision count. Its own plan was asked for
+    /// when the event just served began.
+    #[inline]
+    pub(super) fn warm_partner(&self) {
+        if !self.prefetching() {
+            return;
+        }
+        let Some(next) = self.calendar.upcoming(0) else {
+            return;
+        };
+        let plan = &self.plans[self.slots[next] as usize];
+        if plan.contact_t <= plan.next()
+            && let Interaction::Collision { partner, .. } = plan.contact
+        {
+            let q = partner as usize;
+            prefetch(&self.particles[q]);
+            prefetch(&self.plans[q]);
+            prefetch(&self.grid.cells()[q]);
+            prefetch(&self.ids[q]);
+            prefetch(&self.collisions[q]);
         }
     }
 

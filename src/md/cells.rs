@@ -21,6 +21,7 @@ mod rows;
 #[cfg(test)]
 mod tests;
 mod transit;
+mod warm;
 pub use patch::Patch;
 pub use rows::Layers;
 pub use transit::{Exit, Transit};
@@ -359,36 +360,6 @@ impl Grid {
     #[inline]
     pub fn heads(&self, first: u32, end: u32) -> &[u32] {
         &self.head[first as usize..end as usize]
-    }
-
-    /// Ask for the entries of the cells of `runs` (flat `(first, end)`; a run is a few cells,
-    /// so its ends cover it), then for `of[p]` of each cell's first member `p`, and for `p`'s
-    /// successor link where it has one: hints that change no value, all issued before any is
-    /// needed, so that their cache misses overlap.
-    #[inline]
-    pub fn warm_runs<T>(&self, runs: impl Iterator<Item = (u32, u32)> + Clone, of: &[T]) {
-        self.warm_heads(runs.clone());
-        for (first, end) in runs {
-            for &head in self.heads(first, end) {
-                if head != NIL {
-                    let p = (head & !ONLY) as usize;
-                    crate::prefetch(&of[p]);
-                    if head & ONLY == 0 {
-                        crate::prefetch(&self.next[p]);
-                    }
-                }
-            }
-        }
-    }
-
-    /// Ask for the entries of the cells of `runs` only (as [`Grid::warm_runs`] does first), for
-    /// a scan that some other work still precedes.
-    #[inline]
-    pub fn warm_heads(&self, runs: impl Iterator<Item = (u32, u32)>) {
-        for (first, end) in runs.filter(|(first, end)| first < end) {
-            crate::prefetch(&self.head[first as usize]);
-            crate::prefetch(&self.head[end as usize - 1]);
-        }
     }
 
     /// The members of a cell from its entry in [`Grid::heads`].

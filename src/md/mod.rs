@@ -400,6 +400,13 @@ impl Simulation {
         }
         let (id, t) = self.calendar.pop()?;
         self.warm_upcoming();
+        let record = self.serve(id, t);
+        self.warm_partner();
+        Some(record)
+    }
+
+    /// Serve the event of slot `id` at `t`, just taken from the calendar.
+    fn serve(&mut self, id: usize, t: f64) -> Record {
         if t >= self.shift_at {
             // The row shift comes first: the particle's event goes back to wait for it.
             self.calendar.schedule(id, t);
@@ -407,20 +414,20 @@ impl Simulation {
             self.now = t;
             self.counters.events += 1;
             self.row_shift();
-            return Some(Record::Virtual { t });
+            return Record::Virtual { t };
         }
         let p = self.slots[id] as usize;
         self.now = t;
         self.counters.events += 1;
         let plan = self.plans[p];
         if plan.contact_t <= t {
-            return Some(match plan.contact {
+            return match plan.contact {
                 Interaction::Collision { partner, stamp } => {
                     let q = partner as usize;
                     if self.collisions[q] != stamp {
                         self.counters.stale += 1;
                         self.predict_full(p);
-                        return Some(Record::Virtual { t });
+                        return Record::Virtual { t };
                     }
                     self.warm_hoods(p, q);
                     let done = self.collide(p, q);
@@ -445,7 +452,7 @@ impl Simulation {
                     self.predict_full(p);
                     Record::Virtual { t }
                 }
-            });
+            };
         }
         if plan.transit_t <= t {
             self.counters.transits += 1;
@@ -468,11 +475,11 @@ impl Simulation {
                     self.predict_full(p);
                 }
             }
-            return Some(Record::Virtual { t });
+            return Record::Virtual { t };
         }
         self.counters.rechecks += 1;
         self.predict_full(p);
-        Some(Record::Virtual { t })
+        Record::Virtual { t }
     }
 
     /// Execute the contact of `p` and `q` now and return the image of `q` hit and the momentum

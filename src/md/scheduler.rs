@@ -1,9 +1,8 @@
 //! Event calendar of the EDMD engine.
 //!
-//! This module owns the ordering of future events and nothing else: it knows
-//! slots (particle indices, plus a few extra indices the engine reserves for
-//! system events) and one pending time per slot. What an event *is*, and
-//! whether it is still physically valid, stays with the engine.
+//! This module owns the ordering of future events and nothing else: it knows slots (particle
+//! indices, plus a few extra indices the engine reserves for system events) and one pending
+//! time per slot. What an event *is*, and whether it is still valid, stays with the engine.
 //!
 //! # Contract
 //!
@@ -102,8 +101,9 @@ pub trait Calendar {
     /// the observable state is unchanged.
     fn peek(&mut self) -> Option<(usize, f64)>;
 
-    /// A guess at the slot served next, with no work (possibly stale): for warming the cache.
-    fn upcoming(&self) -> Option<usize> {
+    /// Guesses, with no work and possibly stale, for warming the cache: `0` at the slot served
+    /// next, `1` and `2` at the two candidates for the one after it.
+    fn upcoming(&self, _k: usize) -> Option<usize> {
         None
     }
 

@@ -19,6 +19,9 @@ const PER_BLOCK: f64 = 2.0;
 const RETUNE_BELOW: f64 = 0.5;
 const RETUNE_ABOVE: f64 = 8.0;
 
+/// How many blocks ahead of the served one the walks ahead of the drains may go.
+const SCOUT_BLOCKS: u64 = 4;
+
 /// Calendar of short time blocks with lazy deletion through per-slot stamps (as [`super::LazyHeap`]).
 ///
 /// Order: an entry's block is `floor(time / width)` computed as `(time * (1 / width)) as u64`,
@@ -48,6 +51,10 @@ pub struct Blocks {
     /// Whether to ask ahead for the next blocks' nodes and stamps: only where the calendar
     /// outgrows the cache (see [`crate::md::memory`]); below, the hints only add instructions.
     ahead: bool,
+    /// Where the two walks ahead of the drains stand, one through the even blocks and one
+    /// through the odd: a block after the served one, and the next node of its list to read
+    /// (see [`Blocks::scout`]).
+    scouts: [(u64, u32); 2],
     /// Blocks moved on to and events served since the width was last checked.
     advanced: u64,
     served: u64,
@@ -181,11 +188,7 @@ impl Blocks {
                 }
             });
             if self.ahead {
-                // Two blocks ahead the nodes, one block ahead (nodes asked for a block ago) the
-                // stamps that draining it will check: each a cache miss in a large system.
                 self.ring.warm(self.current + 2);
-                let stamps = &self.stamps;
-                self.ring.each(self.current + 1, |e| stamps.warm(e.slot));
             }
             if self.advanced == self.ring.len() as u64 {
                 let density = self.served as f64 / self.advanced as f64;
@@ -196,6 +199,30 @@ impl Blocks {
                     self.advanced = 0;
                     self.served = 0;
                 }
+            }
+        }
+    }
+
+    /// Walk the lists of the next blocks, one node per event served on each of two walks,
+    /// asking for each node's successor and stamp: a list's nodes lie anywhere in the arena, and
+    /// a walk all at once when its block comes up waits on each in turn; spread over the events
+    /// before, each step finds its node asked for an event ago. Two walks, through the even and
+    /// the odd blocks, keep up with blocks that hold stale entries besides their live ones, and
+    /// neither waits on the other.
+    #[inline]
+    fn scout(&mut self) {
+        for (parity, scout) in (0u64..).zip(&mut self.scouts) {
+            let (b, at) = *scout;
+            if b <= self.current {
+                let b = self.current + 1 + ((self.current + 1 + parity) & 1);
+                *scout = (b, self.ring.first(b));
+                self.ring.warm(b);
+            } else if let Some((e, next)) = self.ring.step(at) {
+                self.stamps.warm(e.slot);
+                scout.1 = next;
+            } else if b + 2 <= self.current + SCOUT_BLOCKS {
+                *scout = (b + 2, self.ring.first(b + 2));
+                self.ring.warm(b + 2);
             }
         }
     }
@@ -229,6 +256,7 @@ impl Calendar for Blocks {
             stored: 0,
             tuned: false,
             ahead: slots >= PREFETCH_FROM,
+            scouts: [(0, u32::MAX); 2],
             advanced: 0,
             served: 0,
         }
@@ -267,6 +295,9 @@ impl Calendar for Blocks {
 
     fn pop(&mut self) -> Option<(usize, f64)> {
         let top = self.live_top()?;
+        if self.ahead {
+            self.scout();
+        }
         self.near.pop();
         self.stored -= 1;
         self.served += 1;
@@ -280,8 +311,12 @@ impl Calendar for Blocks {
         self.live_top().map(|e| (e.slot as usize, e.time.get()))
     }
 
-    fn upcoming(&self) -> Option<usize> {
-        self.near.peek().map(|Reverse(e)| e.slot as usize)
+    fn upcoming(&self, k: usize) -> Option<usize> {
+        // The heap's first level after its top holds the earliest of the rest.
+        self.near
+            .as_slice()
+            .get(k)
+            .map(|Reverse(e)| e.slot as usize)
     }
 
     fn len(&self) -> usize {

@@ -92,14 +92,22 @@ impl Ring {
         }
     }
 
-    /// Hand each entry of list `b % len` to `f`, leaving the list as it is.
+    /// The first node of list `b % len` ([`NIL`] if it is empty), to walk it with
+    /// [`Ring::step`].
     #[inline]
-    pub(super) fn each(&self, b: u64, mut f: impl FnMut(&Entry)) {
-        let mut at = self.heads[(b & (self.heads.len() as u64 - 1)) as usize];
-        while let Some(node) = self.nodes.get(at as usize) {
-            f(&node.entry);
-            at = node.next;
+    pub(super) fn first(&self, b: u64) -> u32 {
+        self.heads[(b & (self.heads.len() as u64 - 1)) as usize]
+    }
+
+    /// Node `at`'s entry and the node after it, if `at` is a node, asking for that next node:
+    /// one step of a walk ahead of a drain (a hint; a node reused meanwhile only misleads it).
+    #[inline]
+    pub(super) fn step(&self, at: u32) -> Option<(&Entry, u32)> {
+        let node = self.nodes.get(at as usize)?;
+        if let Some(next) = self.nodes.get(node.next as usize) {
+            prefetch(next);
         }
+        Some((&node.entry, node.next))
     }
 
     /// Empty list `b % len`, handing each of its entries to `f`.
