@@ -9,6 +9,7 @@
 
 use super::pass::Scope;
 use super::{Interaction, Simulation};
+use crate::md::cells::NIL;
 use crate::md::memory::PREFETCH_FROM;
 use crate::md::scheduler::Calendar;
 use crate::{prefetch, prefetch_whole};
@@ -22,10 +23,11 @@ impl Simulation {
     }
 
     /// Ask for the state, plan, cell, identity and collision count of the particle whose event
-    /// is most likely next, so that they arrive while the current event is served; and for the
-    /// storage slots of the two candidates for the event after it, which the next call reads.
+    /// is most likely next, so that they arrive while the current event is served; for the
+    /// storage slots of the two candidates for the event after it, which the next call reads;
+    /// and for what the calendar's look ahead found.
     #[inline]
-    pub(super) fn warm_upcoming(&self) {
+    pub(super) fn warm_upcoming(&mut self) {
         if !self.prefetching() {
             return;
         }
@@ -41,6 +43,19 @@ impl Simulation {
             if let Some(id) = self.calendar.upcoming(k) {
                 prefetch(&self.slots[id]);
             }
+        }
+        // The calendar's look ahead reads entries a block or two before they are served: their
+        // storage slots are asked for now, and their states and plans at the next event.
+        for k in 0..2 {
+            if let Some(&p) = self.slots.get(self.scouted[k] as usize) {
+                prefetch(&self.particles[p as usize]);
+                prefetch_whole(&self.plans[p as usize]);
+            }
+            let id = self.calendar.scouted(k);
+            if let Some(id) = id {
+                prefetch(&self.slots[id]);
+            }
+            self.scouted[k] = id.map_or(NIL, |id| id as u32);
         }
     }
 

@@ -227,6 +227,8 @@ pub struct Simulation {
     patch: Patch,
     /// Buffer for a cell's members during a row shift.
     shift_members: Vec<usize>,
+    /// Slots the calendar's look ahead read at the previous event (see `md::ahead`).
+    scouted: [u32; 2],
     /// Time of the next row shift (infinite without shear). Not in the calendar: it is served
     /// before any particle event at or after its time, so that a state between events at time
     /// `t` has carried out exactly the shifts due at or before `t`, the count
@@ -283,6 +285,7 @@ impl Simulation {
             hood: Neighbourhood::default(),
             patch: Patch::default(),
             shift_members: Vec::new(),
+            scouted: [cells::NIL; 2],
             shift_at: f64::INFINITY,
             ids: memory::collected(n, 0..n as u32),
             slots: memory::collected(n, 0..n as u32),

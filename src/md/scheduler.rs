@@ -6,56 +6,50 @@
 //!
 //! # Contract
 //!
-//! * Each slot in `0..slots` has at most one pending time; [`Calendar::schedule`]
-//!   replaces it, and scheduling `+inf` is the same as [`Calendar::cancel`].
-//! * [`Calendar::pop`] / [`Calendar::peek`] yield the earliest pending event,
-//!   times compared by IEEE-754 total order, ties broken by the smaller slot.
-//!   The result is a pure function of the call sequence: no hashing seeds, no
-//!   dependence on insertion order, so runs are reproducible bit for bit.
-//! * Every implementation returns the same pop sequence for the same calls
-//!   (checked against a brute-force reference by the property tests below).
+//! * Each slot in `0..slots` has at most one pending time; [`Calendar::schedule`] replaces it,
+//!   and scheduling `+inf` is the same as [`Calendar::cancel`].
+//! * [`Calendar::pop`] / [`Calendar::peek`] yield the earliest pending event, times compared by
+//!   IEEE-754 total order, ties broken by the smaller slot. The result is a pure function of
+//!   the call sequence: no hashing seeds, no dependence on insertion order, so runs are
+//!   reproducible bit for bit.
+//! * Every implementation returns the same pop sequence for the same calls (checked against a
+//!   brute-force reference by the property tests below).
 //!
 //! # Implementations and the default
 //!
-//! * [`Blocks`]: Smallenburg's calendar of short time blocks; only the block being
-//!   served is a heap, later blocks are unsorted lists (see its module).
-//! * [`LazyHeap`]: a binary heap that never deletes in place. Rescheduling pushes
-//!   a fresh entry and bumps the slot's generation stamp, which turns the old
-//!   entry stale; stale entries are skipped when they surface and swept out
-//!   once they exceed three per slot.
-//! * [`IndexedQueue`]: an addressable heap (`priority_queue`) that updates the
-//!   slot's single entry in place.
+//! * [`Blocks`]: Smallenburg's calendar of short time blocks; only the block being served is a
+//!   heap, later blocks are unsorted lists (see its module).
+//! * [`LazyHeap`]: a binary heap that never deletes in place. Rescheduling pushes a fresh entry
+//!   and bumps the slot's generation stamp, which turns the old entry stale; stale entries are
+//!   skipped when they surface and swept out once they exceed three per slot.
+//! * [`IndexedQueue`]: an addressable heap (`priority_queue`) that updates a slot's one entry.
 //!
-//! [`DefaultCalendar`] is [`Blocks`]. In the engine at N = 10^4 it serves the
-//! same events as [`LazyHeap`] with fewer instructions per collision
-//! (`valgrind --tool=callgrind`, the README's differential method): 62.4k
-//! against 64.8k at phi = 0.01 and St = 10, 11.2k against 11.7k for the
-//! ballistic gas at phi = 0.3, 36.7k against 38.8k at phi = 0.01. Each
-//! schedule is a push onto a short list instead of a sift through a heap of
-//! one entry per particle, and the heap that is sifted holds a few entries.
-//! It takes 40–65 bytes per particle in all (a head per block of the ring, a
-//! 24-byte node per entry held, see `ring`; the stamps; the overflow list).
+//! [`DefaultCalendar`] is [`Blocks`]. In the engine at N = 10^4 it serves the same events as
+//! [`LazyHeap`] with fewer instructions per collision (`valgrind --tool=callgrind`, the
+//! README's differential method): 62.4k against 64.8k at phi = 0.01 and St = 10, 11.2k against
+//! 11.7k for the ballistic gas at phi = 0.3, 36.7k against 38.8k at phi = 0.01. Each schedule
+//! is a push onto a short list instead of a sift through a heap of one entry per particle, and
+//! the heap that is sifted holds a few entries. It takes 40–65 bytes per particle in all (a head
+//! per block of the ring, a 24-byte node per entry held, see `ring`; the stamps; the overflow
+//! list).
 //!
-//! Between the two heaps, [`LazyHeap`] was the faster at both sizes in the
-//! EDMD "hold" benchmark (`cargo bench --bench scheduler`: pop the earliest
-//! event, reschedule its slot and two random partner slots). Time per hold,
-//! point estimates of 10 criterion runs each, on a shared 2-core VM running at
-//! load ~4 (hence the spread; compare the implementations, not the absolute
-//! values):
+//! Between the two heaps, [`LazyHeap`] was the faster at both sizes in the EDMD "hold"
+//! benchmark (`cargo bench --bench scheduler`: pop the earliest event, reschedule its slot and
+//! two random partner slots). Time per hold, point estimates of 10 criterion runs each, on a
+//! shared 2-core VM running at load ~4 (hence the spread; compare the implementations, not the
+//! absolute values):
 //!
 //! | slots | `LazyHeap` median (best) | `IndexedQueue` median (best) |
 //! |-------|--------------------------|------------------------------|
 //! | 1e4   | 1.24 µs (0.80 µs)        | 1.28 µs (0.96 µs)            |
 //! | 1e6   | 6.91 µs (4.68 µs)        | 8.60 µs (6.65 µs)            |
 //!
-//! At 1e6 the lazy heap is clearly ahead; at 1e4 it leads but within the
-//! noise. It does more sifting (each rescheduled partner leaves a stale
-//! entry, about two extra pops per hold), yet each sift step touches one
-//! contiguous array of 16-byte entries with an integer compare. The indexed
-//! queue's heap holds indices, so every sift step reads priorities through
-//! the map's entry array and rewrites a position table, on top of a hash
-//! lookup per update; those scattered accesses dominate once the arrays no
-//! longer fit in cache.
+//! At 1e6 the lazy heap is clearly ahead; at 1e4 it leads but within the noise. It does more
+//! sifting (each rescheduled partner leaves a stale entry, about two extra pops per hold), yet
+//! each sift step touches one contiguous array of 16-byte entries with an integer compare. The
+//! indexed queue's heap holds indices, so every sift step reads priorities through the map's
+//! entry array and rewrites a position table, on top of a hash lookup per update; those
+//! scattered accesses dominate once the arrays no longer fit in cache.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -104,6 +98,11 @@ pub trait Calendar {
     /// Guesses, with no work and possibly stale, for warming the cache: `0` at the slot served
     /// next, `1` and `2` at the two candidates for the one after it.
     fn upcoming(&self, _k: usize) -> Option<usize> {
+        None
+    }
+
+    /// Slot `k < 2` of those its own look ahead read at the last pop: for warming the cache.
+    fn scouted(&self, _k: usize) -> Option<usize> {
         None
     }
 

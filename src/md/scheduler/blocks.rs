@@ -55,6 +55,8 @@ pub struct Blocks {
     /// through the odd: a block after the served one, and the next node of its list to read
     /// (see [`Blocks::scout`]).
     scouts: [(u64, u32); 2],
+    /// The slot of the entry each walk read at the last pop (`u32::MAX` if none).
+    scouted: [u32; 2],
     /// Blocks moved on to and events served since the width was last checked.
     advanced: u64,
     served: u64,
@@ -211,6 +213,7 @@ impl Blocks {
     /// neither waits on the other.
     #[inline]
     fn scout(&mut self) {
+        self.scouted = [u32::MAX; 2];
         for (parity, scout) in (0u64..).zip(&mut self.scouts) {
             let (b, at) = *scout;
             if b <= self.current {
@@ -219,6 +222,7 @@ impl Blocks {
                 self.ring.warm(b);
             } else if let Some((e, next)) = self.ring.step(at) {
                 self.stamps.warm(e.slot);
+                self.scouted[parity as usize] = e.slot;
                 scout.1 = next;
             } else if b + 2 <= self.current + SCOUT_BLOCKS {
                 *scout = (b + 2, self.ring.first(b + 2));
@@ -257,6 +261,7 @@ impl Calendar for Blocks {
             tuned: false,
             ahead: slots >= PREFETCH_FROM,
             scouts: [(0, u32::MAX); 2],
+            scouted: [u32::MAX; 2],
             advanced: 0,
             served: 0,
         }
@@ -317,6 +322,13 @@ impl Calendar for Blocks {
             .as_slice()
             .get(k)
             .map(|Reverse(e)| e.slot as usize)
+    }
+
+    fn scouted(&self, k: usize) -> Option<usize> {
+        self.scouted
+            .get(k)
+            .filter(|&&s| s != u32::MAX)
+            .map(|&s| s as usize)
     }
 
     fn len(&self) -> usize {
