@@ -404,6 +404,45 @@ mod tests {
         );
     }
 
+    /// With the look ahead on (a calendar of `PREFETCH_FROM` slots): still exactly the binary
+    /// heap's sequence, every slot the walks report is a slot, and the walks do read the next
+    /// blocks' entries.
+    #[test]
+    fn the_look_ahead_reads_the_next_blocks_and_changes_nothing() {
+        let slots = PREFETCH_FROM;
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
+        let (mut blocks, mut heap) = (Blocks::with_slots(slots), LazyHeap::with_slots(slots));
+        assert!(blocks.ahead);
+        // Leads as in the loop below, so that the width tuned at the start holds.
+        let mut lead = move || 10f64.powf(rng.random_range(-6.0..-3.0));
+        for slot in 0..slots {
+            let t = lead();
+            blocks.schedule(slot, t);
+            heap.schedule(slot, t);
+        }
+        let (pops, mut read) = (200_000, 0);
+        for _ in 0..pops {
+            let got = blocks.pop();
+            assert_eq!(got, heap.pop());
+            let Some((slot, now)) = got else { break };
+            for k in 0..3 {
+                if let Some(s) = blocks.scouted(k) {
+                    assert!(k < 2 && s < slots, "walk {k} reported slot {s}");
+                    read += 1;
+                }
+            }
+            // A partner anywhere among the slots, as a neighbour is anywhere in the calendar.
+            let partner = (slot * 7919 + 1) % slots;
+            for s in [slot, partner] {
+                let t = now + lead();
+                blocks.schedule(s, t);
+                heap.schedule(s, t);
+            }
+        }
+        // Measured: about 1.5 per pop.
+        assert!(read > pops, "{read} entries read ahead in {pops} pops");
+    }
+
     #[test]
     fn survives_stamp_wraparound() {
         let mut blocks = Blocks::with_slots(1);
