@@ -67,25 +67,25 @@ pub(crate) fn max_num(a: f64, b: f64) -> f64 {
 /// later than the memory could deliver them.
 #[inline(always)]
 pub(crate) fn prefetch<T>(x: &T) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch reads nothing into the program and cannot fault; `x` is a valid
-    // reference anyway.
-    unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-            (x as *const T).cast::<i8>(),
-        );
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = x;
+    hint_line((x as *const T).cast::<i8>());
 }
 
 /// [`prefetch`] of every line `x` spans: a value larger than its alignment may straddle two.
 #[inline(always)]
 pub(crate) fn prefetch_whole<T>(x: &T) {
-    prefetch(x);
-    let last = (x as *const T)
-        .cast::<u8>()
-        .wrapping_add(std::mem::size_of::<T>() - 1);
-    // SAFETY: `last` is the last byte of `x`, a valid reference.
-    prefetch(unsafe { &*last });
+    let first = (x as *const T).cast::<i8>();
+    hint_line(first);
+    hint_line(first.wrapping_add(std::mem::size_of::<T>() - 1));
+}
+
+/// The prefetch of the line holding the byte at `at`.
+#[inline(always)]
+fn hint_line(at: *const i8) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch reads nothing into the program and cannot fault, whatever the address.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(at);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = at;
 }
