@@ -97,14 +97,7 @@ impl Simulation {
             Scope::Full => None,
             Scope::Layer(axis, dir) => Some((axis, dir)),
             Scope::Patch => {
-                let patch = &self.patch;
-                grid.warm_heads((0..patch.zrows()).flat_map(|m| {
-                    let o = patch.offset(m);
-                    patch
-                        .runs()
-                        .iter()
-                        .map(move |&(first, end)| (first + o, end + o))
-                }));
+                grid.warm_heads(self.patch.every_run());
                 return;
             }
             Scope::Hood => {
@@ -112,8 +105,8 @@ impl Simulation {
                 return;
             }
         };
-        if let Some(b) = grid.interior(cell, only) {
-            grid.warm_heads((0..3).flat_map(|i| (0..b.inners()).map(move |j| b.run(i, j))));
+        if let Some(block) = grid.interior(cell, only) {
+            grid.warm_heads(block.runs());
         }
     }
 

@@ -165,6 +165,12 @@ impl Block {
         let first = self.base + i * self.outer + j * self.inner;
         (first, first + self.len)
     }
+
+    /// Every run, in the order of [`Block::run`] (`i` outer).
+    #[inline]
+    pub fn runs(&self) -> impl Iterator<Item = (u32, u32)> + Clone + '_ {
+        (0..3).flat_map(move |i| (0..self.inners).map(move |j| self.run(i, j)))
+    }
 }
 
 /// Uniform cell grid with intrusive doubly linked member lists.

@@ -104,9 +104,7 @@ impl Simulation {
             // of runs to fill.
             let zero = Vec3::zeros();
             if self.prefetching() {
-                let b = &block;
-                let runs = (0..3).flat_map(|i| (0..b.inners()).map(move |j| b.run(i, j)));
-                grid.warm_runs(runs, pass.particles);
+                grid.warm_runs(block.runs(), pass.particles);
             }
             for i in 0..3 {
                 for j in 0..block.inners() {
@@ -150,14 +148,7 @@ impl Simulation {
             // Inside the grid in y and z: no displacement, the nearest x-image.
             let (patch, zero) = (&self.patch, Vec3::zeros());
             if self.prefetching() {
-                let runs = (0..patch.zrows()).flat_map(|m| {
-                    let o = patch.offset(m);
-                    patch
-                        .runs()
-                        .iter()
-                        .map(move |&(first, end)| (first + o, end + o))
-                });
-                grid.warm_runs(runs, pass.particles);
+                grid.warm_runs(patch.every_run(), pass.particles);
             }
             for m in 0..patch.zrows() {
                 let offset = patch.offset(m);

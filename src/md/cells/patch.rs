@@ -41,6 +41,17 @@ impl Patch {
         &self.runs[..self.len]
     }
 
+    /// The runs of every z-row, z-row by z-row.
+    #[inline]
+    pub fn every_run(&self) -> impl Iterator<Item = (u32, u32)> + Clone + '_ {
+        (0..self.zrows).flat_map(move |m| {
+            let o = self.offset(m);
+            self.runs()
+                .iter()
+                .map(move |&(first, end)| (first + o, end + o))
+        })
+    }
+
     /// Move the runs given for z-row `z - 1` to the first of `rows`' z-rows, and take their
     /// number.
     #[inline(always)]

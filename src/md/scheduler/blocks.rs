@@ -218,15 +218,13 @@ impl Blocks {
             let (b, at) = *scout;
             if b <= self.current {
                 let b = self.current + 1 + ((self.current + 1 + parity) & 1);
-                *scout = (b, self.ring.first(b));
-                self.ring.warm(b);
+                *scout = (b, self.ring.warm(b));
             } else if let Some((e, next)) = self.ring.step(at) {
                 self.stamps.warm(e.slot);
                 self.scouted[parity as usize] = e.slot;
                 scout.1 = next;
             } else if b + 2 <= self.current + SCOUT_BLOCKS {
-                *scout = (b + 2, self.ring.first(b + 2));
-                self.ring.warm(b + 2);
+                *scout = (b + 2, self.ring.warm(b + 2));
             }
         }
     }

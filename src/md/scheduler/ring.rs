@@ -82,21 +82,16 @@ impl Ring {
         self.held += 1;
     }
 
-    /// Ask for the first node of list `b % len` (a hint, see [`crate::prefetch`]): a block
-    /// about to be drained has its nodes anywhere in the arena.
+    /// Ask for the first node of list `b % len` (a hint, see [`crate::prefetch`]) and return it
+    /// ([`NIL`] if the list is empty), to walk the list with [`Ring::step`]: a block about to be
+    /// drained has its nodes anywhere in the arena.
     #[inline]
-    pub(super) fn warm(&self, b: u64) {
+    pub(super) fn warm(&self, b: u64) -> u32 {
         let at = self.heads[(b & (self.heads.len() as u64 - 1)) as usize];
         if let Some(node) = self.nodes.get(at as usize) {
             prefetch(node);
         }
-    }
-
-    /// The first node of list `b % len` ([`NIL`] if it is empty), to walk it with
-    /// [`Ring::step`].
-    #[inline]
-    pub(super) fn first(&self, b: u64) -> u32 {
-        self.heads[(b & (self.heads.len() as u64 - 1)) as usize]
+        at
     }
 
     /// Node `at`'s entry and the node after it, if `at` is a node, asking for that next node:
