@@ -151,11 +151,13 @@ fn runs_are_deterministic() {
 }
 
 /// MD's sampled velocity distribution of an equilibrium gas is the Maxwellian: `<C_a^2> = T`
-/// (the energy is exact) and the flatness `<C_a^4>/<C_a^2>^2` is 3.
+/// (the energy is exact) and the flatness `<C_a^4>/<C_a^2>^2` is 3. Over seeds 1-8 the
+/// flatness of this run scatters by 0.013 per axis (by 0.026 with 2000 particles, where two runs
+/// of 24 missed the bound), so the bound of 0.06 is 4.5 standard deviations.
 #[test]
 fn md_samples_the_maxwellian_distribution_at_equilibrium() {
     let sc = scenario(
-        "(method: MD, particles: 2000, volume_fraction: 0.1, shear_rate: 0.0, drag_time: None,
+        "(method: MD, particles: 6000, volume_fraction: 0.1, shear_rate: 0.0, drag_time: None,
           initial_temperature: 4.0, seed: 8, warmup: 1.0, measure: 20.0,
           velocity_distribution: true)",
     );

@@ -6,8 +6,9 @@
 
 use super::{Interaction, Particle, Plan, Setup, Simulation};
 use crate::md::cells::XImage;
-use crate::md::predict::{Contact, contact, contact_any_x_image};
+use crate::md::predict::{Contact, contact, contact_any_x_image, straight_contact_masked};
 use crate::md::screen::Screen;
+use crate::physics::trajectory::Drag;
 use crate::{Vec3, min_num};
 
 /// The cells a scan walks.
@@ -81,15 +82,18 @@ impl Simulation {
     /// Contacts of `p` with the particles of the cells `scope` names, improving `p`'s plan.
     #[inline(always)]
     pub(super) fn scan(&mut self, p: usize, scope: Scope) {
-        if self.grid.layers().is_some() {
-            self.scan_streaming(p, scope);
-        } else {
-            self.scan_fixed(p, scope);
+        let straight = self.setup.flow.drag == Drag::None;
+        match (self.grid.layers().is_some(), straight) {
+            (true, true) => self.scan_streaming::<true>(p, scope),
+            (true, false) => self.scan_streaming::<false>(p, scope),
+            (false, true) => self.scan_fixed::<true>(p, scope),
+            (false, false) => self.scan_fixed::<false>(p, scope),
         }
     }
 
-    /// [`Simulation::scan`] on a grid without shear.
-    fn scan_fixed(&mut self, p: usize, scope: Scope) {
+    /// [`Simulation::scan`] on a grid without shear; `STRAIGHT` without drag (see
+    /// [`Pass::pair`]).
+    fn scan_fixed<const STRAIGHT: bool>(&mut self, p: usize, scope: Scope) {
         let pass = Pass::new(p, self.now, &self.setup, &self.particles, &self.collisions);
         let grid = &self.grid;
         let mut plan = self.plans[p];
@@ -111,7 +115,7 @@ impl Simulation {
                     let (first, end) = block.run(i, j);
                     for &head in grid.heads(first, end) {
                         for q in grid.chain(head) {
-                            fresh |= pass.pair(&mut plan, q, &zero, XImage::Given);
+                            fresh |= pass.pair::<STRAIGHT>(&mut plan, q, &zero, XImage::Given);
                         }
                     }
                 }
@@ -124,7 +128,7 @@ impl Simulation {
                 let shift = pass.setup.bx.image_at_offset(nb.image, 0.0);
                 for &head in grid.heads(nb.first, nb.end) {
                     for q in grid.chain(head) {
-                        fresh |= pass.pair(&mut plan, q, &shift, XImage::Given);
+                        fresh |= pass.pair::<STRAIGHT>(&mut plan, q, &shift, XImage::Given);
                     }
                 }
             }
@@ -132,8 +136,8 @@ impl Simulation {
         self.plans[p] = pass.stamped(plan, fresh);
     }
 
-    /// [`Simulation::scan`] under shear.
-    fn scan_streaming(&mut self, p: usize, scope: Scope) {
+    /// [`Simulation::scan`] under shear; `STRAIGHT` without drag (see [`Pass::pair`]).
+    fn scan_streaming<const STRAIGHT: bool>(&mut self, p: usize, scope: Scope) {
         let pass = Pass::new(p, self.now, &self.setup, &self.particles, &self.collisions);
         let grid = &self.grid;
         let mut plan = self.plans[p];
@@ -155,7 +159,7 @@ impl Simulation {
                 for &(first, end) in patch.runs() {
                     for &head in grid.heads(first + offset, end + offset) {
                         for q in grid.chain(head) {
-                            fresh |= pass.pair(&mut plan, q, &zero, XImage::Nearest);
+                            fresh |= pass.pair::<STRAIGHT>(&mut plan, q, &zero, XImage::Nearest);
                         }
                     }
                 }
@@ -176,7 +180,7 @@ impl Simulation {
                 let shift = pass.setup.bx.image_at_offset(nb.image, delta);
                 for &head in grid.heads(nb.first, nb.end) {
                     for q in grid.chain(head) {
-                        fresh |= pass.pair(&mut plan, q, &shift, nb.x);
+                        fresh |= pass.pair::<STRAIGHT>(&mut plan, q, &shift, nb.x);
                     }
                 }
             }
@@ -237,13 +241,23 @@ impl<'a> Pass<'a> {
     /// `shift`, its x-image chosen as `x` says; `true` if that made `q` the partner, whose
     /// collision count [`Pass::stamped`] then puts into the plan once the scan is done.
     /// Inlined into each of the scan's loops, so that the interior one folds the zero
-    /// displacement away.
+    /// displacement away. `STRAIGHT` (no drag) goes to [`Pass::straight_pair`] unless every
+    /// x-image is to be tried.
     #[inline(always)]
-    pub(super) fn pair(&self, plan: &mut Plan, q: usize, shift: &Vec3, x: XImage) -> bool {
+    pub(super) fn pair<const STRAIGHT: bool>(
+        &self,
+        plan: &mut Plan,
+        q: usize,
+        shift: &Vec3,
+        x: XImage,
+    ) -> bool {
+        let (t, setup) = (self.t, self.setup);
+        if STRAIGHT && x != XImage::Every {
+            return self.straight_pair(plan, q, shift, x);
+        }
         if q == self.p {
             return false;
         }
-        let (t, setup) = (self.t, self.setup);
         let other = &self.particles[q];
         let end = min_num(plan.full_at(), other.full_at);
         if end <= t {
@@ -284,5 +298,39 @@ impl<'a> Pass<'a> {
             }
             Contact::None => false,
         }
+    }
+
+    /// [`Pass::pair`] on straight paths through a given or nearest x-image: the closed-form
+    /// contact without the screen, and one branch, rarely taken, on its outcome. The screen only
+    /// ever spares a contact search that would find nothing, and this quadratic costs no more
+    /// than the screen's own.
+    #[inline(always)]
+    fn straight_pair(&self, plan: &mut Plan, q: usize, shift: &Vec3, x: XImage) -> bool {
+        let (t, setup) = (self.t, self.setup);
+        let other = &self.particles[q];
+        let end = min_num(plan.full_at(), other.full_at);
+        let (w, age) = (end - t, t - other.t);
+        let mut shift = *shift;
+        if x == XImage::Nearest {
+            shift.x += self
+                .screen
+                .nearest_x_image((&other.r, &other.c, age), &shift);
+        }
+        let (rq, cq) = setup.flow.advance(&other.r, &other.c, age);
+        let dr = self.rp - rq - shift;
+        let dc = self.cp - cq;
+        let sigma2 = setup.sigma * setup.sigma;
+        let (u, hit) = straight_contact_masked(setup.flow.shear, &dr, &dc, sigma2, w);
+        // `end > t`: a window that has not closed.
+        if !(hit & (q != self.p) & (w > 0.0)) {
+            return false;
+        }
+        plan.contact_t = t + u;
+        plan.contact = Interaction::Collision {
+            partner: q as u32,
+            stamp: 0,
+        };
+        crate::prefetch(&self.collisions[q]);
+        true
     }
 }

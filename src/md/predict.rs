@@ -136,6 +136,28 @@ pub fn contact(flow: &Flow, dr0: &Vec3, dc0: &Vec3, sigma: f64, window: f64) -> 
     }
 }
 
+/// The first contact within `window` on straight paths (no drag), as [`contact`] finds it but
+/// without a branch: the time it finds and whether it finds one (the
+/// time is meaningless otherwise). The same operations give the same bits; whether a pair
+/// approaches and whether its paths meet are close to coin flips over a scan, which a branch
+/// predictor cannot learn.
+#[inline(always)]
+pub fn straight_contact_masked(
+    shear: f64,
+    dr0: &Vec3,
+    dc0: &Vec3,
+    sigma2: f64,
+    window: f64,
+) -> (f64, bool) {
+    let dv = Vec3::new(dc0.x + shear * dr0.y, dc0.y, dc0.z);
+    let b = dr0.dot(&dv);
+    let h = dr0.norm_squared() - sigma2;
+    let disc = b * b - dv.norm_squared() * h;
+    // Overlapping (h <= 0) and approaching is a contact now; then disc >= b^2 > 0.
+    let u = h.max(0.0) / (disc.max(0.0).sqrt() - b);
+    (u, (b < 0.0) & (disc >= 0.0) & (u <= window))
+}
+
 /// The part `[t_lo, t_hi]` of the window in which the pair could touch, from the straight line
 /// `dr0 + t dv0` (`None`: never in the window).
 ///
