@@ -205,19 +205,14 @@ fn nearly_ballistic_bound(
     (t <= window).then(|| (t, max_num(leave(disc), t)))
 }
 
-/// Whether the segment `r + s v`, `s` in `[0, window]`, comes within `reach` of the origin.
+/// Whether the segment `r + s v`, `s` in `[0, window]`, comes within `reach` of the origin:
+/// whether its point nearest the origin does. Written without a branch, since whether a pair
+/// approaches is a coin flip over a scan.
 #[inline]
 pub fn line_within(r: &Vec3, v: &Vec3, reach: f64, window: f64) -> bool {
-    let r2 = reach * reach;
-    if r.norm_squared() <= r2 {
-        return true;
-    }
-    let b = r.dot(v);
-    if b >= 0.0 {
-        return false;
-    }
-    let s = min_num(-b / v.norm_squared(), window);
-    (r + s * v).norm_squared() <= r2
+    // `max_num` maps the NaN of a pair at rest relative to each other (0 / 0) to the start.
+    let s = min_num(max_num(-r.dot(v) / v.norm_squared(), 0.0), window);
+    (r + s * v).norm_squared() <= reach * reach
 }
 
 /// Whether the segment `r - n lx e_x + s v`, `s` in `[0, window]`, comes within `reach` of the

@@ -18,8 +18,8 @@ pub struct Screen {
     shear: f64,
     /// `|gamma|`.
     shear_abs: f64,
-    /// `tau`, or `None` without drag (straight paths, no slack).
-    tau: Option<f64>,
+    /// `1 / tau`, or `None` without drag (straight paths, no slack).
+    rate: Option<f64>,
     /// `tau / e`: where `t e^-t/tau` peaks, capping the growth of `|C|` (see
     /// [`Flow::speed_bound`]).
     cap: f64,
@@ -46,7 +46,7 @@ impl Screen {
         Screen {
             shear: flow.shear,
             shear_abs: flow.shear.abs(),
-            tau,
+            rate: tau.map(f64::recip),
             cap: tau.map_or(f64::INFINITY, |tau| tau * std::f64::consts::E.recip()),
             sigma,
             lx,
@@ -58,13 +58,14 @@ impl Screen {
     }
 
     /// [`Flow::acceleration_bound`] over `window` for a peculiar velocity of norm `speed` and
-    /// `|C_y| = cy`, given drag time `tau`.
+    /// `|C_y| = cy`, given the drag rate `1 / tau` (a product, where a quotient would cost a
+    /// division per pair).
     #[inline]
-    fn acceleration(&self, tau: f64, speed: f64, cy: f64, window: f64) -> f64 {
+    fn acceleration(&self, rate: f64, speed: f64, cy: f64, window: f64) -> f64 {
         if self.shear == 0.0 {
-            speed / tau
+            speed * rate
         } else {
-            (speed + self.shear_abs * min_num(window, self.cap) * cy) / tau
+            (speed + self.shear_abs * min_num(window, self.cap) * cy) * rate
         }
     }
 
@@ -113,12 +114,12 @@ impl Screen {
         );
         // Straight paths need no slack; and windows are unbounded there without shear, where
         // the product would be 0 * inf.
-        let slack = match self.tau {
+        let slack = match self.rate {
             None => 0.0,
-            Some(tau) => {
+            Some(rate) => {
                 let span = age + w;
-                0.5 * (self.acceleration(tau, self.speed, self.cy, w) * w * w
-                    + self.acceleration(tau, c.norm(), c.y.abs(), span) * span * span)
+                0.5 * (self.acceleration(rate, self.speed, self.cy, w) * w * w
+                    + self.acceleration(rate, c.norm(), c.y.abs(), span) * span * span)
             }
         };
         let reach = self.sigma + slack;
