@@ -293,3 +293,90 @@ pub fn contact_any_x_image(
     }
     best
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    fn vector(rng: &mut Xoshiro256PlusPlus, scale: f64) -> Vec3 {
+        Vec3::new(
+            rng.random_range(-scale..scale),
+            rng.random_range(-scale..scale),
+            rng.random_range(-scale..scale),
+        )
+    }
+
+    /// The unbranched straight contact is `contact` without drag, to the bit: the same time
+    /// where it finds one and no contact where it finds none, over pairs that approach, recede,
+    /// overlap, miss and touch after the window, with and without shear.
+    #[test]
+    fn the_unbranched_straight_contact_is_contact_without_drag() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(17);
+        let (sigma, mut found, mut overlapping) = (2.0, 0, 0);
+        for k in 0..200_000 {
+            let shear = if k % 2 == 0 { 0.0 } else { 1.3 };
+            let flow = Flow {
+                shear,
+                drag: Drag::None,
+            };
+            let dr = vector(&mut rng, 4.0);
+            let dc = vector(&mut rng, 3.0);
+            let window = rng.random_range(0.0..2.0);
+            let (u, hit) = straight_contact_masked(shear, &dr, &dc, sigma * sigma, window);
+            match contact(&flow, &dr, &dc, sigma, window) {
+                Contact::At(t) => {
+                    assert!(hit, "{dr:?} {dc:?} {window}: contact at {t} missed");
+                    assert_eq!(u.to_bits(), t.to_bits(), "{dr:?} {dc:?} {window}");
+                    found += 1;
+                    overlapping += usize::from(t == 0.0);
+                }
+                other => assert!(!hit, "{dr:?} {dc:?} {window}: {u} against {other:?}"),
+            }
+        }
+        // Every branch of the closed form was taken.
+        assert!(
+            found > 10_000 && overlapping > 1_000,
+            "{found} {overlapping}"
+        );
+    }
+
+    /// `line_within` against the nearest point of the segment found by ternary search on the
+    /// convex `|r + s v|^2`, which shares no formula with it; pairs at rest relative to each
+    /// other included.
+    #[test]
+    fn the_segment_test_finds_the_nearest_point() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(18);
+        let (mut inside, mut outside) = (0, 0);
+        for k in 0..20_000 {
+            let r = vector(&mut rng, 3.0);
+            let v = if k % 100 == 0 {
+                Vec3::zeros()
+            } else {
+                vector(&mut rng, 3.0)
+            };
+            let (reach, window) = (rng.random_range(0.5..3.0), rng.random_range(0.0..3.0));
+            let d2 = |s: f64| (r + s * v).norm_squared();
+            let (mut lo, mut hi) = (0.0, window);
+            for _ in 0..200 {
+                let (a, b) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+                if d2(a) <= d2(b) {
+                    hi = b;
+                } else {
+                    lo = a;
+                }
+            }
+            let nearest = d2(0.5 * (lo + hi)).sqrt();
+            let within = line_within(&r, &v, reach, window);
+            if nearest < reach * (1.0 - 1e-9) {
+                assert!(within, "{r:?} {v:?} {reach} {window}: nearest {nearest}");
+                inside += 1;
+            } else if nearest > reach * (1.0 + 1e-9) {
+                assert!(!within, "{r:?} {v:?} {reach} {window}: nearest {nearest}");
+                outside += 1;
+            }
+        }
+        assert!(inside > 2_000 && outside > 2_000, "{inside} {outside}");
+    }
+}
