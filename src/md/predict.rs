@@ -136,11 +136,11 @@ pub fn contact(flow: &Flow, dr0: &Vec3, dc0: &Vec3, sigma: f64, window: f64) -> 
     }
 }
 
-/// The first contact within `window` on straight paths (no drag), as [`contact`] finds it but
-/// without a branch: the time it finds and whether it finds one (the
-/// time is meaningless otherwise). The same operations give the same bits; whether a pair
-/// approaches and whether its paths meet are close to coin flips over a scan, which a branch
-/// predictor cannot learn.
+/// The first contact within `window` on straight paths (no drag), as [`contact`] finds it, but
+/// without a branch: the time found and whether there is one (the time means nothing without
+/// it). The operations are those of [`contact`], so the time has the same bits. Whether a pair
+/// approaches and whether its paths meet are close to coin flips over a scan, which no branch
+/// predictor learns.
 #[inline(always)]
 pub fn straight_contact_masked(
     shear: f64,
