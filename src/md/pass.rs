@@ -282,15 +282,7 @@ impl<'a> Pass<'a> {
             contact(&setup.flow, &dr, &dc, setup.sigma, w)
         };
         match found {
-            Contact::At(u) => {
-                plan.contact_t = t + u;
-                plan.contact = Interaction::Collision {
-                    partner: q as u32,
-                    stamp: 0,
-                };
-                crate::prefetch(&self.collisions[q]);
-                true
-            }
+            Contact::At(u) => self.partnered(plan, q, t + u),
             Contact::Recheck(u) => {
                 plan.contact_t = t + u;
                 plan.contact = Interaction::Recheck;
@@ -325,7 +317,14 @@ impl<'a> Pass<'a> {
         if !(hit & (q != self.p) & (w > 0.0)) {
             return false;
         }
-        plan.contact_t = t + u;
+        self.partnered(plan, q, t + u)
+    }
+
+    /// Make `q` the partner of `plan`'s collision at `time`, its count left for
+    /// [`Pass::stamped`] (asked for now); `true`, for [`Pass::pair`] to return.
+    #[inline(always)]
+    fn partnered(&self, plan: &mut Plan, q: usize, time: f64) -> bool {
+        plan.contact_t = time;
         plan.contact = Interaction::Collision {
             partner: q as u32,
             stamp: 0,
