@@ -7,14 +7,14 @@
 # ran. The arithmetic is untouched: the optimised binary writes the same bits as
 # `cargo build --release`.
 #
-# Usage: bash benches/pgo.sh   (prints the path of the optimised binary on its last line)
+# Usage: bash benches/pgo.sh   (prints the absolute path of the optimised binary)
 # Needs rustup (for llvm-tools) and installs cargo-pgo if it is missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 if ! command -v cargo-pgo >/dev/null; then
     echo "pgo: installing cargo-pgo" >&2
-    cargo install cargo-pgo --locked --quiet
+    cargo install cargo-pgo --version "^0.3" --locked --quiet
 fi
 rustup component add llvm-tools >/dev/null 2>&1 ||
     { echo "pgo: needs rustup's llvm-tools (rustup component add llvm-tools)" >&2; exit 1; }
@@ -41,4 +41,4 @@ step run scenarios/equilibrium.ron --set particles=10976 --set volume_fraction=0
     --set warmup=0 --set measure=200 --out "$train/dilute" --quiet
 step run scenarios/dsmc-ignited.ron --out "$train/dsmc" --quiet
 cargo pgo optimize -- --quiet >&2
-echo "$binary"
+echo "$PWD/$binary"
