@@ -147,7 +147,7 @@ impl Flow {
     }
 
     /// Propagate `(r0, C0)` by `t`; works for a particle or for a pair separation.
-    #[inline]
+    #[inline(always)]
     pub fn advance(&self, r0: &Vec3, c0: &Vec3, t: f64) -> (Vec3, Vec3) {
         if self.shear == 0.0 && self.drag == Drag::None {
             // The general form's zero terms add exactly and its unit decay multiplies exactly:
