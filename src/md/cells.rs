@@ -9,6 +9,8 @@
 //! chooses each pair's x-image at the scan, since its cells slide across the box's x faces; cells
 //! inside the grid in y and z have their neighbourhoods as patches of flat-index runs (the
 //! `patch` submodule). A grid of one cell a side is the all-pairs-with-images reference.
+//! Every cell also has a bit saying whether it has members, so that a scan can walk a
+//! neighbourhood's occupied cells alone.
 //!
 //! Cell transits, the times at which a particle leaves its cell, are in the `transit` submodule.
 
@@ -183,6 +185,9 @@ pub struct Grid {
     layers: Option<Layers>,
     /// First member per cell, with [`ONLY`] set when it is the only one; [`NIL`] if empty.
     head: Vec<u32>,
+    /// One bit per cell, set while it has members (bit `c % 8` of byte `c / 8`), with eight
+    /// bytes of padding so that any cell's bits can be read as one unaligned word.
+    occupied: Vec<u8>,
     next: Vec<u32>,
     prev: Vec<u32>,
     cell: Vec<u32>,
@@ -212,6 +217,7 @@ impl Grid {
             half: bx.l / 2.0,
             layers: (bx.shear != 0.0).then(|| Layers::new(bx, n, sigma, t)),
             head: memory::filled(n[0] * n[1] * n[2], NIL),
+            occupied: vec![0; (n[0] * n[1] * n[2]).div_ceil(8) + 8],
             next: memory::filled(particles, NIL),
             prev: memory::filled(particles, NIL),
             cell: memory::filled(particles, NIL),
@@ -230,6 +236,7 @@ impl Grid {
             + self.next.capacity()
             + self.prev.capacity()
             + self.cell.capacity())
+            + self.occupied.capacity()
     }
 
     /// Cells per axis.
@@ -319,6 +326,7 @@ impl Grid {
         if h == NIL {
             self.next[p] = NIL;
             self.head[c] = p as u32 | ONLY;
+            self.occupied[c / 8] |= 1 << (c % 8);
         } else {
             let first = h & !ONLY;
             self.next[p] = first;
@@ -346,6 +354,9 @@ impl Grid {
         } else {
             first | ONLY
         };
+        if first == NIL {
+            self.occupied[c / 8] &= !(1 << (c % 8));
+        }
         self.cell[p] = NIL;
     }
 
@@ -353,6 +364,36 @@ impl Grid {
     pub fn relocate(&mut self, p: usize, c: usize) {
         self.remove(p);
         self.insert(p, c);
+    }
+
+    /// Which of the `len <= 56` cells `first..first + len` have members: bit `i` for cell
+    /// `first + i`. A scan then visits occupied cells alone (see [`Grid::visit_occupied`]),
+    /// instead of branching on every cell's entry, a branch as often taken as not at a third
+    /// of a particle a cell.
+    #[inline]
+    pub fn occupied(&self, first: u32, len: u32) -> u64 {
+        debug_assert!(len <= 56);
+        let at = (first / 8) as usize;
+        let word = u64::from_le_bytes(
+            self.occupied[at..at + 8]
+                .try_into()
+                .expect("eight bytes of padding"),
+        );
+        (word >> (first % 8)) & ((1 << len) - 1)
+    }
+
+    /// Visit the members of the cells whose [`Grid::occupied`] bits `occupied` holds, four a
+    /// run, run `k`'s first cell being `firsts[k]`: runs in order, a run's cells in flat order
+    /// and a cell's members in scanning order, as a walk through every cell's entry would.
+    #[inline(always)]
+    pub fn visit_occupied(&self, firsts: &[u32], mut occupied: u64, mut visit: impl FnMut(usize)) {
+        while occupied != 0 {
+            let bit = occupied.trailing_zeros();
+            occupied &= occupied - 1;
+            for p in self.members((firsts[(bit / 4) as usize] + bit % 4) as usize) {
+                visit(p);
+            }
+        }
     }
 
     /// Members of cell `c`, most recently inserted first.

@@ -1,14 +1,14 @@
-//! The member lists against a plain model of which particle is in which cell, through inserts,
-//! moves, removals and relabellings.
+//! The member lists and the occupancy bits against a plain model of which particle is in which
+//! cell, through inserts, moves, removals and relabellings.
 
 use super::*;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 /// Every cell's members as the grid walks them, with each entry's marker checked against the
-/// count it claims.
+/// count it claims, and the occupancy bits of every run of up to four cells against the members.
 fn walked(grid: &Grid, cells: usize) -> Vec<Vec<usize>> {
-    (0..cells)
+    let members: Vec<Vec<usize>> = (0..cells)
         .map(|c| {
             let members: Vec<usize> = grid.members(c).collect();
             let h = grid.heads(c as u32, c as u32 + 1)[0];
@@ -20,7 +20,21 @@ fn walked(grid: &Grid, cells: usize) -> Vec<Vec<usize>> {
             );
             members
         })
-        .collect()
+        .collect();
+    for first in 0..cells {
+        for len in 1..=4.min(cells - first) {
+            let want = (0..len)
+                .filter(|&i| !members[first + i].is_empty())
+                .fold(0u64, |bits, i| bits | 1 << i);
+            assert_eq!(
+                grid.occupied(first as u32, len as u32),
+                want,
+                "occupancy of cells {first}..{}",
+                first + len
+            );
+        }
+    }
+    members
 }
 
 #[test]
