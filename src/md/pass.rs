@@ -108,34 +108,21 @@ impl Simulation {
             // of runs to fill.
             let zero = Vec3::zeros();
             if self.prefetching() {
-                // Where the state outgrows the cache, the cells' entries are asked for ahead and
-                // walked; a walk through the occupancy bits would wait on their misses.
                 grid.warm_runs(block.runs(), pass.particles);
-                for i in 0..3 {
-                    for j in 0..block.inners() {
-                        let (first, end) = block.run(i, j);
-                        for &head in grid.heads(first, end) {
-                            for q in grid.chain(head) {
-                                fresh |= pass.pair::<STRAIGHT>(&mut plan, q, &zero, XImage::Given);
-                            }
-                        }
-                    }
-                }
-            } else {
-                // The occupied cells, four bits a run (of one or three cells), in visiting order.
-                let (mut firsts, mut occupied, mut k) = ([0u32; 9], 0u64, 0);
-                for i in 0..3 {
-                    for j in 0..block.inners() {
-                        let (first, end) = block.run(i, j);
-                        firsts[k] = first;
-                        occupied |= grid.occupied(first, end - first) << (4 * k);
-                        k += 1;
-                    }
-                }
-                grid.visit_occupied(&firsts, occupied, |q| {
-                    fresh |= pass.pair::<STRAIGHT>(&mut plan, q, &zero, XImage::Given);
-                });
             }
+            // The occupied cells, four bits a run (of one or three cells), in visiting order.
+            let (mut firsts, mut occupied, mut k) = ([0u32; 9], 0u64, 0);
+            for i in 0..3 {
+                for j in 0..block.inners() {
+                    let (first, end) = block.run(i, j);
+                    firsts[k] = first;
+                    occupied |= grid.occupied(first, end - first) << (4 * k);
+                    k += 1;
+                }
+            }
+            grid.visit_occupied(&firsts, occupied, |q| {
+                fresh |= pass.pair::<STRAIGHT>(&mut plan, q, &zero, XImage::Given);
+            });
         } else {
             let hood = &mut self.hood;
             grid.collect(cell, entered, hood);

@@ -25,13 +25,14 @@ impl Grid {
         }
     }
 
-    /// Ask for the entries of the cells of `runs` only (as [`Grid::warm_runs`] does first), for
-    /// a scan that some other work still precedes.
+    /// Ask for the entries and the occupancy bits of the cells of `runs` only (as
+    /// [`Grid::warm_runs`] does first), for a scan that some other work still precedes.
     #[inline]
     pub fn warm_heads(&self, runs: impl Iterator<Item = (u32, u32)>) {
         for (first, end) in runs.filter(|(first, end)| first < end) {
             crate::prefetch(&self.head[first as usize]);
             crate::prefetch(&self.head[end as usize - 1]);
+            crate::prefetch(&self.occupied[first as usize / 8]);
         }
     }
 }
