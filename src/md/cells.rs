@@ -25,6 +25,7 @@ mod rows;
 mod tests;
 mod transit;
 mod warm;
+pub use occupancy::Occupancy;
 pub use patch::Patch;
 pub use rows::Layers;
 pub use transit::{Exit, Transit};

@@ -110,17 +110,7 @@ impl Simulation {
             if self.prefetching() {
                 grid.warm_runs(block.runs(), pass.particles);
             }
-            // The occupied cells, four bits a run (of one or three cells), in visiting order.
-            let (mut firsts, mut occupied, mut k) = ([0u32; 9], 0u64, 0);
-            for i in 0..3 {
-                for j in 0..block.inners() {
-                    let (first, end) = block.run(i, j);
-                    firsts[k] = first;
-                    occupied |= grid.occupied(first, end - first) << (4 * k);
-                    k += 1;
-                }
-            }
-            grid.visit_occupied(&firsts, occupied, |q| {
+            grid.visit_occupied(&grid.block_occupancy(&block), |q| {
                 fresh |= pass.pair::<STRAIGHT>(&mut plan, q, &zero, XImage::Given);
             });
         } else {

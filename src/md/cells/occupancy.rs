@@ -3,7 +3,7 @@
 //! the order a walk through every cell's entry would take, without a branch per empty cell.
 //! The bits are kept by [`Grid::insert`] and [`Grid::remove`].
 
-use super::Grid;
+use super::{Block, Grid};
 
 impl Grid {
     /// Which of the `len <= 56` cells `first..first + len` have members: bit `i` for cell
@@ -22,17 +22,49 @@ impl Grid {
         (word >> (first % 8)) & ((1 << len) - 1)
     }
 
-    /// Visit the members of the cells whose [`Grid::occupied`] bits `occupied` holds, four a
-    /// run, run `k`'s first cell being `firsts[k]`: runs in order, a run's cells in flat order
-    /// and a cell's members in scanning order, as a walk through every cell's entry would.
+    /// The occupancy of an interior neighbourhood or layer (see [`Grid::interior`]), for
+    /// [`Grid::visit_occupied`].
     #[inline(always)]
-    pub fn visit_occupied(&self, firsts: &[u32], mut occupied: u64, mut visit: impl FnMut(usize)) {
-        while occupied != 0 {
-            let bit = occupied.trailing_zeros();
-            occupied &= occupied - 1;
-            for p in self.members((firsts[(bit / 4) as usize] + bit % 4) as usize) {
+    pub fn block_occupancy(&self, block: &Block) -> Occupancy {
+        let mut o = Occupancy {
+            firsts: [0; 9],
+            bits: 0,
+        };
+        let mut k = 0;
+        for i in 0..3 {
+            for j in 0..block.inners() {
+                let (first, end) = block.run(i, j);
+                o.firsts[k] = first;
+                o.bits |= self.occupied(first, end - first) << (RUN_BITS * k as u32);
+                k += 1;
+            }
+        }
+        o
+    }
+
+    /// Visit the members of the occupied cells of `o`: runs in order, a run's cells in flat
+    /// order and a cell's members in scanning order, as a walk through every cell's entry would.
+    #[inline(always)]
+    pub fn visit_occupied(&self, o: &Occupancy, mut visit: impl FnMut(usize)) {
+        let mut bits = o.bits;
+        while bits != 0 {
+            let bit = bits.trailing_zeros();
+            bits &= bits - 1;
+            let first = o.firsts[(bit / RUN_BITS) as usize];
+            for p in self.members((first + bit % RUN_BITS) as usize) {
                 visit(p);
             }
         }
     }
+}
+
+/// Bits a run of cells takes in an [`Occupancy`]: an interior block's runs hold one or three.
+const RUN_BITS: u32 = 4;
+
+/// Which cells of up to nine runs have members: run `k` starts at cell `firsts[k]` and its
+/// cells' bits start at bit `RUN_BITS k` of `bits`.
+#[derive(Debug, Clone, Copy)]
+pub struct Occupancy {
+    firsts: [u32; 9],
+    bits: u64,
 }
