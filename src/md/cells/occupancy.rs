@@ -30,13 +30,24 @@ impl Grid {
             firsts: [0; 9],
             bits: 0,
         };
-        let mut k = 0;
-        for i in 0..3 {
-            for j in 0..block.inners() {
-                let (first, end) = block.run(i, j);
-                o.firsts[k] = first;
-                o.bits |= self.occupied(first, end - first) << (RUN_BITS * k as u32);
-                k += 1;
+        let mut gather = |i: u32, j: u32| {
+            let k = 3 * i + j;
+            let (first, end) = block.run(i, j);
+            o.firsts[k as usize] = first;
+            o.bits |= self.occupied(first, end - first) << (RUN_BITS * k);
+        };
+        // One branch on the block's shape, where a loop over `inners()` would end three times
+        // on a count that changes with the transit's axis (three runs along the inner stride for
+        // whole neighbourhoods and x layers, one for y and z layers), each end a likely miss.
+        if block.inners() == 3 {
+            for i in 0..3 {
+                for j in 0..3 {
+                    gather(i, j);
+                }
+            }
+        } else {
+            for i in 0..3 {
+                gather(i, 0);
             }
         }
         o

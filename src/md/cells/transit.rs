@@ -6,6 +6,8 @@
 //! (`x'' = -C_x/tau`), so the first crossing is found by the safe-step root finder. Contract: no
 //! face is crossed before the time returned.
 
+use std::hint::select_unpredictable;
+
 use super::Grid;
 use crate::md::root::{Root, Sample, first_root};
 use crate::physics::trajectory::{Drag, Flow};
@@ -49,6 +51,9 @@ impl Grid {
             return self.exit_streaming(flow, c, (r0, c0, t0), t_from, t_end);
         }
         let (lo, hi) = self.faces(c);
+        if flow.drag == Drag::None && flow.shear == 0.0 {
+            return straight_exit((lo, hi), (r0, c0, t0), t_from, t_end);
+        }
         let best = yz_exit(flow, (lo, hi), (r0, c0, t0), t_from, t_end);
         x_exit_after(flow, (r0, c0, t0), (lo.x, hi.x, 0.0), t_from, best)
     }
@@ -117,6 +122,45 @@ fn yz_exit(
         }
     }
     best
+}
+
+/// [`yz_exit`] and then [`x_exit_after`] on straight paths between fixed faces, the same
+/// outcome to the bit (the earliest crossing over `[t_from, t_end]`, ties to y, then z, then x),
+/// with the face crossed first found by minima and selects instead of branches: which one it is
+/// is as random as the direction of flight, and each branch on it missed about one time in two.
+/// Needs `t_from <= t_end`, under which [`x_exit`]'s own window check is implied.
+#[inline(always)]
+fn straight_exit(
+    (lo, hi): (Vec3, Vec3),
+    (r0, c0, t0): (&Vec3, &Vec3, f64),
+    t_from: f64,
+    t_end: f64,
+) -> Exit {
+    debug_assert!(t_from <= t_end);
+    // NaN where the velocity along the axis is zero, so that the minimum passes over it.
+    let crossing = |i: usize| {
+        let v = c0[i];
+        let face = if v > 0.0 { hi[i] } else { lo[i] };
+        let ratio = (face - r0[i]) / v;
+        let dt = if i == 0 {
+            ratio.max(0.0)
+        } else if ratio <= 0.0 {
+            0.0
+        } else {
+            ratio
+        };
+        let at = max_num(t0 + dt, t_from);
+        if v != 0.0 { at } else { f64::NAN }
+    };
+    let (ty, tz, tx) = (crossing(1), crossing(2), crossing(0));
+    let time = ty.min(tz).min(tx);
+    if time <= t_end {
+        let axis = select_unpredictable(ty == time, 1, select_unpredictable(tz == time, 2, 0));
+        let dir = select_unpredictable(c0[axis as usize] > 0.0, 1, -1);
+        Exit::Transit(Transit { time, axis, dir })
+    } else {
+        Exit::NotBefore(t_end)
+    }
 }
 
 /// `best` improved by the first crossing of the x faces `(lo, hi)` moving at `u` (see
@@ -295,6 +339,71 @@ fn transit_or(time: f64, dir: i8, t_end: f64) -> Exit {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    /// The outcome as bits, so that the comparison tells `-0.0` from `0.0`.
+    fn bits(e: Exit) -> (bool, u64, u8, i8) {
+        match e {
+            Exit::Transit(t) => (true, t.time.to_bits(), t.axis, t.dir),
+            Exit::NotBefore(t) => (false, t.to_bits(), 3, 0),
+        }
+    }
+
+    /// Straight flights from anywhere in a cell, faces included, with velocities that are now
+    /// and then zero along an axis or the same along all three (so that crossings tie), stored
+    /// before the search starts, and windows that end before, at or after the crossing: the
+    /// branch-free exit gives what the general one does, to the bit.
+    #[test]
+    fn the_straight_exit_is_the_general_one_to_the_bit() {
+        let flow = Flow {
+            shear: 0.0,
+            drag: Drag::None,
+        };
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let (lo, hi) = (Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 1.0, 1.0));
+        let mut seen = [0usize; 4];
+        for _ in 0..200_000 {
+            let mut r0 = Vec3::zeros();
+            let mut c0 = Vec3::zeros();
+            let speed = [0.5, 1.0, -1.0][rng.random_range(0..3)];
+            for a in 0..3 {
+                r0[a] = match rng.random_range(0..4) {
+                    0 => lo[a],
+                    1 => hi[a],
+                    2 => 0.5,
+                    _ => rng.random_range(lo[a]..hi[a]),
+                };
+                c0[a] = match rng.random_range(0..5) {
+                    0 => 0.0,
+                    1 => -0.0,
+                    2 => speed,
+                    3 => -speed,
+                    _ => rng.random_range(-2.0..2.0),
+                };
+            }
+            let t0 = [0.0, 0.25, 1.5][rng.random_range(0..3)];
+            let t_from = t0 + [0.0, 0.125, rng.random_range(0.0..1.0)][rng.random_range(0..3)];
+            let t_end = match rng.random_range(0..4) {
+                0 => t_from,
+                1 => f64::INFINITY,
+                2 => t_from + 0.5,
+                _ => t_from + rng.random_range(0.0..2.0),
+            };
+            let state = (&r0, &c0, t0);
+            let best = yz_exit(&flow, (lo, hi), state, t_from, t_end);
+            let general = x_exit_after(&flow, state, (lo.x, hi.x, 0.0), t_from, best);
+            let straight = straight_exit((lo, hi), state, t_from, t_end);
+            assert_eq!(
+                bits(straight),
+                bits(general),
+                "{r0:?} {c0:?} {t0} {t_from} {t_end}"
+            );
+            let (transit, _, axis, _) = bits(general);
+            seen[if transit { axis as usize } else { 3 }] += 1;
+        }
+        assert!(seen.iter().all(|&n| n > 10_000), "outcomes {seen:?}");
+    }
 
     #[test]
     fn log_series_matches_the_library_to_rounding() {
