@@ -3,8 +3,9 @@
 //! Owns when a particle next leaves its cell, and through which face. In y and z the crossing of
 //! a face is closed form, `t = -tau ln(1 - d/(tau C))`, and absent when the stopping distance
 //! `tau |C|` falls short; in x the motion is not monotone when drag and shear act together
-//! (`x'' = -C_x/tau`), so the first crossing is found by the safe-step root finder. Contract: no
-//! face is crossed before the time returned.
+//! (`x'' = -C_x/tau`), so the first crossing is found by the safe-step root finder. Without drag
+//! or shear every crossing is a ratio, and the first of the three is taken without a branch on
+//! which it is. Contract: no face is crossed before the time returned.
 
 use std::hint::select_unpredictable;
 
