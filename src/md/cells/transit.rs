@@ -138,19 +138,14 @@ fn straight_exit(
     t_end: f64,
 ) -> Exit {
     debug_assert!(t_from <= t_end);
-    // NaN where the velocity along the axis is zero, so that the minimum passes over it.
+    // NaN where the velocity along the axis is zero, so that the minimum passes over it. One
+    // clamp for all three axes: `x_exit`'s `max(0.0)` differs from it only at `-0.0`, which
+    // `t0 +` turns into the same sum.
     let crossing = |i: usize| {
         let v = c0[i];
         let face = if v > 0.0 { hi[i] } else { lo[i] };
         let ratio = (face - r0[i]) / v;
-        let dt = if i == 0 {
-            ratio.max(0.0)
-        } else if ratio <= 0.0 {
-            0.0
-        } else {
-            ratio
-        };
-        let at = max_num(t0 + dt, t_from);
+        let at = max_num(t0 + if ratio <= 0.0 { 0.0 } else { ratio }, t_from);
         if v != 0.0 { at } else { f64::NAN }
     };
     let (ty, tz, tx) = (crossing(1), crossing(2), crossing(0));
