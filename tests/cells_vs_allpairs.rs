@@ -221,6 +221,23 @@ fn streaming_cells_reversed_shear_drag_n120() {
     compare_streaming(sim, 1500, 12, 3.0);
 }
 
+/// [`streaming_cells_reversed_shear_drag_n120`] from two other seeds: there the engine passes a
+/// contact that brute force finds (the pair then overlaps by 0.02–0.04 radii), after about
+/// 1 200 and 1 500 collisions. The sign of the shear matters: the same systems under `gamma = +1`,
+/// or reversed without drag, pass for seeds 18 to 25. Run with `-- --ignored`.
+#[test]
+#[ignore = "the streaming grid under reversed shear with drag misses contacts from these seeds"]
+fn streaming_cells_reversed_shear_drag_n120_more_seeds() {
+    let flow = Flow {
+        shear: -1.0,
+        drag: Drag::Linear { tau: 5.0 },
+    };
+    for seed in [21, 22] {
+        let sim = system_with_cells(120, 0.02, flow, 600.0, seed, 2.0);
+        compare_streaming(sim, 1500, 12, 3.0);
+    }
+}
+
 #[test]
 fn streaming_cells_reversed_shear_ballistic_n100() {
     let flow = Flow {

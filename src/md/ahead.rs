@@ -22,10 +22,10 @@ impl Simulation {
         self.particles.len() >= PREFETCH_FROM
     }
 
-    /// Ask for the state, plan, cell, identity and collision count of the particle whose event
-    /// is most likely next, so that they arrive while the current event is served; for the
-    /// storage slots of the two candidates for the event after it, which the next call reads;
-    /// and for what the calendar's look ahead found.
+    /// Ask for the state, plan, cell, cell links, identity and collision count of the particle
+    /// whose event is most likely next, so that they arrive while the current event is served;
+    /// for the storage slots of the two candidates for the event after it, which the next call
+    /// reads; and for what the calendar's look ahead found.
     #[inline]
     pub(super) fn warm_upcoming(&mut self) {
         if !self.prefetching() {
@@ -36,6 +36,7 @@ impl Simulation {
             prefetch(&self.particles[p]);
             prefetch_whole(&self.plans[p]);
             prefetch(&self.grid.cells()[p]);
+            self.grid.warm_links(p);
             prefetch(&self.ids[p]);
             prefetch(&self.collisions[p]);
         }
@@ -59,9 +60,9 @@ impl Simulation {
         }
     }
 
-    /// Once an event is served: if the next one is most likely a collision, ask for its
-    /// partner's state, plan, cell, identity and collision count. Its own plan was asked for
-    /// when the event just served began.
+    /// Once an event is served: if the next one is most likely a transit, ask for the cell
+    /// entries its move rewrites; if a collision, for its partner's state, plan, cell, identity
+    /// and collision count. Its own plan was asked for when the event just served began.
     #[inline]
     pub(super) fn warm_partner(&self) {
         if !self.prefetching() {
@@ -70,7 +71,12 @@ impl Simulation {
         let Some(next) = self.calendar.upcoming(0) else {
             return;
         };
-        let plan = &self.plans[self.slots[next] as usize];
+        let p = self.slots[next] as usize;
+        let plan = &self.plans[p];
+        if plan.transit_t < plan.full_at() {
+            let (axis, dir) = plan.transit;
+            self.grid.warm_transit(self.grid.cell_of(p), axis, dir);
+        }
         if plan.contact_t <= plan.next()
             && let Interaction::Collision { partner, .. } = plan.contact
         {
@@ -80,6 +86,15 @@ impl Simulation {
             prefetch(&self.grid.cells()[q]);
             prefetch(&self.ids[q]);
             prefetch(&self.collisions[q]);
+        }
+    }
+
+    /// Ask for what rescheduling `p` by its plan as it now stands will write, ahead of the scan
+    /// that may still bring its event forward (it seldom moves it to another block).
+    #[inline]
+    pub(super) fn warm_schedule(&self, p: usize) {
+        if self.prefetching() {
+            self.calendar.warm(self.plans[p].next());
         }
     }
 

@@ -527,6 +527,7 @@ impl Simulation {
         plan.contact_t = f64::INFINITY;
         plan.contact = Interaction::Nothing;
         self.predict_transit(p);
+        self.warm_schedule(p);
         self.scan(p, Scope::Full);
         self.reschedule(p);
     }

@@ -45,6 +45,7 @@ impl Simulation {
         self.warm_scope(to, scope);
         self.grid.relocate(p, to);
         self.predict_transit(p);
+        self.warm_schedule(p);
         self.scan(p, scope);
         self.reschedule(p);
     }

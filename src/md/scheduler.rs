@@ -106,6 +106,10 @@ pub trait Calendar {
         None
     }
 
+    /// Ask for what scheduling an event at `time` will write (a hint, for a schedule that
+    /// other work still precedes; it changes nothing).
+    fn warm(&self, _time: f64) {}
+
     /// Number of slots with a pending event.
     fn len(&self) -> usize;
 

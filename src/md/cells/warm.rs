@@ -35,4 +35,28 @@ impl Grid {
             crate::prefetch(&self.occupied[first as usize / 8]);
         }
     }
+
+    /// Ask for `p`'s links to its cell neighbours, which a move out of its cell rewrites
+    /// ([`Grid::remove`]) first of all.
+    #[inline]
+    pub fn warm_links(&self, p: usize) {
+        crate::prefetch(&self.next[p]);
+        crate::prefetch(&self.prev[p]);
+    }
+
+    /// Ask for the entries and occupancy bits that a move out of cell `c` across its face
+    /// `(axis, dir)` rewrites: those of `c`, and those of the cell entered where that follows
+    /// from the cells alone (not across a box face, nor into a streaming layer).
+    #[inline]
+    pub fn warm_transit(&self, c: usize, axis: u8, dir: i8) {
+        let to = match self.layers() {
+            None => self.across(c, axis, dir),
+            Some(_) if axis != 1 => self.across_streaming(c, axis, dir, 0.0, 0.0),
+            Some(_) => None,
+        };
+        for c in std::iter::once(c).chain(to) {
+            crate::prefetch(&self.head[c]);
+            crate::prefetch(&self.occupied[c / 8]);
+        }
+    }
 }

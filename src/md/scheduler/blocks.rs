@@ -322,6 +322,17 @@ impl Calendar for Blocks {
             .map(|Reverse(e)| e.slot as usize)
     }
 
+    fn warm(&self, time: f64) {
+        if !self.ahead {
+            return;
+        }
+        // Saturating as in `block`: NaN, negative and far times fall outside the ring.
+        let b = (time * self.inverse) as u64;
+        if b > self.current && b - self.current < self.ring.len() as u64 {
+            self.ring.warm_push(b);
+        }
+    }
+
     fn scouted(&self, k: usize) -> Option<usize> {
         self.scouted
             .get(k)

@@ -82,6 +82,16 @@ impl Ring {
         self.held += 1;
     }
 
+    /// Ask for what [`Ring::push`] onto list `b % len` writes: the list's entry and the node
+    /// it reuses (hints, see [`crate::prefetch`]).
+    #[inline]
+    pub(super) fn warm_push(&self, b: u64) {
+        prefetch(&self.heads[(b & (self.heads.len() as u64 - 1)) as usize]);
+        if let Some(node) = self.nodes.get(self.free as usize) {
+            prefetch(node);
+        }
+    }
+
     /// Ask for the first node of list `b % len` (a hint, see [`crate::prefetch`]) and return it
     /// ([`NIL`] if the list is empty), to walk the list with [`Ring::step`]: a block about to be
     /// drained has its nodes anywhere in the arena.
