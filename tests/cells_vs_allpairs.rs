@@ -221,12 +221,11 @@ fn streaming_cells_reversed_shear_drag_n120() {
     compare_streaming(sim, 1500, 12, 3.0);
 }
 
-/// [`streaming_cells_reversed_shear_drag_n120`] from two other seeds: there the engine passes a
-/// contact that brute force finds (the pair then overlaps by 0.02–0.04 radii), after about
-/// 1 200 and 1 500 collisions. The sign of the shear matters: the same systems under `gamma = +1`,
-/// or reversed without drag, pass for seeds 18 to 25. Run with `-- --ignored`.
+/// [`streaming_cells_reversed_shear_drag_n120`] from two other seeds, where a pair's nearest
+/// x-image, taken from the straight line of a state stored long ago, was a period off the
+/// curved path's, so that the contact search looked at the wrong image and the pair later
+/// overlapped by 0.02–0.04 radii (after about 1 500 and 1 200 collisions).
 #[test]
-#[ignore = "the streaming grid under reversed shear with drag misses contacts from these seeds"]
 fn streaming_cells_reversed_shear_drag_n120_more_seeds() {
     let flow = Flow {
         shear: -1.0,

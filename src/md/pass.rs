@@ -260,11 +260,18 @@ impl<'a> Pass<'a> {
         let (w, age) = (end - t, t - other.t);
         let stored = (&other.r, &other.c, age);
         let mut shift = *shift;
+        let accel = self.screen.partner_acceleration(&other.c, age + w);
         if x == XImage::Nearest {
-            shift.x += self.screen.nearest_x_image(stored, &shift);
+            shift.x += self
+                .screen
+                .checked_x_image(stored, &shift, accel)
+                .unwrap_or_else(|| {
+                    let x = setup.flow.advance(&other.r, &other.c, age).0.x;
+                    self.screen.nearest_x_image_at(x, &shift)
+                });
         }
         let any_x_image = x == XImage::Every;
-        if !self.screen.near(stored, w, &shift, any_x_image) {
+        if !self.screen.near(stored, w, &shift, any_x_image, accel) {
             return false;
         }
         let (rq, cq) = setup.flow.advance(&other.r, &other.c, age);

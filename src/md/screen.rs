@@ -71,13 +71,55 @@ impl Screen {
 
     /// The multiple of `Lx` to add to `shift` for the x-image of the particle stored at
     /// `(r, c)` `age` ago that is nearest the scanning particle in x now, from the straight
-    /// line's separation (which departs from the true one by far less than `Lx / 2`).
+    /// line's separation: exact for straight paths (no drag), where the line is the path.
     #[inline]
     pub fn nearest_x_image(&self, (r, c, age): (&Vec3, &Vec3, f64), shift: &Vec3) -> f64 {
+        self.reduce(self.r.x - r.x - age * (c.x + self.shear * r.y) - shift.x)
+            .0
+    }
+
+    /// A bound on the lab-frame acceleration of a partner of peculiar velocity `c` over `span`
+    /// from then, 0 without drag: what [`Screen::checked_x_image`] and [`Screen::near`] allow
+    /// for its path's curving, computed once for both.
+    #[inline]
+    pub fn partner_acceleration(&self, c: &Vec3, span: f64) -> f64 {
+        match self.rate {
+            None => 0.0,
+            Some(rate) => self.acceleration(rate, c.norm(), c.y.abs(), span),
+        }
+    }
+
+    /// [`Screen::nearest_x_image`] where the line decides it under drag too, given the bound
+    /// `accel` of [`Screen::partner_acceleration`] over at least `age`. The path departs from
+    /// the line by at most `e = accel age^2 / 2`, so the path's nearest image is the line's
+    /// when the line's separation from it is within `Lx / 2 - e`. `None` when it is not (a
+    /// state stored long ago): then [`Screen::nearest_x_image_at`] of the flown position
+    /// decides.
+    #[inline]
+    pub fn checked_x_image(
+        &self,
+        (r, c, age): (&Vec3, &Vec3, f64),
+        shift: &Vec3,
+        accel: f64,
+    ) -> Option<f64> {
+        let (image, rest) = self.reduce(self.r.x - r.x - age * (c.x + self.shear * r.y) - shift.x);
+        (rest.abs() + 0.5 * accel * age * age < 0.5 * self.lx).then_some(image)
+    }
+
+    /// The multiple of `Lx` to add to `shift` for the x-image nearest the scanning particle of
+    /// a particle at `x` now.
+    #[inline]
+    pub fn nearest_x_image_at(&self, x: f64, shift: &Vec3) -> f64 {
+        self.reduce(self.r.x - x - shift.x).0
+    }
+
+    /// `(image, rest)` with `dx = rest + image`, `image` a multiple of `Lx` and `|rest| <= Lx/2`.
+    #[inline]
+    fn reduce(&self, mut dx: f64) -> (f64, f64) {
         let half = 0.5 * self.lx;
-        let mut dx = self.r.x - r.x - age * (c.x + self.shear * r.y) - shift.x;
         let mut image = 0.0;
-        // Positions are within a fraction of a period of the box, so this takes a step or two.
+        // A few steps at most: under shear a stored x drifts out of the box between a
+        // particle's updates, by a period or so a time unit.
         while dx > half {
             dx -= self.lx;
             image += self.lx;
@@ -86,12 +128,13 @@ impl Screen {
             dx += self.lx;
             image -= self.lx;
         }
-        image
+        (image, dx)
     }
 
     /// Whether the scanning particle may touch, within `w` from now, the particle stored at
     /// `(r, c)` `age` ago, seen through an image displaced by `shift` (and through every
-    /// x-image if `any_x_image`: a pair across the sliding faces).
+    /// x-image if `any_x_image`: a pair across the sliding faces); `accel` is its
+    /// [`Screen::partner_acceleration`] over `age + w`.
     #[inline]
     pub fn near(
         &self,
@@ -99,6 +142,7 @@ impl Screen {
         w: f64,
         shift: &Vec3,
         any_x_image: bool,
+        accel: f64,
     ) -> bool {
         let vx = c.x + self.shear * r.y;
         let line = Vec3::new(
@@ -119,7 +163,7 @@ impl Screen {
             Some(rate) => {
                 let span = age + w;
                 0.5 * (self.acceleration(rate, self.speed, self.cy, w) * w * w
-                    + self.acceleration(rate, c.norm(), c.y.abs(), span) * span * span)
+                    + accel * span * span)
             }
         };
         let reach = self.sigma + slack;
