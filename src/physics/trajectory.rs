@@ -45,7 +45,24 @@ const F_SERIES_BELOW: f64 = 0.05;
 
 /// `F(s) = s (1 + e^-s) - 2 (1 - e^-s)`, accurate for all `s >= 0`.
 pub fn f_shear(s: f64) -> f64 {
-    f_shear_with(s, (-s).exp_m1())
+    f_shear_with(s, neg_exp_m1(s))
+}
+
+/// `e^-s - 1` for `s >= 0`. Below [`F_SERIES_BELOW`], where nearly every flight of the engine
+/// falls (a flight is short against `tau`), by its series to `s^9`, whose rest is below
+/// `6e-19` of the sum: `-s + s^2 Q(s)`, with `Q` (a small correction, `|s Q| < 0.026`) in
+/// Estrin's form so that its products overlap; within one unit in the last place of the
+/// library's `exp_m1`, inline and without its call.
+#[inline]
+pub fn neg_exp_m1(s: f64) -> f64 {
+    if s >= F_SERIES_BELOW {
+        return (-s).exp_m1();
+    }
+    // Products by folded reciprocals: a quotient by a constant stays a division.
+    let s2 = s * s;
+    let low = (0.5 - s * (1.0 / 6.0)) + s2 * (1.0 / 24.0 - s * (1.0 / 120.0));
+    let high = (1.0 / 720.0 - s * (1.0 / 5040.0)) + s2 * (1.0 / 40320.0 - s * (1.0 / 362_880.0));
+    s * (s * (low + s2 * s2 * high) - 1.0)
 }
 
 /// `F(s)` given `em1 = e^-s - 1`, so that the flight map evaluates one exponential.
@@ -59,7 +76,7 @@ fn f_shear_with(s: f64, em1: f64) -> f64 {
                 + s * (1.0 / 40.0
                     + s * (-1.0 / 180.0
                         + s * (1.0 / 1008.0
-                            + s * (-1.0 / 6720.0 + s * (1.0 / 51840.0 - s / 453600.0)))))))
+                            + s * (-1.0 / 6720.0 + s * (1.0 / 51840.0 - s * (1.0 / 453600.0))))))))
     } else {
         s * (2.0 + em1) + 2.0 * em1
     }
@@ -122,7 +139,7 @@ impl Flow {
             },
             Drag::Linear { tau } => {
                 let s = t / tau;
-                let em1 = (-s).exp_m1();
+                let em1 = neg_exp_m1(s);
                 Coefficients {
                     shear_t,
                     reach: -tau * em1,
@@ -224,6 +241,36 @@ pub fn nonlinear_drag_factor(tau: f64, density_ratio: f64, speed: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// How many doubles apart `a` and `b` of the same sign are.
+    fn ulps(a: f64, b: f64) -> u64 {
+        assert_eq!(a.is_sign_negative(), b.is_sign_negative(), "{a} and {b}");
+        a.to_bits().abs_diff(b.to_bits())
+    }
+
+    #[test]
+    fn the_series_exponential_is_the_library_one_to_an_ulp() {
+        // Log-spaced over (1e-300, 0.05) and dense just below the switch to the library.
+        let mut worst = 0;
+        let mut s = 1e-300;
+        while s < F_SERIES_BELOW {
+            worst = worst.max(ulps(neg_exp_m1(s), (-s).exp_m1()));
+            s *= 1.0001;
+        }
+        let mut s = F_SERIES_BELOW;
+        for _ in 0..100_000 {
+            s = s.next_down();
+            worst = worst.max(ulps(neg_exp_m1(s), (-s).exp_m1()));
+        }
+        assert!(worst <= 1, "{worst} ulps from the library");
+        assert_eq!(neg_exp_m1(0.0).to_bits(), (-0.0f64).exp_m1().to_bits());
+        // Across the switch the two forms agree as closely.
+        let (below, at) = (
+            neg_exp_m1(F_SERIES_BELOW.next_down()),
+            neg_exp_m1(F_SERIES_BELOW),
+        );
+        assert!(ulps(below, at) <= 2, "{below} then {at}");
+    }
 
     #[test]
     fn initial_velocity_inverts_the_flight() {
