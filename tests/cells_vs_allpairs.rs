@@ -221,10 +221,10 @@ fn streaming_cells_reversed_shear_drag_n120() {
     compare_streaming(sim, 1500, 12, 3.0);
 }
 
-/// [`streaming_cells_reversed_shear_drag_n120`] from two other seeds, where a pair's nearest
-/// x-image, taken from the straight line of a state stored long ago, was a period off the
-/// curved path's, so that the contact search looked at the wrong image and the pair later
-/// overlapped by 0.02–0.04 radii (after about 1 500 and 1 200 collisions).
+/// [`streaming_cells_reversed_shear_drag_n120`] from two other seeds, where the straight line
+/// from a state stored long ago puts a pair's nearest x-image a period off the curved path's:
+/// a scan that trusted the line would search the wrong image, and the pair would overlap by
+/// 0.02–0.04 radii after about 1 500 and 1 200 collisions.
 #[test]
 fn streaming_cells_reversed_shear_drag_n120_more_seeds() {
     let flow = Flow {

@@ -118,8 +118,8 @@ impl Screen {
     fn reduce(&self, mut dx: f64) -> (f64, f64) {
         let half = 0.5 * self.lx;
         let mut image = 0.0;
-        // A few steps at most: under shear a stored x drifts out of the box between a
-        // particle's updates, by a period or so a time unit.
+        // A few steps: under shear a stored x drifts out of the box between a particle's
+        // updates, by several periods where those are rare.
         while dx > half {
             dx -= self.lx;
             image += self.lx;
