@@ -48,11 +48,11 @@ pub fn f_shear(s: f64) -> f64 {
     f_shear_with(s, neg_exp_m1(s))
 }
 
-/// `e^-s - 1` for `s >= 0`. Below [`F_SERIES_BELOW`], where nearly every flight of the engine
-/// falls (a flight is short against `tau`), by its series to `s^9`, whose rest is below
-/// `6e-19` of the sum: `-s + s^2 Q(s)`, with `Q` (a small correction, `|s Q| < 0.026`) in
-/// Estrin's form so that its products overlap; within one unit in the last place of the
-/// library's `exp_m1`, inline and without its call.
+/// `e^-s - 1` for `s >= 0`. Below `s = 0.05`, the threshold of `F`'s series, where nearly
+/// every flight of the engine falls (a flight is short against `tau`), by its series to `s^9`,
+/// whose rest is below `6e-19` of the sum: `-s + s^2 Q(s)`, with `Q` (a small correction,
+/// `|s Q| < 0.026`) in Estrin's form so that its products overlap; within one unit in the last
+/// place of the library's `exp_m1`, inline and without its call.
 #[inline]
 pub fn neg_exp_m1(s: f64) -> f64 {
     if s >= F_SERIES_BELOW {
