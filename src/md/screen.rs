@@ -74,8 +74,14 @@ impl Screen {
     /// line's separation: exact for straight paths (no drag), where the line is the path.
     #[inline]
     pub fn nearest_x_image(&self, (r, c, age): (&Vec3, &Vec3, f64), shift: &Vec3) -> f64 {
-        self.reduce(self.r.x - r.x - age * (c.x + self.shear * r.y) - shift.x)
-            .0
+        self.reduce(self.line_dx((r, c, age), shift)).0
+    }
+
+    /// The x separation from the scanning particle, now, of the straight line from the state
+    /// `(r, c)` stored `age` ago, seen through `shift`.
+    #[inline]
+    fn line_dx(&self, (r, c, age): (&Vec3, &Vec3, f64), shift: &Vec3) -> f64 {
+        self.r.x - r.x - age * (c.x + self.shear * r.y) - shift.x
     }
 
     /// A bound on the lab-frame acceleration of a partner of peculiar velocity `c` over `span`
@@ -98,11 +104,12 @@ impl Screen {
     #[inline]
     pub fn checked_x_image(
         &self,
-        (r, c, age): (&Vec3, &Vec3, f64),
+        stored: (&Vec3, &Vec3, f64),
         shift: &Vec3,
         accel: f64,
     ) -> Option<f64> {
-        let (image, rest) = self.reduce(self.r.x - r.x - age * (c.x + self.shear * r.y) - shift.x);
+        let (image, rest) = self.reduce(self.line_dx(stored, shift));
+        let age = stored.2;
         (rest.abs() + 0.5 * accel * age * age < 0.5 * self.lx).then_some(image)
     }
 
