@@ -307,6 +307,13 @@ impl Calendar for Blocks {
         if self.stamps.end(top.slot as usize) == Some(true) {
             self.drop_slot(top.slot as usize);
         }
+        if self.ahead {
+            // Move on to the next live entry now rather than at the next pop, so that
+            // `upcoming(0)` names it while this event is served: with a couple of events a
+            // block the served heap is often empty here, and the hints would have nothing to
+            // ask for. The order served is the same (see `Blocks`).
+            self.live_top();
+        }
         Some((top.slot as usize, top.time.get()))
     }
 
@@ -414,8 +421,9 @@ mod tests {
     }
 
     /// With the look ahead on (a calendar of `PREFETCH_FROM` slots): still exactly the binary
-    /// heap's sequence, every slot the walks report is a slot, and the walks do read the next
-    /// blocks' entries.
+    /// heap's sequence, every slot the walks report is a slot, the walks do read the next
+    /// blocks' entries, and after every pop `upcoming(0)` names the slot served next if
+    /// nothing is scheduled before it.
     #[test]
     fn the_look_ahead_reads_the_next_blocks_and_changes_nothing() {
         let slots = PREFETCH_FROM;
@@ -434,6 +442,8 @@ mod tests {
             let got = blocks.pop();
             assert_eq!(got, heap.pop());
             let Some((slot, now)) = got else { break };
+            let next = blocks.upcoming(0);
+            assert_eq!(next, blocks.peek().map(|(s, _)| s), "after {got:?}");
             for k in 0..3 {
                 if let Some(s) = blocks.scouted(k) {
                     assert!(k < 2 && s < slots, "walk {k} reported slot {s}");
