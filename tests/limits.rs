@@ -68,14 +68,24 @@ fn unfinishable_inputs_are_refused_naming_the_field() {
 
 /// Inelastic collapse and spheres pinned together by a drag much faster than the shear pile
 /// events up without end, and a drag time far below the run's time resolution stalls its clock:
-/// the run stops soon, partial, saying why, and exits 2.
+/// the run stops soon, partial, saying why, and exits 2. A collapse that has closed (spheres
+/// cooled by drag to the mean flow, restitution 0.8) serves contacts that find the spheres no
+/// longer approaching, at one instant and without a collision: a pile-up too, not a stall.
 #[test]
 fn event_pile_ups_stop_the_run_with_a_reason() {
-    for (k, (set, halt, why)) in [
-        ("restitution=0.01", "pile_up", "pile-up"),
-        ("drag_time=Some(0.01)", "pile_up", "pile-up"),
+    let closed: &[&str] = &[
+        "restitution=0.8",
+        "volume_fraction=0.02",
+        "drag_time=Some(1.0)",
+        "initial_temperature=10.0",
+        "measure=50.0",
+    ];
+    for (k, (sets, halt, why)) in [
+        (&["restitution=0.01"][..], "pile_up", "pile-up"),
+        (&["drag_time=Some(0.01)"], "pile_up", "pile-up"),
+        (closed, "pile_up", "contacts without approach"),
         (
-            "drag_time=Some(1e-30)",
+            &["drag_time=Some(1e-30)"],
             "stalled",
             "without the clock advancing",
         ),
@@ -83,7 +93,8 @@ fn event_pile_ups_stop_the_run_with_a_reason() {
     .into_iter()
     .enumerate()
     {
-        let (o, out, took) = run(&format!("pile-up-{k}"), &[set]);
+        let set = sets.join(" ");
+        let (o, out, took) = run(&format!("pile-up-{k}"), sets);
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{set}: {err}");
         assert!(err.contains(why), "{set}: {err}");

@@ -6,7 +6,7 @@
 //! §6 and §8). What differs between the methods lives in those two adapters; the loop, and
 //! with it the meaning of a bin, a partial run and every stop, is written once.
 
-use super::meter::Meter;
+use super::meter::{Meter, Tally};
 use super::{Control, Measurement, Recorder, Resumed, RunError};
 use crate::dsmc;
 use crate::md::audit::{self, OVERLAP_TOLERANCE};
@@ -28,18 +28,18 @@ const POLL_EVERY: u32 = 4096;
 pub(super) trait Engine {
     /// Current time.
     fn now(&self) -> f64;
-    /// Collisions so far, and the work the watchdog counts (events for MD, candidates for DSMC).
-    fn counts(&self) -> (u64, u64);
+    /// What the watchdog counts so far.
+    fn counts(&self) -> Tally;
     /// Before the first bin.
     fn start(&mut self) -> Result<(), RunError> {
         Ok(())
     }
-    /// Advance to `t_end`, asking `keep_going(now, collisions, work)` at every poll; whether
-    /// `t_end` was reached.
+    /// Advance to `t_end`, asking `keep_going(now, counts)` at every poll; whether `t_end` was
+    /// reached.
     fn advance(
         &mut self,
         t_end: f64,
-        keep_going: &mut dyn FnMut(f64, u64, u64) -> bool,
+        keep_going: &mut dyn FnMut(f64, Tally) -> bool,
     ) -> Result<bool, RunError>;
     /// The bin that ends now; `completed`: the advance reached its edge.
     fn bin(&mut self, completed: bool) -> Bin;
@@ -67,16 +67,14 @@ pub(super) fn drive(
         bin_start,
         mut bins,
     } = from;
-    let mut meter = Meter::new(sc, control, t_start, engine.counts().0);
+    let mut meter = Meter::new(sc, control, t_start, engine.counts().collisions);
     engine.start()?;
     let mut partial = false;
     let mut ended = false;
     let mut t = bin_start;
     while t < meter.end && !partial && !ended {
         let edge = meter.edge(t);
-        let completed = engine.advance(edge, &mut |now, collisions, work| {
-            meter.keep_going(now, collisions, work)
-        })?;
+        let completed = engine.advance(edge, &mut |now, tally| meter.keep_going(now, tally))?;
         partial = !completed;
         let warmup = t < meter.warm_end;
         let bin = engine.bin(completed);
@@ -89,11 +87,10 @@ pub(super) fn drive(
         t = engine.now();
         ended = engine.ended();
         // Bins shorter than the polling period are polled at their end.
-        let (collisions, work) = engine.counts();
-        partial |= t < meter.end && !meter.keep_going(t, collisions, work);
+        partial |= t < meter.end && !meter.keep_going(t, engine.counts());
     }
     let started = meter.started;
-    let (stopped_by, warnings) = meter.finish(engine.counts().0);
+    let (stopped_by, warnings) = meter.finish(engine.counts().collisions);
     let mut m = Measurement {
         seed: sc.seed,
         start: t_start,
@@ -148,9 +145,8 @@ impl Engine for Md<'_, '_> {
         self.sim.now()
     }
 
-    fn counts(&self) -> (u64, u64) {
-        let c = self.sim.counters();
-        (c.collisions, c.events)
+    fn counts(&self) -> Tally {
+        md_tally(self.sim)
     }
 
     fn start(&mut self) -> Result<(), RunError> {
@@ -168,12 +164,9 @@ impl Engine for Md<'_, '_> {
     fn advance(
         &mut self,
         t_end: f64,
-        keep_going: &mut dyn FnMut(f64, u64, u64) -> bool,
+        keep_going: &mut dyn FnMut(f64, Tally) -> bool,
     ) -> Result<bool, RunError> {
-        let mut going = |s: &Simulation| {
-            let c = s.counters();
-            keep_going(s.now(), c.collisions, c.events)
-        };
+        let mut going = |s: &Simulation| keep_going(s.now(), md_tally(s));
         match self.recorder.as_deref_mut() {
             Some(r) => run_stepwise(self.sim, t_end, self.check, &mut self.audited, r, going),
             None if self.check => {
@@ -292,6 +285,26 @@ fn run_stepwise(
     Ok(sim.run_until(t_end, keep_going))
 }
 
+/// What the watchdog counts of an MD run.
+fn md_tally(sim: &Simulation) -> Tally {
+    let c = sim.counters();
+    Tally {
+        collisions: c.collisions,
+        events: c.events,
+        grazes: c.grazes,
+    }
+}
+
+/// What the watchdog counts of a DSMC run: its collision candidates are its work.
+fn dsmc_tally(sim: &dsmc::Dsmc) -> Tally {
+    let c = sim.counters();
+    Tally {
+        collisions: c.collisions,
+        events: c.candidates,
+        grazes: 0,
+    }
+}
+
 fn audit_all(sim: &Simulation) -> Result<(), RunError> {
     let bx = sim.setup().bx;
     let t = sim.now();
@@ -340,20 +353,18 @@ impl Engine for Dsmc<'_> {
         self.sim.now()
     }
 
-    fn counts(&self) -> (u64, u64) {
-        let c = self.sim.counters();
-        (c.collisions, c.candidates)
+    fn counts(&self) -> Tally {
+        dsmc_tally(self.sim)
     }
 
     fn advance(
         &mut self,
         t_end: f64,
-        keep_going: &mut dyn FnMut(f64, u64, u64) -> bool,
+        keep_going: &mut dyn FnMut(f64, Tally) -> bool,
     ) -> Result<bool, RunError> {
-        Ok(self.sim.run_until(t_end, |s| {
-            let c = s.counters();
-            keep_going(s.now(), c.collisions, c.candidates)
-        }))
+        Ok(self
+            .sim
+            .run_until(t_end, |s| keep_going(s.now(), dsmc_tally(s))))
     }
 
     fn bin(&mut self, _completed: bool) -> Bin {

@@ -5,7 +5,9 @@
 //! The watchdog looks at windows of at least [`WINDOW_EVENTS`] events, and of more than twice
 //! the particles, since every particle may have an event at one time (the horizons of the
 //! predictions made together at the start fall together). A window in which the clock did not
-//! move at all is a stall; one whose collisions per particle per unit time exceed
+//! move at all is a pile-up if contacts were served in it (collisions, or contacts that found
+//! their spheres no longer approaching: the end of a collapse), a stall otherwise; one whose
+//! collisions per particle per unit time exceed
 //! [`PILE_UP`] times the larger of the Enskog rate (at the higher of the initial and the last
 //! bin's temperature) and the shear-induced rate `(8/pi) phi gamma` is a pile-up: inelastic
 //! collapse, or spheres held in contact by a drag much faster than the shear. Neither can end,
@@ -41,12 +43,22 @@ pub enum Halt {
     PileUp,
 }
 
-/// The events, collisions and time at the start of the watchdog's window.
+/// What the watchdog counts, from the start of a run.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Tally {
+    pub(super) collisions: u64,
+    /// The work it polls by: events for MD, collision candidates for DSMC.
+    pub(super) events: u64,
+    /// Contacts that found their spheres not approaching (MD's grazes): the contacts of a
+    /// collapse that has closed, which repeat at one instant without a collision.
+    pub(super) grazes: u64,
+}
+
+/// The counts and time at the start of the watchdog's window.
 #[derive(Clone, Copy)]
 struct Window {
     t: f64,
-    collisions: u64,
-    events: u64,
+    at: Tally,
 }
 
 /// The measurement window of one run and how it is shown and stopped.
@@ -86,8 +98,10 @@ impl<'a> Meter<'a> {
             halt: None,
             window: Window {
                 t: t_start,
-                collisions: reported,
-                events: 0,
+                at: Tally {
+                    collisions: reported,
+                    ..Tally::default()
+                },
             },
             temperature: sc.initial_temperature,
         }
@@ -103,9 +117,12 @@ impl<'a> Meter<'a> {
         (t + self.interval).min(limit)
     }
 
-    /// Show progress at time `now` after `collisions`; whether the run may go on (`events`
-    /// under `max_events`, no stop requested).
-    pub(super) fn keep_going(&mut self, now: f64, collisions: u64, events: u64) -> bool {
+    /// Show progress at time `now` with the counts `tally`; whether the run may go on (its
+    /// events under `max_events`, no stop requested).
+    pub(super) fn keep_going(&mut self, now: f64, tally: Tally) -> bool {
+        let Tally {
+            collisions, events, ..
+        } = tally;
         match &self.control.progress {
             Progress::Bar => {
                 if let Some(b) = &self.bar {
@@ -134,7 +151,7 @@ impl<'a> Meter<'a> {
             );
             return false;
         }
-        if self.watch(now, collisions, events) {
+        if self.watch(now, tally) {
             return false;
         }
         !self.control.stop.load(Ordering::Relaxed)
@@ -149,28 +166,35 @@ impl<'a> Meter<'a> {
     }
 
     /// Judge the watchdog's window once it holds enough events; whether the run must stop.
-    fn watch(&mut self, now: f64, collisions: u64, events: u64) -> bool {
+    fn watch(&mut self, now: f64, tally: Tally) -> bool {
         let w = self.window;
-        if events < w.events + WINDOW_EVENTS.max(2 * self.sc.particles as u64 + 2) {
+        if tally.events < w.at.events + WINDOW_EVENTS.max(2 * self.sc.particles as u64 + 2) {
             return false;
         }
-        self.window = Window {
-            t: now,
-            collisions,
-            events,
-        };
-        let (de, dc, dt) = (events - w.events, collisions - w.collisions, now - w.t);
+        self.window = Window { t: now, at: tally };
+        let (de, dc, dt) = (
+            tally.events - w.at.events,
+            tally.collisions - w.at.collisions,
+            now - w.t,
+        );
+        let dg = tally.grazes - w.at.grazes;
         if dt <= 0.0 {
-            let why = if dc > 0 {
+            // Contacts served without the clock moving are a pile-up whether or not they still
+            // collide: a collapse ends in spheres that touch without approaching.
+            let why = if dc > 0 || dg > 0 {
                 format!(
-                    "{de} events ({dc} collisions) at t = {now} without the clock advancing: an event pile-up ({PILE_UP_CAUSES})"
+                    "{de} events ({dc} collisions, {dg} contacts without approach) at t = {now} without the clock advancing: an event pile-up ({PILE_UP_CAUSES})"
                 )
             } else {
                 format!(
                     "{de} events at t = {now} without the clock advancing (the run's time scales are beyond f64's resolution)"
                 )
             };
-            let halt = if dc > 0 { Halt::PileUp } else { Halt::Stalled };
+            let halt = if dc > 0 || dg > 0 {
+                Halt::PileUp
+            } else {
+                Halt::Stalled
+            };
             self.halt_with(halt, format!("stopped: {why}; the results are partial"));
             return true;
         }
