@@ -7,7 +7,8 @@
 //! adjacent rows of four cells (cells about a diameter wide) and of three (cells over 2.2
 //! diameters wide, shifting at half-integer offsets), rows short enough that every x-image is
 //! searched and rows of seven or more where only the nearest is; they count collisions across
-//! the sliding faces.
+//! the sliding faces. One case has inelastic collisions. Where a brute-force pair search is
+//! left undecided, brute force vouches only for the time before it.
 
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -34,6 +35,19 @@ fn system_with_cells(
     seed: u64,
     width: f64,
 ) -> Simulation {
+    inelastic_system_with_cells(n, phi, flow, temperature, seed, width, 1.0)
+}
+
+/// [`system_with_cells`] with restitution `e`.
+fn inelastic_system_with_cells(
+    n: usize,
+    phi: f64,
+    flow: Flow,
+    temperature: f64,
+    seed: u64,
+    width: f64,
+    e: f64,
+) -> Simulation {
     let sigma = 2.0;
     let side = (n as f64 * 4.0 / 3.0 * std::f64::consts::PI / phi).cbrt();
     let bx = SlidingBrick::cube(side, flow.shear);
@@ -45,19 +59,22 @@ fn system_with_cells(
         flow,
         bx,
         sigma,
-        restitution: 1.0,
+        restitution: e,
         cells: [k; 3],
     };
     Simulation::new(setup, r.into_iter().zip(c).collect(), 0.0)
 }
 
-/// Earliest contact over all pairs and all images within `window` of now, by brute force.
-fn brute_force_next(sim: &Simulation, window: f64) -> Option<(f64, usize, usize)> {
+/// Earliest contact over all pairs and all images within `window` of now, by brute force, and
+/// how far from now that answer holds: the window, or less where a pair's search was left
+/// undecided (`Contact::Recheck`), after which brute force knows nothing.
+fn brute_force_next(sim: &Simulation, window: f64) -> (Option<(f64, usize, usize)>, f64) {
     let s = *sim.setup();
     let t = sim.now();
     let n = sim.len();
     let states: Vec<(Vec3, Vec3)> = (0..n).map(|p| sim.state_at(p, t)).collect();
     let mut best: Option<(f64, usize, usize)> = None;
+    let mut known = window;
     let reach_x = if s.flow.shear != 0.0 { 4 } else { 1 };
     for i in 0..n {
         for j in (i + 1)..n {
@@ -67,16 +84,18 @@ fn brute_force_next(sim: &Simulation, window: f64) -> Option<(f64, usize, usize)
                     let nx_range = if ny == 0 { -1..=1 } else { -reach_x..=reach_x };
                     for nx in nx_range {
                         let dr0 = states[i].0 - states[j].0 - s.bx.image([nx, ny, nz], t);
-                        let end = best.map_or(window, |b| b.0 - t);
-                        if let Contact::At(u) = contact(&s.flow, &dr0, &dc, s.sigma, end) {
-                            best = Some((t + u, i, j));
+                        let end = best.map_or(known, |b| (b.0 - t).min(known));
+                        match contact(&s.flow, &dr0, &dc, s.sigma, end) {
+                            Contact::At(u) => best = Some((t + u, i, j)),
+                            Contact::Recheck(u) => known = known.min(u),
+                            Contact::None => {}
                         }
                     }
                 }
             }
         }
     }
-    best
+    (best.filter(|b| b.0 - t <= known), known)
 }
 
 /// Check `collisions` successive collisions (fewer if the system falls silent: at least `min`);
@@ -90,7 +109,7 @@ fn compare(mut sim: Simulation, collisions: usize, min: usize, window: f64) -> (
     let mut sliding = 0;
     while checked < collisions {
         let start = sim.now();
-        let expect = brute_force_next(&sim, window);
+        let (expect, known) = brute_force_next(&sim, window);
         let got = loop {
             match sim.step() {
                 Some(Record::Collision { t, i, j, image, .. }) => {
@@ -121,8 +140,8 @@ fn compare(mut sim: Simulation, collisions: usize, min: usize, window: f64) -> (
                 );
             }
             (None, Some((tg, _, _))) => assert!(
-                tg >= start + window - 1e-9,
-                "collision {checked}: engine found a contact at {tg} that brute force missed within {window} of {start}"
+                tg >= start + known - 1e-9,
+                "collision {checked}: engine found a contact at {tg} that brute force missed within {known} of {start}"
             ),
             (Some(e), None) => {
                 panic!("collision {checked}: engine fell silent, brute force found {e:?}")
@@ -235,6 +254,18 @@ fn streaming_cells_reversed_shear_drag_n120_more_seeds() {
         let sim = system_with_cells(120, 0.02, flow, 600.0, seed, 2.0);
         compare_streaming(sim, 1500, 12, 3.0);
     }
+}
+
+/// Inelastic collisions (restitution 0.8) under drag and shear, on cells about a diameter
+/// wide: the collision rule changes, the neighbour search must not.
+#[test]
+fn streaming_cells_inelastic_drag_n64() {
+    let flow = Flow {
+        shear: 1.0,
+        drag: Drag::Linear { tau: 10.0 },
+    };
+    let sim = inelastic_system_with_cells(64, 0.05, flow, 100.0, 400, 2.0, 0.8);
+    compare_streaming(sim, 1500, 8, 20.0);
 }
 
 #[test]
