@@ -67,7 +67,7 @@ pub(super) fn drive(
         bin_start,
         mut bins,
     } = from;
-    let mut meter = Meter::new(sc, control, t_start, engine.counts().collisions);
+    let mut meter = Meter::new(sc, control, t_start, engine.counts());
     engine.start()?;
     let mut partial = false;
     let mut ended = false;

@@ -81,9 +81,10 @@ pub(super) struct Meter<'a> {
 }
 
 impl<'a> Meter<'a> {
-    /// The window of scenario `sc` for a run that started at `t_start`, with `reported`
-    /// collisions already counted.
-    pub(super) fn new(sc: &'a Scenario, control: &'a Control, t_start: f64, reported: u64) -> Self {
+    /// The window of scenario `sc` for a run that started at `t_start` with the counts `at`
+    /// (a resumed run's collisions already reported among them).
+    pub(super) fn new(sc: &'a Scenario, control: &'a Control, t_start: f64, at: Tally) -> Self {
+        let reported = at.collisions;
         let end = t_start + sc.warmup + sc.measure;
         Meter {
             sc,
@@ -98,10 +99,7 @@ impl<'a> Meter<'a> {
             halt: None,
             window: Window {
                 t: t_start,
-                at: Tally {
-                    collisions: reported,
-                    ..Tally::default()
-                },
+                at: Tally { events: 0, ..at },
             },
             temperature: sc.initial_temperature,
         }
