@@ -23,23 +23,11 @@ use shearbox::physics::trajectory::{Drag, Flow};
 fn system(n: usize, phi: f64, flow: Flow, temperature: f64, seed: u64) -> Simulation {
     let side = (n as f64 * 4.0 / 3.0 * std::f64::consts::PI / phi).cbrt();
     let spacing = side / (n as f64).cbrt();
-    system_with_cells(n, phi, flow, temperature, seed, spacing)
+    system_with_cells(n, phi, flow, temperature, seed, spacing, 1.0)
 }
 
-/// [`system`] with cells at least `width` wide.
+/// [`system`] with cells at least `width` wide and restitution `e`.
 fn system_with_cells(
-    n: usize,
-    phi: f64,
-    flow: Flow,
-    temperature: f64,
-    seed: u64,
-    width: f64,
-) -> Simulation {
-    inelastic_system_with_cells(n, phi, flow, temperature, seed, width, 1.0)
-}
-
-/// [`system_with_cells`] with restitution `e`.
-fn inelastic_system_with_cells(
     n: usize,
     phi: f64,
     flow: Flow,
@@ -226,7 +214,7 @@ fn streaming_cells_drag_n100() {
         shear: 1.0,
         drag: Drag::Linear { tau: 10.0 },
     };
-    let sim = system_with_cells(100, 0.01, flow, 3000.0, 17, 2.0);
+    let sim = system_with_cells(100, 0.01, flow, 3000.0, 17, 2.0, 1.0);
     compare_streaming(sim, 1500, 16, 4.0);
 }
 
@@ -236,7 +224,7 @@ fn streaming_cells_reversed_shear_drag_n120() {
         shear: -1.0,
         drag: Drag::Linear { tau: 5.0 },
     };
-    let sim = system_with_cells(120, 0.02, flow, 600.0, 18, 2.0);
+    let sim = system_with_cells(120, 0.02, flow, 600.0, 18, 2.0, 1.0);
     compare_streaming(sim, 1500, 12, 3.0);
 }
 
@@ -251,7 +239,7 @@ fn streaming_cells_reversed_shear_drag_n120_more_seeds() {
         drag: Drag::Linear { tau: 5.0 },
     };
     for seed in [21, 22] {
-        let sim = system_with_cells(120, 0.02, flow, 600.0, seed, 2.0);
+        let sim = system_with_cells(120, 0.02, flow, 600.0, seed, 2.0, 1.0);
         compare_streaming(sim, 1500, 12, 3.0);
     }
 }
@@ -264,7 +252,7 @@ fn streaming_cells_inelastic_drag_n64() {
         shear: 1.0,
         drag: Drag::Linear { tau: 10.0 },
     };
-    let sim = inelastic_system_with_cells(64, 0.05, flow, 100.0, 400, 2.0, 0.8);
+    let sim = system_with_cells(64, 0.05, flow, 100.0, 400, 2.0, 0.8);
     compare_streaming(sim, 1500, 8, 20.0);
 }
 
@@ -274,7 +262,7 @@ fn streaming_cells_reversed_shear_ballistic_n100() {
         shear: -2.0,
         drag: Drag::None,
     };
-    let sim = system_with_cells(100, 0.05, flow, 100.0, 19, 2.0);
+    let sim = system_with_cells(100, 0.05, flow, 100.0, 19, 2.0, 1.0);
     compare_streaming(sim, 1500, 9, 3.0);
 }
 
@@ -286,7 +274,7 @@ fn streaming_rows_of_three_drag_n100() {
     };
     // Cells 2.48 diameters wide: rows of three, seven cells a side (the fewest for which only
     // the nearest x-image is searched).
-    let sim = system_with_cells(100, 0.01, flow, 3000.0, 21, 4.5);
+    let sim = system_with_cells(100, 0.01, flow, 3000.0, 21, 4.5, 1.0);
     assert_eq!(sim.setup().cells, [7; 3]);
     compare_streaming(sim, 1500, 7, 4.0);
 }
@@ -297,7 +285,7 @@ fn streaming_rows_of_three_reversed_shear_ballistic_n150() {
         shear: -1.5,
         drag: Drag::None,
     };
-    let sim = system_with_cells(150, 0.01, flow, 200.0, 22, 4.5);
+    let sim = system_with_cells(150, 0.01, flow, 200.0, 22, 4.5, 1.0);
     assert_eq!(sim.setup().cells, [8; 3]);
     compare_streaming(sim, 1500, 8, 3.0);
 }
