@@ -468,15 +468,7 @@ impl Simulation {
             };
             match target {
                 Some(target) => self.cross_into(p, (cell, target), axis, dir),
-                None => {
-                    self.advance(p, t);
-                    let mut r = self.particles[p].r;
-                    self.setup.bx.cross(&mut r, axis, dir, t);
-                    self.particles[p].r = r;
-                    let target = self.grid.flat(self.grid.locate(&r, t));
-                    self.grid.relocate(p, target);
-                    self.predict_full(p);
-                }
+                None => self.cross_box_face(p, cell, axis, dir),
             }
             return Record::Virtual { t };
         }

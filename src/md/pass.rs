@@ -50,6 +50,28 @@ impl Simulation {
         self.reschedule(p);
     }
 
+    /// A transit of `p` out of cell `cell` through the box's face `(axis, dir)`: the stored
+    /// state is brought to now and onto its image inside the box. The cell entered is then the
+    /// periodic neighbour across the face, and only what it gains is new, as at an interior
+    /// transit (the neighbourhood wraps with the box), except through a sliding face, whose
+    /// image lands in a cell that follows from the offset, or where rounding put the image
+    /// elsewhere: then everything is predicted afresh.
+    pub(super) fn cross_box_face(&mut self, p: usize, cell: usize, axis: u8, dir: i8) {
+        let t = self.now;
+        self.advance(p, t);
+        let mut r = self.particles[p].r;
+        self.setup.bx.cross(&mut r, axis, dir, t);
+        self.particles[p].r = r;
+        let target = self.grid.flat(self.grid.locate(&r, t));
+        let fixed = self.grid.layers().is_none() || axis == 2;
+        if fixed && target == self.grid.across_box_face(cell, axis, dir) {
+            self.cross_into(p, (cell, target), axis, dir);
+        } else {
+            self.grid.relocate(p, target);
+            self.predict_full(p);
+        }
+    }
+
     /// A row shift (docs/physics.md §4): every particle scans the cells its upper rows gain,
     /// cell by cell in flat order, and the shift count moves on.
     pub(super) fn row_shift(&mut self) {

@@ -35,6 +35,16 @@ pub enum Exit {
 }
 
 impl Grid {
+    /// The cell on the far side of the box entered from cell `c`, on its box face
+    /// `(axis, dir)`: the periodic neighbour across that face (through a sliding face, the one
+    /// a box without shear would have).
+    pub fn across_box_face(&self, c: usize, axis: u8, dir: i8) -> usize {
+        let mut k = self.coords(c);
+        let a = axis as usize;
+        k[a] = if dir > 0 { 0 } else { self.n[a] - 1 };
+        self.flat(k)
+    }
+
     /// First exit from cell `c` of a particle at `(r0, c0)` at time `t0`, searched over
     /// `[t_from, t_end]` (`t_from >= t0`), the particle being in cell `c` at `t_from`. Under
     /// shear its x faces stream with its layer, and the period of the box they are taken in is
