@@ -98,7 +98,10 @@ fn compare(mut sim: Simulation, collisions: usize, min: usize, window: f64) -> (
     while checked < collisions {
         let start = sim.now();
         let (expect, known) = brute_force_next(&sim, window);
+        let mut events = 0u32;
         let got = loop {
+            events += 1;
+            assert!(events < 1_000_000, "engine stalled at t = {}", sim.now());
             match sim.step() {
                 Some(Record::Collision { t, i, j, image, .. }) => {
                     sliding += usize::from(image[1] != 0);
@@ -288,4 +291,17 @@ fn streaming_rows_of_three_reversed_shear_ballistic_n150() {
     let sim = system_with_cells(150, 0.01, flow, 200.0, 22, 4.5, 1.0);
     assert_eq!(sim.setup().cells, [8; 3]);
     compare_streaming(sim, 1500, 8, 3.0);
+}
+
+/// One cell a side under shear, rows of one cell that span the period in x: with and without
+/// drag, against every pair through every image.
+#[test]
+fn one_cell_a_side_sheared_n6() {
+    for drag in [Drag::None, Drag::Linear { tau: 10.0 }] {
+        let flow = Flow { shear: 1.0, drag };
+        // Slow enough that no pair moves by more than an image within a brute-force window.
+        let sim = system_with_cells(6, 0.05, flow, 1.0, 21, 100.0, 1.0);
+        assert_eq!(sim.setup().cells, [1, 1, 1]);
+        compare(sim, 300, 300, 0.5);
+    }
 }

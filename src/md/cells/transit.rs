@@ -85,6 +85,11 @@ impl Grid {
             .expect("streaming faces are for sheared grids");
         let (lo, hi) = self.faces(c);
         let best = yz_exit(flow, (lo, hi), (r0, c0, t0), t_from, t_end);
+        if layers.cells() == 1 {
+            // A row of one cell spans the period: no x face is ever crossed, and a particle on
+            // one would find its own cell's other image, entered again at once, without end.
+            return best;
+        }
         // The period needs the position only to well within `Lx / 2 - wx`: the straight line
         // departs from the path by at most `max |C| dt^2 / (2 tau)` (the lab acceleration is
         // `-C / tau`), and costs no flight when that is under `Lx / 4 - wx`.
