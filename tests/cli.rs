@@ -232,6 +232,10 @@ fn theory_refuses_a_bad_range() {
             "0:1e-1:log30",
         ),
         (&["theory", "roots", "--phi", "2"][..], "phi"),
+        (
+            &["theory", "ignited", "--phi", "0.9"][..],
+            "between 0 and 0.6",
+        ),
         (&["theory", "critical", "--st", "10"][..], "--st"),
     ] {
         let o = shearbox(args);

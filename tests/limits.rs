@@ -37,7 +37,8 @@ fn run(name: &str, sets: &[&str]) -> (Output, PathBuf, Duration) {
 /// once with one line naming the field to change, and no folder.
 #[test]
 fn unfinishable_inputs_are_refused_naming_the_field() {
-    let cases: [(&[&str], &str); 13] = [
+    let cases: [(&[&str], &str); 14] = [
+        (&["particles=3", "volume_fraction=0.24"], "particles >= 4"),
         (
             &["particles=10", "initial_temperature=1e300"],
             "initial_temperature",
@@ -248,4 +249,33 @@ fn a_large_system_without_warmup_is_not_taken_for_a_stall() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(json(&out.join("summary.json"))["partial"], false);
+}
+
+/// A system whose state alone is larger than the machine's free memory is refused before
+/// anything is allocated or made: one line naming `particles`, exit 2, no folder.
+#[test]
+fn a_system_too_large_for_memory_is_refused_before_the_run() {
+    for (k, sets) in [
+        &["particles=100000000000", "warmup=0.0", "measure=0.01"][..],
+        &[
+            "method=DSMC",
+            "particles=1000000000000",
+            "warmup=0.0",
+            "measure=0.01",
+        ],
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let (o, out, took) = run(&format!("memory-{k}"), sets);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{sets:?}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{sets:?}: {err}");
+        assert!(
+            err.contains("GB of memory") && err.contains("lower particles"),
+            "{err}"
+        );
+        assert!(took < Duration::from_secs(5), "{sets:?} took {took:?}");
+        assert!(!out.exists(), "{sets:?} left a folder");
+    }
 }

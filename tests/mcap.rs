@@ -446,6 +446,40 @@ fn the_cli_exports_frames_and_recomputes_observables_over_a_window() {
     assert_eq!(part["measured_time"].as_f64().unwrap().round(), 1.0);
     assert_ne!(part["temperature"], outcome.summary["temperature"]);
 
+    // A window that is none, or that holds nothing of the log, is refused, naming the log's
+    // span, and leaves no export behind.
+    let last = *times.last().unwrap();
+    let span = format!("span t = 0 .. {last}");
+    for (flags, needle) in [
+        (
+            &[
+                "--export",
+                csv.to_str().unwrap(),
+                "--from",
+                "2",
+                "--to",
+                "1",
+            ][..],
+            "holds no time",
+        ),
+        (
+            &["--export", csv.to_str().unwrap(), "--from", "NaN"],
+            "holds no time",
+        ),
+        (
+            &["--export", csv.to_str().unwrap(), "--from", "1e6"],
+            span.as_str(),
+        ),
+        (
+            &["--observables", "--from", "1e6", "--to", "2e6"],
+            "no logged bins",
+        ),
+    ] {
+        std::fs::remove_file(&csv).ok();
+        refused(&shearbox(&[&["replay", p][..], flags].concat()), needle);
+        assert!(!csv.exists(), "{flags:?}");
+    }
+
     // An export that would replace the log, or cannot be written, or fails half-way, leaves
     // the log as it was and no output behind.
     let logged = std::fs::read(&path).unwrap();

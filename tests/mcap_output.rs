@@ -181,3 +181,41 @@ fn a_wrong_output_section_is_refused_in_one_line() {
     refused(&o, "output does not apply to method: DSMC");
     assert!(!out.join("a.mcap").exists());
 }
+
+/// A log that would take the place of the scenario file, of a result file or of a folder, or
+/// whose frames could never all be written, is refused before the run, in one line, and
+/// nothing is changed.
+#[test]
+fn a_log_that_would_replace_something_is_refused_before_the_run() {
+    let dir = scratch_dir("mcap", "log-paths");
+    let sc = dir.join("s.ron");
+    std::fs::write(&sc, SHEARED).unwrap();
+    let folder = dir.join("a-folder");
+    std::fs::create_dir_all(&folder).unwrap();
+    let out = dir.join("out");
+    let (s, o) = (sc.to_str().unwrap(), out.to_str().unwrap());
+    let summary = out.join("summary.json");
+    let cases: [(&[&str], &str); 4] = [
+        (&["--mcap", s], "would overwrite the scenario file"),
+        (
+            &["--mcap", summary.to_str().unwrap()],
+            "would overwrite the run's summary.json",
+        ),
+        (
+            &["--mcap", folder.to_str().unwrap()],
+            "in place of an existing folder",
+        ),
+        (
+            &["--mcap", "x.mcap", "--scene-fps", "1e9"],
+            "--scene-fps = 1000000000 makes",
+        ),
+    ];
+    for (flags, needle) in cases {
+        let mut args = vec!["run", s, "--out", o, "--quiet"];
+        args.extend(flags);
+        refused(&shearbox(&args), needle);
+        assert_eq!(std::fs::read_to_string(&sc).unwrap(), SHEARED, "{flags:?}");
+        assert!(!out.exists(), "{flags:?} made the output folder");
+        assert!(folder.read_dir().unwrap().next().is_none(), "{flags:?}");
+    }
+}

@@ -119,6 +119,13 @@ pub fn scripts(
             )));
         }
     }
+    if let Some(t) = &request.time
+        && !is_slurm_time(t)
+    {
+        return Err(SlurmError::Request(format!(
+            "--time {t:?} is not a Slurm time; write minutes, MM:SS, HH:MM:SS, D-HH, D-HH:MM or D-HH:MM:SS"
+        )));
+    }
     let logs = out.join("slurm");
     let header = |name: &str, extra: &str, output: &str, cpus: usize| {
         let mut h = format!(
@@ -204,9 +211,44 @@ fn sbatch(script: &Path, extra: &[String]) -> Result<String, SlurmError> {
     Ok(id)
 }
 
+/// Whether `t` is a time limit in one of `sbatch --time`'s forms: `M`, `M:S`, `H:M:S`, `D-H`,
+/// `D-H:M`, `D-H:M:S` (each a whole number), or `UNLIMITED`/`INFINITE`.
+fn is_slurm_time(t: &str) -> bool {
+    if ["UNLIMITED", "INFINITE"].contains(&t.to_ascii_uppercase().as_str()) {
+        return true;
+    }
+    let number = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    let (days, clock) = match t.split_once('-') {
+        Some((d, rest)) => (Some(d), rest),
+        None => (None, t),
+    };
+    let parts: Vec<&str> = clock.split(':').collect();
+    days.is_none_or(number) && parts.len() <= 3 && parts.iter().all(|p| number(p))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn slurm_times_are_checked_in_each_form() {
+        for good in [
+            "90",
+            "30:00",
+            "02:00:00",
+            "1-12",
+            "1-12:30",
+            "2-00:00:00",
+            "unlimited",
+        ] {
+            assert!(is_slurm_time(good), "{good}");
+        }
+        for bad in [
+            "banana", "", "1:2:3:4", "1-", "-5", "1h", "1-2-3", "02:00:x", "1.5",
+        ] {
+            assert!(!is_slurm_time(bad), "{bad}");
+        }
+    }
 
     #[test]
     fn the_scripts_run_every_share_and_then_collect() {
@@ -234,6 +276,11 @@ mod tests {
             ..request.clone()
         };
         assert!(sweep_scripts(Path::new("x"), Path::new("y"), Path::new("z"), &bad).is_err());
+        let banana = Request {
+            time: Some("banana".into()),
+            ..request.clone()
+        };
+        assert!(sweep_scripts(Path::new("x"), Path::new("y"), Path::new("z"), &banana).is_err());
         let none = Request {
             tasks: 0,
             ..request

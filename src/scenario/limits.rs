@@ -90,6 +90,16 @@ impl Scenario {
             }
         }
         let side = self.box_side();
+        if self.method == Method::MD && side < 2.0 * SIGMA {
+            // The smallest count whose box is two diameters wide.
+            let fewest = (8.0 * SIGMA.powi(3) * self.volume_fraction
+                / (4.0 / 3.0 * std::f64::consts::PI))
+                .ceil();
+            return infeasible(format!(
+                "particles = {} at volume_fraction = {:?} make a box of side {side:.3} radii, under two diameters, where a sphere can touch two images of another at once; use particles >= {fewest} at this volume fraction",
+                self.particles, self.volume_fraction
+            ));
+        }
         if self.method == Method::MD && beyond(side, MAX_BOX_SIDE) {
             return infeasible(format!(
                 "particles = {} at volume_fraction = {:?} make a box of side {side:e} radii, beyond {MAX_BOX_SIDE:e}, where positions no longer resolve a collision; raise volume_fraction or lower particles",

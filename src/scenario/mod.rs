@@ -48,7 +48,8 @@ pub enum Method {
 pub struct Scenario {
     /// Simulation method.
     pub method: Method,
-    /// Number of particles in the periodic box, at least 2.
+    /// Number of particles in the periodic box, at least 2 (in MD, enough for a box side of two
+    /// diameters).
     pub particles: usize,
     /// Solid volume fraction `phi`, in (0, 0.6).
     pub volume_fraction: f64,

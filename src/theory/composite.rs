@@ -65,7 +65,7 @@ pub struct Branches {
 /// the two terms of (5.3) — and quenched otherwise. (Two roots occur only at an exact tangency;
 /// they are sorted the same way, the second of a kind taking the unstable slot.)
 ///
-/// Errors: [`TheoryError::OutOfRange`] for `St` not positive and finite or `phi` outside `(0, 1)`.
+/// Errors: [`TheoryError::OutOfRange`] for `St` not positive and finite or `phi` outside `(0, 0.6)`.
 pub fn branches(st: f64, phi: f64, coeffs: Coefficients) -> Result<Branches, TheoryError> {
     check_st(st)?;
     check_phi(phi)?;
@@ -181,7 +181,7 @@ const SCAN: usize = 2000;
 /// cusp, is missed) and its ends are bisected to adjacent floating-point numbers, so `St` is
 /// exact to rounding; `xi` is the root of `g'` where `|g|` is smallest relative to its terms.
 ///
-/// Errors: [`TheoryError::OutOfRange`] for `phi` outside `(0, 1)`.
+/// Errors: [`TheoryError::OutOfRange`] for `phi` outside `(0, 0.6)`.
 pub fn critical_points(
     phi: f64,
     coeffs: Coefficients,

@@ -100,7 +100,7 @@ pub struct IgnitedState {
 /// `xy` component of (2.7), `P_xx = P_yy + N1 T`, `P_zz = P_yy - N2 T` (re-derived `N2`), so
 /// `stress` satisfies the balance whatever `coeffs` is; only the reported `n2` follows `coeffs`.
 ///
-/// Errors: as [`theta`], and [`TheoryError::OutOfRange`] for `phi` outside `(0, 1)`.
+/// Errors: as [`theta`], and [`TheoryError::OutOfRange`] for `phi` outside `(0, 0.6)`.
 pub fn state(st: f64, phi: f64, coeffs: Coefficients) -> Result<IgnitedState, TheoryError> {
     check_phi(phi)?;
     let theta = theta(st)?;

@@ -212,15 +212,15 @@ pub(crate) fn check_st(st: f64) -> Result<(), TheoryError> {
     }
 }
 
-/// Reject a volume fraction outside `(0, 1)`.
+/// Reject a volume fraction outside `(0, 0.6)`.
 pub(crate) fn check_phi(phi: f64) -> Result<(), TheoryError> {
-    if phi > 0.0 && phi < 1.0 {
+    if phi > 0.0 && phi < 0.6 {
         Ok(())
     } else {
         Err(TheoryError::OutOfRange {
             name: "phi",
             value: phi,
-            allowed: "between 0 and 1 (exclusive)",
+            allowed: "between 0 and 0.6 (exclusive), the volume fractions a run takes",
         })
     }
 }

@@ -111,7 +111,7 @@ pub fn polynomial(st: f64, phi: f64, density_ratio: f64, coeffs: Coefficients) -
 /// `phi`, where nonlinear drag quenches it). `Coefficients` selects `kappa` (module doc).
 ///
 /// Errors: [`TheoryError::OutOfRange`] for `St` or `rho_p/rho_f` not positive and finite, or
-/// `phi` outside `(0, 1)`.
+/// `phi` outside `(0, 0.6)`.
 pub fn states(
     st: f64,
     phi: f64,

@@ -126,7 +126,7 @@ pub fn stress(st: f64, phi: f64, coeffs: Coefficients) -> Stress {
 
 /// The quenched state: [`stress`] and what follows from it.
 ///
-/// Errors: [`TheoryError::OutOfRange`] for `St` not positive and finite or `phi` outside `(0, 1)`.
+/// Errors: [`TheoryError::OutOfRange`] for `St` not positive and finite or `phi` outside `(0, 0.6)`.
 pub fn state(st: f64, phi: f64, coeffs: Coefficients) -> Result<QuenchedState, TheoryError> {
     check_st(st)?;
     check_phi(phi)?;

@@ -202,7 +202,7 @@ fn significant(v: f64) -> String {
 /// The table of `kind` over `axes` with `coeffs` (see [`TableKind`] for what each holds; the
 /// title names the coefficient set). Rows run over every `(St, phi)` pair, `phi` fastest.
 ///
-/// Errors: [`TheoryError::OutOfRange`] for `St <= 0`, `phi` outside `(0, 1)` or a bad density ratio,
+/// Errors: [`TheoryError::OutOfRange`] for `St <= 0`, `phi` outside `(0, 0.6)` or a bad density ratio,
 /// [`TheoryError::NotApplicable`] for `--st` with `critical` or a density ratio with anything but
 /// `nonlinear`.
 pub fn table(kind: TableKind, axes: &Axes, coeffs: Coefficients) -> Result<Table, TheoryError> {

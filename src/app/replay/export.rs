@@ -35,9 +35,43 @@ pub struct Window {
 }
 
 impl Window {
+    /// The window `[from, to]`; refused unless both are numbers and `from <= to`.
+    pub fn new(from: f64, to: f64) -> Result<Self, LogError> {
+        if from.is_nan() || to.is_nan() || from > to {
+            return Err(LogError::Window {
+                reason: format!(
+                    "--from {from} --to {to} holds no time; give numbers with --from <= --to"
+                ),
+            });
+        }
+        Ok(Window { from, to })
+    }
+
     fn holds(&self, t0: f64, t1: f64) -> bool {
         t0 >= self.from && t1 <= self.to
     }
+
+    /// The error of a window that held none of the log's `what`, which spanned `span`.
+    fn missed(&self, what: &str, span: (f64, f64)) -> LogError {
+        let (lo, hi) = span;
+        let within = if lo <= hi {
+            format!("the log's {what} span t = {lo} .. {hi}")
+        } else {
+            format!("the log has no {what}")
+        };
+        LogError::Window {
+            reason: format!(
+                "no logged {what} lie within t = {} .. {} ({within}); choose a window within it",
+                self.from, self.to
+            ),
+        }
+    }
+}
+
+/// Widen `span` to take in `t0..t1`.
+fn widen(span: &mut (f64, f64), t0: f64, t1: f64) {
+    span.0 = span.0.min(t0);
+    span.1 = span.1.max(t1);
 }
 
 /// Hand the log's messages on `topic` (up to its last complete chunk) to `visit` in order, and
@@ -106,18 +140,23 @@ pub fn export_frames(
     }
     let mut w = BufWriter::new(File::create(&partial).map_err(fail)?);
     let mut frames = 0;
+    let mut span = (f64::INFINITY, f64::NEG_INFINITY);
     let written = (|| {
         if format == Format::Csv {
             writeln!(w, "t,particle,x,y,z,cx,cy,cz").map_err(fail)?;
         }
         let (_, truncated) = each_message(path, crate::io::log::STATE_TOPIC, |data| {
             let f = encode::decode_state(data)?;
+            widen(&mut span, f.time, f.time);
             if window.holds(f.time, f.time) {
                 frames += 1;
                 write_frame(&mut w, &f, format).map_err(fail)?;
             }
             Ok(())
         })?;
+        if frames == 0 {
+            return Err(window.missed("states", span));
+        }
         w.into_inner()
             .map_err(|e| fail(e.into_error()))?
             .sync_all()
@@ -159,13 +198,18 @@ pub fn observables(
     window: Window,
 ) -> Result<(Outcome, usize, Option<String>), LogError> {
     let mut bins = Vec::new();
+    let mut span = (f64::INFINITY, f64::NEG_INFINITY);
     let (sc, truncated) = each_message(path, crate::io::log::OBSERVABLES_TOPIC, |data| {
         let b = exact_bin(data)?;
+        widen(&mut span, b.bin.t0, b.bin.t1);
         if window.holds(b.bin.t0, b.bin.t1) {
             bins.push(b);
         }
         Ok(())
     })?;
+    if bins.is_empty() {
+        return Err(window.missed("bins", span));
+    }
     let count = bins.len();
     let m = Measurement::of_bins(sc.seed, bins, window.from);
     Ok((

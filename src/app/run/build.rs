@@ -49,6 +49,32 @@ pub fn setup(sc: &Scenario) -> Setup {
     }
 }
 
+/// Least bytes of state a particle takes (docs/performance.md: 176 to 204 in MD, 26 in DSMC).
+fn least_bytes_per_particle(method: Method) -> u64 {
+    match method {
+        Method::MD => 150,
+        Method::DSMC => 24,
+    }
+}
+
+/// Refuse a scenario whose state alone would not fit in the memory this machine has free (see
+/// [`super::free_memory`]; not checked where that cannot be read), before anything is
+/// allocated: the allocation would otherwise abort the process.
+pub fn check_memory(sc: &Scenario) -> Result<(), RunError> {
+    let Some(free) = super::free_memory() else {
+        return Ok(());
+    };
+    let need = (sc.particles as u64).saturating_mul(least_bytes_per_particle(sc.method));
+    if need > free {
+        return Err(RunError::Memory {
+            particles: sc.particles,
+            need,
+            free,
+        });
+    }
+    Ok(())
+}
+
 /// The scenario's initial MD system.
 pub fn build(sc: &Scenario) -> Result<Simulation, RunError> {
     if sc.method != Method::MD {
@@ -56,6 +82,7 @@ pub fn build(sc: &Scenario) -> Result<Simulation, RunError> {
             what: "this needs positions, which only method: MD has",
         });
     }
+    check_memory(sc)?;
     let s = setup(sc);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(sc.seed);
     let r = init::positions(sc.particles, s.sigma, &s.bx, &mut rng)?;
@@ -203,6 +230,7 @@ impl System {
 /// The initial DSMC system of a scenario (of either method: only its DSMC parameters are used),
 /// with the warnings its time step raised.
 pub fn fresh_dsmc(sc: &Scenario) -> Result<(Dsmc, Vec<String>), RunError> {
+    check_memory(sc)?;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(sc.seed);
     let c = init::velocities(sc.particles, sc.initial_temperature, &mut rng);
     Ok(Dsmc::new(dsmc_params(sc), c, 0.0, sc.seed)?)

@@ -25,7 +25,7 @@ mod files;
 mod meter;
 pub mod record;
 mod summary;
-pub use build::{System, build, build_from, dsmc_params, flow, fresh_dsmc, setup};
+pub use build::{System, build, build_from, check_memory, dsmc_params, flow, fresh_dsmc, setup};
 pub use files::{RESULT_FILES, prepare_output, write_outcome};
 pub use meter::Halt;
 pub use record::{Tap, run_logged};
@@ -71,6 +71,19 @@ pub enum RunError {
     /// A DSMC time step too long for the initial state.
     #[error(transparent)]
     TimeStep(#[from] crate::dsmc::TimeStepError),
+    /// The state alone would not fit in the memory the machine has free.
+    #[error(
+        "particles = {particles} needs at least {:.1} GB of memory, more than the {:.1} GB this machine has free; lower particles",
+        *need as f64 / 1e9, *free as f64 / 1e9
+    )]
+    Memory {
+        /// The scenario's particle count.
+        particles: usize,
+        /// Least bytes its state takes.
+        need: u64,
+        /// Bytes free (available memory and free swap).
+        free: u64,
+    },
     /// An option the scenario's method does not support.
     #[error("{what}")]
     Unsupported {
@@ -314,6 +327,17 @@ pub fn measure_resumed(
         control,
         from,
     )
+}
+
+/// Memory free for a new run, from `/proc/meminfo` (Linux): the available memory and the free
+/// swap, in bytes.
+pub fn free_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let kb = |key: &str| -> Option<u64> {
+        let line = info.lines().find(|l| l.starts_with(key))?;
+        line.split_whitespace().nth(1)?.parse().ok()
+    };
+    Some((kb("MemAvailable:")? + kb("SwapFree:").unwrap_or(0)) * 1024)
 }
 
 /// Peak resident memory of this process, from `/proc/self/status` (Linux), in bytes.

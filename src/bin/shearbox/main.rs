@@ -97,6 +97,13 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 compression: mcap_compression.map(Into::into),
             };
             let spec = flags.spec(&sc, &out).map_err(user_error)?;
+            if let Some(spec) = &spec {
+                spec.check_path(&scenario, &out, &run::RESULT_FILES)
+                    .map_err(user_error)?;
+            }
+            if resume.is_none() {
+                run::check_memory(&sc)?;
+            }
             let mut folder = run::prepare_output(&out)?;
             let control = Control {
                 check,
@@ -163,7 +170,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             from,
             to,
         } => {
-            let window = export::Window { from, to };
+            let window = export::Window::new(from, to)?;
             if let Some(out) = export {
                 let (frames, truncated) =
                     export::export_frames(&file, window, format.into(), &out)?;

@@ -21,6 +21,8 @@ use crate::scenario::{Compress, DEFAULT_SCENE_FPS, DEFAULT_STATE_EVERY, Output, 
 
 pub use writer::FileSink;
 
+/// Most `/scene` frames a run may ask for: a million frames, ten a time unit over 10^5.
+pub const MAX_SCENE_FRAMES: f64 = 1e6;
 /// Topic of exact states.
 pub const STATE_TOPIC: &str = "/state";
 /// Topic of collisions.
@@ -115,6 +117,12 @@ pub enum LogError {
         /// Why.
         reason: String,
     },
+    /// A replay's time window that is none, or holds nothing of the log.
+    #[error("replay window --from/--to: {reason}")]
+    Window {
+        /// What is wrong, and the log's span where known.
+        reason: String,
+    },
     /// A spec the run cannot log with.
     #[error("invalid log option: {reason}")]
     Spec {
@@ -172,6 +180,46 @@ impl LogSpec {
             collisions: output.collisions,
             compression: output.compression,
         }
+    }
+
+    /// Refuse a log file that would take the place of something else, before the run starts:
+    /// an existing folder, the scenario file `scenario`, or one of the files `results` the run
+    /// writes into its folder `out`.
+    pub fn check_path(
+        &self,
+        scenario: &Path,
+        out: &Path,
+        results: &[&str],
+    ) -> Result<(), LogError> {
+        let refuse = |what: String| {
+            Err(LogError::Spec {
+                reason: format!(
+                    "the log {} would {what}; give the log another file name",
+                    self.path.display()
+                ),
+            })
+        };
+        if self.path.is_dir() {
+            return refuse("be a file in place of an existing folder".to_owned());
+        }
+        let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+            (Ok(a), Ok(b)) => a == b,
+            _ => false,
+        };
+        if same(&self.path, scenario) {
+            return refuse("overwrite the scenario file".to_owned());
+        }
+        let parent = match self.path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => Path::new("."),
+        };
+        let name = self.path.file_name().and_then(|n| n.to_str());
+        if let Some(name) = name.filter(|n| results.contains(n))
+            && (same(parent, out) || parent == out)
+        {
+            return refuse(format!("overwrite the run's {name}"));
+        }
+        Ok(())
     }
 
     /// Refuse a spec no log can follow.
@@ -236,8 +284,23 @@ impl LogFlags {
                 None => Ok(None),
             };
         };
+        let fps_field = if self.scene_fps.is_some() {
+            "--scene-fps"
+        } else {
+            "output.scene_fps"
+        };
         spec.state_every = self.state_every.unwrap_or(spec.state_every);
         spec.scene_fps = self.scene_fps.unwrap_or(spec.scene_fps);
+        let duration = sc.warmup + sc.measure;
+        let frames = spec.scene_fps * duration;
+        if frames > MAX_SCENE_FRAMES {
+            return Err(LogError::Spec {
+                reason: format!(
+                    "{fps_field} = {} makes {frames:.3e} frames of /scene over warmup + measure = {duration:?}, more than {MAX_SCENE_FRAMES:e}; lower it (0 for no /scene)",
+                    spec.scene_fps
+                ),
+            });
+        }
         spec.scene_particles = self.scene_particles.or(spec.scene_particles);
         spec.collisions |= self.collisions;
         spec.compression = self.compression.unwrap_or(spec.compression);
