@@ -143,6 +143,29 @@ fn unparsable_ron_is_located() {
     refused(&o, "s.ron:1:", &out);
 }
 
+/// A byte-order mark, which some editors write first and do not show, is not an error.
+#[test]
+fn a_byte_order_mark_is_read_past() {
+    let dir = scratch("bom");
+    let sc = write(&dir, "s.ron", &format!("\u{feff}{GOOD}"));
+    let out = dir.join("out");
+    let o = shearbox(&["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sweep = write(
+        &dir,
+        "sweep.ron",
+        &format!("\u{feff}Sweep(base: {GOOD}, grid: {{ \"seed\": [1, 2] }})"),
+    );
+    let out = dir.join("sweep-out");
+    let o = shearbox(&[
+        "sweep",
+        sweep.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
 #[test]
 fn missing_scenario_file_is_named() {
     let dir = scratch("missing");

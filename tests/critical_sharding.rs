@@ -72,7 +72,18 @@ fn an_unfinished_folder_is_not_collected() {
     let file = dir.join("p.ron");
     std::fs::write(&file, FIG9_SMALL).unwrap();
     let out = dir.join("out");
+    // A folder no share has written holds nothing to collect, and is not made.
+    let o = critical(&file, &out, &["--collect"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("holds no search to collect"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
+    // A folder of the protocol whose shares have not run.
     std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("protocol.ron"), FIG9_SMALL).unwrap();
     let o = critical(&file, &out, &["--collect"]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("stage 0 has"), "{}", stderr(&o));

@@ -5,6 +5,7 @@
 
 use serde_json::Value;
 use shearbox::app::run::{self, Control};
+use shearbox::app::sweep::Figure;
 use shearbox::scenario::Scenario;
 
 mod common;
@@ -238,7 +239,7 @@ fn a_quenched_sweep_draws_its_figure() {
     .unwrap();
     let out = dir.join("out");
     let o = sweep_into(&sweep, &out);
-    for f in ["fig3.png", "fig3.svg", "fig3.md"] {
+    for &f in Figure::QuenchedPhi.files() {
         assert!(out.join(f).exists(), "{f} missing: {}", stderr(&o));
     }
     let table = std::fs::read_to_string(out.join("fig3.md")).unwrap();
@@ -317,8 +318,8 @@ fn the_nonlinear_drag_and_hermite_sweeps_draw_their_figures() {
          ],
          replicas: 2, mode: Ramp, figure: Some(Nonlinear))",
     );
-    for f in ["fig10", "fig11", "fig12", "fig13"] {
-        assert!(out.join(format!("{f}.png")).exists(), "{f}");
+    for &f in Figure::Nonlinear.files() {
+        assert!(out.join(f).exists(), "{f}");
     }
     let table = std::fs::read_to_string(out.join("fig10-13.md")).unwrap();
     assert!(
@@ -341,7 +342,9 @@ fn the_nonlinear_drag_and_hermite_sweeps_draw_their_figures() {
          points: [{ \"method\": MD }, { \"method\": DSMC, \"enskog\": true }],
          figure: Some(Hermite))",
     );
-    assert!(out.join("fig14.png").exists());
+    for &f in Figure::Hermite.files() {
+        assert!(out.join(f).exists(), "{f}");
+    }
     let table = std::fs::read_to_string(out.join("fig14.md")).unwrap();
     assert_eq!(table.lines().count(), 4, "{table}");
     assert!(table.contains("| MD | 300 | 10 | 0.01 |"), "{table}");

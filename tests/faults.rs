@@ -90,6 +90,7 @@ fn stop_signals_end_a_run_with_its_partial_results() {
         assert!(err.contains(&format!("SIG{name}")), "{err}");
         let summary = json(&out.join("summary.json"));
         assert_eq!(summary["partial"], true, "SIG{name}");
+        assert_eq!(summary["stopped_by"], "signal", "SIG{name}");
         assert!(summary["simulated_time"].as_f64().unwrap() < 1000.0);
         assert!(log.exists(), "SIG{name}: the log was not finished");
         assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
@@ -120,6 +121,8 @@ fn max_events_stops_within_one_poll() {
     assert_eq!(summary["stopped_by"], "max_events");
     // One bin of this run holds about 400 events; the whole run 36,000.
     assert!(summary["events"].as_u64().unwrap() < 1000, "{summary}");
+    // Stopped in the warm-up: nothing measured, which is no time at all (not -0).
+    assert_eq!(summary["measured_time"].to_string(), "0.0", "{summary}");
 }
 
 /// A run with a cap inside a sweep leaves its point unfinished, and the sweep exits non-zero
@@ -178,6 +181,49 @@ fn a_later_run_removes_the_earlier_runs_files() {
         "stale DSMC file kept"
     );
     assert_eq!(json(&out.join("summary.json"))["scenario"]["method"], "MD");
+}
+
+/// A folder in the place of one of the result files, or of its temporary name, is refused
+/// before the run, naming it, and the previous run's set is left whole; an output folder that
+/// is a file is named as such.
+#[test]
+fn a_folder_in_the_way_of_a_result_file_is_refused_before_the_run() {
+    let dir = scratch("in-the-way");
+    let sc = small(&dir);
+    let out = dir.join("out");
+    // A log beside the folder shows whether the run went ahead.
+    let log = dir.join("run.mcap");
+    let run = |out: &Path| {
+        shearbox(&[
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--mcap",
+            log.to_str().unwrap(),
+        ])
+    };
+    let o = run(&out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::remove_file(&log).unwrap();
+    let summary = std::fs::read(out.join("summary.json")).unwrap();
+    for blocked in ["timeseries.csv", "summary.json.partial"] {
+        let _ = std::fs::remove_file(out.join(blocked));
+        std::fs::create_dir_all(out.join(blocked).join("x")).unwrap();
+        let o = run(&out);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(err.contains(&format!("{blocked} is a folder")), "{err}");
+        assert!(!log.exists(), "the run went ahead: {err}");
+        assert_eq!(std::fs::read(out.join("summary.json")).unwrap(), summary);
+        std::fs::remove_dir_all(out.join(blocked)).unwrap();
+    }
+    let file = dir.join("a-file");
+    std::fs::write(&file, "").unwrap();
+    let o = run(&file);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("a-file is a file"), "{}", stderr(&o));
 }
 
 /// While a run writes a folder, a second run into it is refused, naming the first one's

@@ -199,6 +199,30 @@ fn a_foreign_mcap_is_refused() {
         &shearbox(&["replay", path.to_str().unwrap()]),
         "is not a shearbox log",
     );
+
+    // A message on a channel no record defines, as a hand-made file may hold: named, with the
+    // file, as not a shearbox log.
+    let bare = dir.join("bare.mcap");
+    let mut bytes = mcap::MAGIC.to_vec();
+    let mut record = |op: u8, body: &[u8]| {
+        bytes.push(op);
+        bytes.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(body);
+    };
+    let mut header = 0u32.to_le_bytes().to_vec(); // profile: empty string
+    header.extend_from_slice(&0u32.to_le_bytes()); // library: empty string
+    record(0x01, &header);
+    let mut message = 0u16.to_le_bytes().to_vec(); // channel 0
+    message.extend_from_slice(&[0; 20]); // sequence, log and publish time
+    record(0x05, &message);
+    std::fs::write(&bare, bytes).unwrap();
+    let o = shearbox(&["replay", bare.to_str().unwrap()]);
+    refused(&o, "channel 0, which no channel record defines");
+    assert!(
+        stderr(&o).contains("bare.mcap is not a shearbox log"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -520,7 +544,7 @@ fn the_cli_exports_frames_and_recomputes_observables_over_a_window() {
             "--export",
             out.to_str().unwrap(),
         ]),
-        "corrupt log",
+        &format!("corrupt log {}: ", broken.display()),
     );
     assert!(!out.exists() && !writer::partial_name(&out).exists());
 }

@@ -152,6 +152,12 @@ fn resuming_with_another_scenario_or_no_log_is_refused() {
         "{err}"
     );
     assert!(err.is_user_error());
+    let drag = format!(
+        "drag_time is 6.0 here and {:?} in the log",
+        sc.drag_time.unwrap()
+    );
+    assert!(err.to_string().contains(&drag), "{err}");
+    assert_eq!(err.to_string().matches(" here and ").count(), 1, "{err}");
     // The log cannot give back the histograms of the part before the resume.
     let sampled = Scenario {
         velocity_distribution: true,

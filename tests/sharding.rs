@@ -119,6 +119,15 @@ fn bad_shards_and_foreign_folders_are_refused() {
     let file = dir.join("sweep.ron");
     std::fs::write(&file, PARALLEL).unwrap();
     let out = dir.join("out");
+    // Nothing to collect yet: refused, and no folder is made.
+    let o = sweep(&file, &out, &["--collect"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("holds no sweep to collect"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
     for bad in ["4/4", "-1/3", "a/b", "3", "0/0"] {
         let o = sweep(&file, &out, &["--shard", bad]);
         let e = stderr(&o);

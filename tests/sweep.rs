@@ -9,6 +9,7 @@ mod common;
 use common::{json, shearbox, stderr};
 
 use shearbox::app::run;
+use shearbox::app::sweep::Figure;
 use shearbox::scenario::Scenario;
 
 fn scratch(name: &str) -> PathBuf {
@@ -115,6 +116,33 @@ fn a_sweep_reduces_replicas_writes_csv_and_figures_and_resumes() {
         "{}",
         stderr(&changed)
     );
+    assert_eq!(figure_files(&out), Figure::Rheology.files());
+
+    // A sweep of one Stokes number draws no figure: the earlier sweep's figures are removed
+    // with it, and its point folders stay for a later sweep of the same points.
+    let file = sweep_file(
+        &dir,
+        r#"grid: { "drag_time": [8.0] }, start: Theory, replicas: 2"#,
+    );
+    let single = run(&file, &out);
+    assert!(single.status.success(), "{}", stderr(&single));
+    assert!(
+        stderr(&single).contains("(0 runs now, 2 found done)"),
+        "{}",
+        stderr(&single)
+    );
+    assert!(figure_files(&out).is_empty(), "{:?}", figure_files(&out));
+    assert!(out.join("points/001_drag_time=17.0/summary.json").exists());
+}
+
+/// The names of the figure files in `dir`, in the order [`Figure::files`] gives them.
+fn figure_files(dir: &Path) -> Vec<&'static str> {
+    Figure::ALL
+        .iter()
+        .flat_map(|f| f.files())
+        .copied()
+        .filter(|name| dir.join(name).exists())
+        .collect()
 }
 
 #[test]
@@ -153,6 +181,14 @@ fn bad_sweeps_get_one_line_and_exit_code_2() {
         (r#"grid: { "particles": [2.5] }"#, "particles"),
         (r#"points: []"#, "no points"),
         (r#"grid: { "seed": [1] }, mode: Rmp"#, "Rmp"),
+        (
+            r#"points: [{ "seed": 1 }, { "seed": 2, "seed": 3 }]"#,
+            "`seed` is given twice",
+        ),
+        (
+            r#"grid: { "seed": [1], "drag_time": [5.0], "seed": [2] }"#,
+            "`seed` is given twice",
+        ),
     ] {
         let file = sweep_file(&dir, rest);
         let out = dir.join("out");

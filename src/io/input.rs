@@ -2,9 +2,11 @@
 //! critical-point protocols): reading them, parsing them with the scenario's RON options, and
 //! errors that name the file, line and column.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde::Deserialize;
+use serde::de::{Deserializer, MapAccess, Visitor};
 
 /// A RON input file (a sweep, a critical-point protocol) that cannot be used; one line naming the
 /// file and, for syntax, the line and column.
@@ -34,13 +36,54 @@ pub enum FileError {
     },
 }
 
-/// The text of the `kind` file at `path`.
+/// The text of the `kind` file at `path`, without a leading byte-order mark.
 pub fn read_file(path: &Path, kind: &'static str) -> Result<String, FileError> {
-    std::fs::read_to_string(path).map_err(|reason| FileError::Unreadable {
-        path: path.display().to_string(),
-        kind,
-        reason,
-    })
+    std::fs::read_to_string(path)
+        .map(without_bom)
+        .map_err(|reason| FileError::Unreadable {
+            path: path.display().to_string(),
+            kind,
+            reason,
+        })
+}
+
+/// `text` without the UTF-8 byte-order mark some editors put first, which RON does not take
+/// and which an editor does not show (so that columns are counted as the user sees them).
+pub fn without_bom(text: String) -> String {
+    match text.strip_prefix('\u{feff}') {
+        Some(rest) => rest.to_owned(),
+        None => text,
+    }
+}
+
+/// A map of an input file keyed by field name, in which a key given twice is an error (as a
+/// field given twice in a scenario is), not silently the last one.
+#[derive(Debug)]
+pub struct UniqueMap<V>(pub BTreeMap<String, V>);
+
+impl<'de, V: Deserialize<'de>> Deserialize<'de> for UniqueMap<V> {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct Keys<V>(std::marker::PhantomData<V>);
+        impl<'de, V: Deserialize<'de>> Visitor<'de> for Keys<V> {
+            type Value = UniqueMap<V>;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a map of field names to values")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut access: A) -> Result<Self::Value, A::Error> {
+                let mut map = BTreeMap::new();
+                while let Some((key, value)) = access.next_entry::<String, V>()? {
+                    if map.contains_key(&key) {
+                        return Err(serde::de::Error::custom(format!(
+                            "`{key}` is given twice here; keep one of them"
+                        )));
+                    }
+                    map.insert(key, value);
+                }
+                Ok(UniqueMap(map))
+            }
+        }
+        deserializer.deserialize_map(Keys(std::marker::PhantomData))
+    }
 }
 
 /// Parse RON of the project's input files (`Some` implicit); `origin` names the text.

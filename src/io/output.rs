@@ -44,6 +44,20 @@ pub enum OutputError {
         /// Process id recorded by the holder, if it could be read.
         holder: Option<String>,
     },
+    /// A folder stands where a result file goes (or where it is written first).
+    #[error(
+        "{path} is a folder, where a result file is written; move it away or choose another output folder"
+    )]
+    InTheWay {
+        /// The folder in the way.
+        path: String,
+    },
+    /// The output folder's name is taken by a file.
+    #[error("the output folder {path} is a file; name a folder (a new one, or one of results)")]
+    NotAFolder {
+        /// The file.
+        path: String,
+    },
     /// The folder holds results it cannot be shared with (another sweep's, another split).
     #[error("{message}")]
     Claimed {
@@ -72,9 +86,21 @@ pub fn partial_path(path: &Path) -> PathBuf {
 }
 
 /// Write `bytes` to `path` through a temporary file in the same folder, synced and renamed over
-/// `path`; on any failure the temporary file is removed and `path` is untouched.
+/// `path`; on any failure the temporary file is removed and `path` is untouched. A folder in the
+/// place of `path` or of its temporary name is an error that names it.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = partial_path(path);
+    let folder = |p: &Path| std::fs::symlink_metadata(p).is_ok_and(|m| m.is_dir());
+    let in_the_way = if folder(path) {
+        Some("it is a folder".to_owned())
+    } else if folder(&tmp) {
+        Some(format!("its temporary file {} is a folder", tmp.display()))
+    } else {
+        None
+    };
+    if let Some(why) = in_the_way {
+        return Err(std::io::Error::new(std::io::ErrorKind::IsADirectory, why));
+    }
     let written = write_synced(&tmp, bytes).and_then(|()| std::fs::rename(&tmp, path));
     if written.is_err() {
         let _ = std::fs::remove_file(&tmp);
@@ -127,6 +153,11 @@ impl Folder {
             path: path.display().to_string(),
             reason,
         };
+        if path.exists() && !path.is_dir() {
+            return Err(OutputError::NotAFolder {
+                path: path.display().to_string(),
+            });
+        }
         let created = !path.exists();
         std::fs::create_dir_all(path).map_err(fail)?;
         let mut folder = Folder {
@@ -136,13 +167,17 @@ impl Folder {
             committed: false,
         };
         let lock_path = path.join(LOCK_FILE);
+        let fail_lock = |reason| OutputError::Write {
+            path: lock_path.display().to_string(),
+            reason,
+        };
         let mut lock = OpenOptions::new()
             .read(true)
             .write(true)
             .create(true)
             .truncate(false)
             .open(&lock_path)
-            .map_err(fail)?;
+            .map_err(fail_lock)?;
         match lock.try_lock() {
             Ok(()) => {}
             Err(TryLockError::WouldBlock) => {
@@ -155,13 +190,13 @@ impl Folder {
                     holder,
                 });
             }
-            Err(TryLockError::Error(e)) => return Err(fail(e)),
+            Err(TryLockError::Error(e)) => return Err(fail_lock(e)),
         }
         let pid = std::process::id().to_string();
         lock.set_len(0)
             .and_then(|()| lock.rewind())
             .and_then(|()| lock.write_all(pid.as_bytes()))
-            .map_err(fail)?;
+            .map_err(fail_lock)?;
         folder.lock = Some(lock);
         Ok(folder)
     }
@@ -171,16 +206,36 @@ impl Folder {
         &self.path
     }
 
+    /// Check that no folder stands where one of `names` would be written, or under its
+    /// temporary name: a commit of those names can then rename every file into place. A run
+    /// calls this before its work, so that a folder in the way costs no computing time.
+    pub fn clear_for(&self, names: &[&str]) -> Result<(), OutputError> {
+        for name in names {
+            let target = self.path.join(name);
+            for p in [partial_path(&target), target] {
+                if std::fs::symlink_metadata(&p).is_ok_and(|m| m.is_dir()) {
+                    return Err(OutputError::InTheWay {
+                        path: p.display().to_string(),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Write every `(name, bytes)` of `files` into the folder as one set: all are written under
     /// temporary names first, and only when every one is complete are they renamed into place;
     /// then the names of `family` that are not in the set are removed (stale files of an
-    /// earlier run). A failed write (a full disk) leaves the folder as it was; only the renames,
-    /// which write no data, come one after another. Returns the files' paths.
+    /// earlier run). A failed write (a full disk) or a folder in the place of one of the files
+    /// leaves the folder as it was; only the renames, which write no data, come one after
+    /// another. Returns the files' paths.
     pub fn commit(
         &mut self,
         files: &[(&str, &[u8])],
         family: &[&str],
     ) -> Result<Vec<PathBuf>, OutputError> {
+        let names: Vec<&str> = files.iter().map(|(n, _)| *n).collect();
+        self.clear_for(&names)?;
         let targets: Vec<PathBuf> = files.iter().map(|(n, _)| self.path.join(n)).collect();
         let temps: Vec<PathBuf> = targets.iter().map(|p| partial_path(p)).collect();
         let clean = |upto: usize| {
@@ -192,7 +247,7 @@ impl Folder {
             if let Err(reason) = write_synced(tmp, bytes) {
                 clean(k + 1);
                 return Err(OutputError::Write {
-                    path: targets[k].display().to_string(),
+                    path: tmp.display().to_string(),
                     reason,
                 });
             }
@@ -289,6 +344,43 @@ mod tests {
         assert!(left.is_empty(), "{left:?}");
         assert!(!dir.join("b").exists());
         drop(f);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_folder_in_the_place_of_a_file_is_refused_before_any_rename() {
+        let dir = scratch("in-the-way");
+        let mut f = Folder::open(&dir).unwrap();
+        f.commit(&[("a", b"old")], &["a", "b"]).unwrap();
+        std::fs::create_dir_all(dir.join("b").join("x")).unwrap();
+        let err = f
+            .commit(&[("a", b"new"), ("b", b"new")], &["a", "b"])
+            .unwrap_err();
+        assert!(
+            matches!(&err, OutputError::InTheWay { path } if path.ends_with("b")),
+            "{err}"
+        );
+        assert_eq!(std::fs::read(dir.join("a")).unwrap(), b"old");
+        assert!(f.clear_for(&["a"]).is_ok());
+        drop(f);
+        let file = dir.join("a");
+        let err = Folder::open(&file).unwrap_err();
+        assert!(matches!(err, OutputError::NotAFolder { .. }), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn write_atomic_names_a_folder_in_the_way() {
+        let dir = scratch("atomic");
+        std::fs::create_dir_all(dir.join("a").join("x")).unwrap();
+        let e = write_atomic(&dir.join("a"), b"1").unwrap_err();
+        assert_eq!(e.to_string(), "it is a folder");
+        std::fs::create_dir_all(dir.join("b.partial").join("x")).unwrap();
+        let e = write_atomic(&dir.join("b"), b"1").unwrap_err();
+        assert!(e.to_string().contains("b.partial is a folder"), "{e}");
+        assert!(!dir.join("b").exists());
+        write_atomic(&dir.join("c"), b"1").unwrap();
+        assert_eq!(std::fs::read(dir.join("c")).unwrap(), b"1");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

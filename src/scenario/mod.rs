@@ -176,10 +176,12 @@ impl Scenario {
             .map(|text| parse_override(text))
             .collect::<Result<Vec<_>, _>>()?;
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|reason| ScenarioError::Unreadable {
-            path: one_line(&shown),
-            reason,
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map(crate::io::input::without_bom)
+            .map_err(|reason| ScenarioError::Unreadable {
+                path: one_line(&shown),
+                reason,
+            })?;
         let scenario = parse(&text, &shown, &checked, Retired::Reject)?;
         scenario.validate()?;
         Ok(scenario)

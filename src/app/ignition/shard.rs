@@ -207,6 +207,15 @@ pub fn collect(
     threads: usize,
 ) -> Result<Result<(Outcome, Vec<PathBuf>), String>, ProtocolError> {
     let started = Instant::now();
+    if ![PROTOCOL_FILE, "critical.json"]
+        .iter()
+        .any(|name| out.join(name).is_file())
+    {
+        return Err(ProtocolError::Claimed(format!(
+            "{} holds no search to collect (no {PROTOCOL_FILE}); run the protocol's shares into it first",
+            out.display()
+        )));
+    }
     claim(spec, out, None)?;
     let now = progress(spec, out)?;
     if !now.runs.is_empty() {

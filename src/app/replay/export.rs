@@ -80,6 +80,14 @@ fn widen(span: &mut (f64, f64), t0: f64, t1: f64) {
 fn each_message(
     path: &Path,
     topic: &str,
+    visit: impl FnMut(&[u8]) -> Result<(), LogError>,
+) -> Result<(Scenario, Option<String>), LogError> {
+    each_message_unnamed(path, topic, visit).map_err(|e| e.in_file(path))
+}
+
+fn each_message_unnamed(
+    path: &Path,
+    topic: &str,
     mut visit: impl FnMut(&[u8]) -> Result<(), LogError>,
 ) -> Result<(Scenario, Option<String>), LogError> {
     let shown = path.display().to_string();

@@ -39,6 +39,10 @@ pub struct Checkpoint {
 impl Checkpoint {
     /// Read the last state of the log at `path`, and the bins before it.
     pub fn read(path: &Path) -> Result<Self, LogError> {
+        Self::read_unnamed(path).map_err(|e| e.in_file(path))
+    }
+
+    fn read_unnamed(path: &Path) -> Result<Self, LogError> {
         let shown = path.display().to_string();
         let (mut file, _) = read::open(path)?;
         let (mut scenario, mut topics) = (None, BTreeMap::new());
@@ -100,6 +104,7 @@ pub(super) fn exact_bin(data: &[u8]) -> Result<Phased, LogError> {
     serde_json::from_slice::<Message>(data)
         .map(|m| m.exact)
         .map_err(|e| LogError::Corrupt {
+            path: None,
             reason: format!("an /observables message has no exact bin: {e}"),
         })
 }
@@ -141,19 +146,13 @@ pub fn resume_run(
         .into());
     }
     let cp = Checkpoint::read(from)?;
-    let comparable = |s: &Scenario| {
-        Scenario {
-            max_events: None,
-            output: None,
-            ..s.clone()
-        }
-        .to_ron_string()
-    };
-    if comparable(sc) != comparable(&cp.scenario) {
+    let differing = differing_fields(sc, &cp.scenario);
+    if !differing.is_empty() {
         return Err(LogError::Resume {
             reason: format!(
-                "{} was written by another scenario (only max_events and output may differ); its scenario is in the log's \"shearbox\" metadata",
-                from.display()
+                "{} was written by another scenario: {} (only max_events and output may differ); set them as in the log, or run afresh",
+                from.display(),
+                differing.join("; ")
             ),
         }
         .into());
@@ -192,6 +191,25 @@ pub fn resume_run(
 /// The system of scenario `sc` restored from `snapshot`.
 pub fn restore(sc: &Scenario, snapshot: &Snapshot) -> Result<Simulation, LogError> {
     Simulation::restore(run::setup(sc), snapshot.clone()).map_err(|e| LogError::Corrupt {
+        path: None,
         reason: e.to_string(),
     })
+}
+
+/// The fields of `given` that differ from the log's scenario `logged`, as `field is value here and
+/// value in the log`, leaving out those a resume may change (`max_events`, `output`).
+fn differing_fields(given: &Scenario, logged: &Scenario) -> Vec<String> {
+    let json = |s: &Scenario| serde_json::to_value(s).expect("a scenario is plain JSON");
+    let (given, logged) = (json(given), json(logged));
+    let (Some(given), Some(logged)) = (given.as_object(), logged.as_object()) else {
+        return Vec::new();
+    };
+    given
+        .iter()
+        .filter(|(field, _)| !matches!(field.as_str(), "max_events" | "output"))
+        .filter_map(|(field, value)| {
+            let was = logged.get(field).unwrap_or(&serde_json::Value::Null);
+            (value != was).then(|| format!("{field} is {value} here and {was} in the log"))
+        })
+        .collect()
 }

@@ -123,10 +123,12 @@ pub(super) fn takes(selection: Resimulate, of: usize, k: usize) -> bool {
 pub(super) fn schedule(metadata: &BTreeMap<String, String>) -> Result<Schedule, LogError> {
     let get = |key: &str| {
         metadata.get(key).ok_or_else(|| LogError::Corrupt {
+            path: None,
             reason: format!("the shearbox metadata record has no {key:?}"),
         })
     };
     let parse_err = |key: &str| LogError::Corrupt {
+        path: None,
         reason: format!("the shearbox metadata field {key:?} does not parse"),
     };
     Ok(Schedule {
@@ -234,7 +236,8 @@ fn in_segment(e: LogError, segment: &Segment) -> LogError {
         LogError::Mismatch { reason } => LogError::Mismatch {
             reason: within(reason),
         },
-        LogError::Corrupt { reason } => LogError::Corrupt {
+        LogError::Corrupt { path, reason } => LogError::Corrupt {
+            path,
             reason: within(reason),
         },
         other => other,

@@ -104,7 +104,8 @@ pub struct Replay {
 pub fn replay(path: &Path, options: ReplayOptions) -> Result<Replay, LogError> {
     let shown = path.display().to_string();
     let (mut file, file_bytes) = read::open(path)?;
-    let mut found = pipeline::read_and_resimulate(options, |feed| scan(&mut file, &shown, feed))?;
+    let mut found = pipeline::read_and_resimulate(options, |feed| scan(&mut file, &shown, feed))
+        .map_err(|e| e.in_file(path))?;
     found.file_bytes = file_bytes;
     Ok(found)
 }
@@ -151,9 +152,25 @@ fn scan(file: &mut impl Read, shown: &str, feed: &mut Feed) -> Result<Replay, Lo
             }
             Record::Metadata(m) if m.name == crate::io::log::END_METADATA => end = Some(m.metadata),
             Record::Message { header, data } => {
+                if scenario.is_none() {
+                    let on = match channels.get(&header.channel_id) {
+                        Some(ch) => ch.topic.clone(),
+                        None => format!(
+                            "channel {}, which no channel record defines,",
+                            header.channel_id
+                        ),
+                    };
+                    return Err(foreign(format!(
+                        "a message on {on} before the shearbox metadata record"
+                    )));
+                }
                 let Some(ch) = channels.get_mut(&header.channel_id) else {
                     return Err(LogError::Corrupt {
-                        reason: format!("a message on unknown channel {}", header.channel_id),
+                        path: None,
+                        reason: format!(
+                            "a message on channel {}, which no channel record before it defines",
+                            header.channel_id
+                        ),
                     });
                 };
                 ch.messages += 1;
@@ -243,6 +260,7 @@ fn scan(file: &mut impl Read, shown: &str, feed: &mut Feed) -> Result<Replay, Lo
         return Err(match data_complete {
             false => lacking("no complete /state message"),
             true => LogError::Corrupt {
+                path: None,
                 reason: "the /state channel has no messages".into(),
             },
         });

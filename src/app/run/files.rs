@@ -11,9 +11,11 @@ use crate::io::output::Folder;
 pub const RESULT_FILES: [&str; 3] = ["summary.json", "timeseries.csv", "distribution.csv"];
 
 /// Open (create and lock) the folder that will take a run's result files, before any work is
-/// done.
+/// done, and check that no folder stands in the place of one of them.
 pub fn prepare_output(dir: &Path) -> Result<Folder, RunError> {
-    Ok(Folder::open(dir)?)
+    let folder = Folder::open(dir)?;
+    folder.clear_for(&RESULT_FILES)?;
+    Ok(folder)
 }
 
 /// Write an outcome's files into `folder` as one set: `summary.json`, `timeseries.csv` and,

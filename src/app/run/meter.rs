@@ -41,6 +41,9 @@ pub enum Halt {
     Stalled,
     /// Its collision rate ran away (`PILE_UP` times the expected rate).
     PileUp,
+    /// It was asked to stop from outside: a stop signal, or in a sweep the failure of another
+    /// run.
+    Signal,
 }
 
 /// What the watchdog counts, from the start of a run.
@@ -152,7 +155,12 @@ impl<'a> Meter<'a> {
         if self.watch(now, tally) {
             return false;
         }
-        !self.control.stop.load(Ordering::Relaxed)
+        if self.control.stop.load(Ordering::Relaxed) {
+            // The caller tells the user (the signal's name, the run that failed).
+            self.halt_with(Halt::Signal, String::new());
+            return false;
+        }
+        true
     }
 
     /// A closed bin's temperature, which raises the expected collision rate if it is the
@@ -228,7 +236,10 @@ impl<'a> Meter<'a> {
             b.finish_and_clear();
         }
         match self.halt {
-            Some((halt, why)) => (Some(halt), vec![why]),
+            Some((halt, why)) => (
+                Some(halt),
+                Some(why).filter(|w| !w.is_empty()).into_iter().collect(),
+            ),
             None => (None, Vec::new()),
         }
     }

@@ -42,9 +42,9 @@ pub enum RunError {
     #[error(transparent)]
     Folder(#[from] crate::io::output::OutputError),
     /// A file cannot be written.
-    #[error("cannot write to output folder {path}: {}; choose another --out", crate::io::output::describe(.reason))]
+    #[error("cannot write {path}: {}; choose another --out", crate::io::output::describe(.reason))]
     Output {
-        /// Folder.
+        /// File or folder.
         path: String,
         /// OS reason.
         reason: std::io::Error,
@@ -237,8 +237,7 @@ pub struct Measurement {
     /// When a run under [`Control::stop_on_ignition`] ignited and was ended.
     #[serde(default)]
     pub ignited_at: Option<f64>,
-    /// Why the run stopped by itself before the scenario's end (`None`: it reached the end, or
-    /// was stopped from outside).
+    /// Why the run stopped before the scenario's end (`None`: it reached the end).
     #[serde(default)]
     pub stopped_by: Option<Halt>,
 }

@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use super::shard::{self, Shard};
-use super::{Mode, Sweep, table};
+use super::{Figure, Mode, Sweep, table};
 use crate::app::pool::pool;
 use crate::app::run::{self, Control, FinalState, Measurement, Progress, RunError, System};
 use crate::io::output::{OutputError, write_atomic};
@@ -170,10 +170,33 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
             folder
         }
         Part::All | Part::Collect => {
+            let holds_sweep = [shard::SWEEP_FILE, "sweep.json"]
+                .iter()
+                .any(|name| out.join(name).is_file());
+            if control.part == Part::Collect && !holds_sweep {
+                return Err(OutputError::Claimed {
+                    message: format!(
+                        "{} holds no sweep to collect (no {}); run the sweep's shares into it first",
+                        out.display(),
+                        shard::SWEEP_FILE
+                    ),
+                }
+                .into());
+            }
             let folder = run::prepare_output(out)?;
             let replace = control.part == Part::All;
-            shard::claim_folder(out, &sweep.text, &sweep.origin, replace)
-                .map_err(OutputError::from)?;
+            if shard::claim_folder(out, &sweep.text, &sweep.origin, replace)
+                .map_err(OutputError::from)?
+            {
+                // The earlier sweep's figures would stand beside this one's table; its point
+                // folders stay, for a point of this sweep that ran the same scenario.
+                for name in Figure::ALL.iter().flat_map(|f| f.files()) {
+                    let path = out.join(name);
+                    if path.is_file() {
+                        std::fs::remove_file(&path).map_err(output_error(&path))?;
+                    }
+                }
+            }
             folder
         }
     };

@@ -23,13 +23,12 @@
 //! )
 //! ```
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
 use ron::value::RawValue;
 use serde::{Deserialize, Serialize};
 
-use crate::io::input::{FileError, masked_base, parse_ron, read_file};
+use crate::io::input::{FileError, UniqueMap, masked_base, parse_ron, read_file};
 
 use crate::scenario::{Method, Scenario, ScenarioError};
 use crate::theory::{Coefficients, ignited, nonlinear};
@@ -63,6 +62,44 @@ pub enum Figure {
     Hermite,
 }
 
+impl Figure {
+    /// Every figure a sweep can draw.
+    pub const ALL: [Figure; 8] = [
+        Figure::Rheology,
+        Figure::QuenchedPhi,
+        Figure::QuenchedStokes,
+        Figure::Distributions,
+        Figure::TemperaturePhi,
+        Figure::TemperatureStokes,
+        Figure::Nonlinear,
+        Figure::Hermite,
+    ];
+
+    /// The names of the files drawing this figure writes into its folder.
+    pub fn files(self) -> &'static [&'static str] {
+        match self {
+            Figure::Rheology => &["fig1.png", "fig1.svg", "fig2.png", "fig2.svg", "fig1-2.md"],
+            Figure::QuenchedPhi => &["fig3.png", "fig3.svg", "fig3.md"],
+            Figure::QuenchedStokes => &["fig4.png", "fig4.svg", "fig4.md"],
+            Figure::Distributions => &["fig5.png", "fig5.svg", "fig6.png", "fig6.svg", "fig5-6.md"],
+            Figure::TemperaturePhi => &["fig7.png", "fig7.svg", "fig7.md"],
+            Figure::TemperatureStokes => &["fig8.png", "fig8.svg", "fig8.md"],
+            Figure::Nonlinear => &[
+                "fig10.png",
+                "fig10.svg",
+                "fig11.png",
+                "fig11.svg",
+                "fig12.png",
+                "fig12.svg",
+                "fig13.png",
+                "fig13.svg",
+                "fig10-13.md",
+            ],
+            Figure::Hermite => &["fig14.png", "fig14.svg", "fig14.md"],
+        }
+    }
+}
+
 /// How a point's initial temperature is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
 pub enum Start {
@@ -93,9 +130,9 @@ struct SweepFile<'a> {
     #[serde(borrow)]
     base: &'a RawValue,
     #[serde(default, borrow)]
-    points: Option<Vec<BTreeMap<String, &'a RawValue>>>,
+    points: Option<Vec<UniqueMap<&'a RawValue>>>,
     #[serde(default, borrow)]
-    grid: Option<BTreeMap<String, Vec<&'a RawValue>>>,
+    grid: Option<UniqueMap<Vec<&'a RawValue>>>,
     #[serde(default)]
     start: Start,
     #[serde(default)]
@@ -395,13 +432,13 @@ fn combinations(
             Ok(points
                 .iter()
                 .map(|p| {
-                    p.iter()
+                    p.0.iter()
                         .map(|(f, v)| (f.clone(), v.get_ron().trim().to_owned()))
                         .collect()
                 })
                 .collect())
         }
-        (None, Some(grid)) => {
+        (None, Some(UniqueMap(grid))) => {
             if grid.is_empty() {
                 return Err(empty("`grid`"));
             }

@@ -153,8 +153,9 @@ pub fn record(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 /// record it there if it holds none yet; with `replace`, record it in any case (a plain sweep
 /// may follow an edited file: it reruns the points that changed, and a split of the old file
 /// is forgotten). A folder written before the record existed is recognised by the sweep text
-/// in its `sweep.json`.
-pub fn claim_folder(dir: &Path, text: &str, file: &str, replace: bool) -> Result<(), ShardError> {
+/// in its `sweep.json`. Returns whether the folder held another sweep's results, which this
+/// one now takes over.
+pub fn claim_folder(dir: &Path, text: &str, file: &str, replace: bool) -> Result<bool, ShardError> {
     claim_record(
         dir,
         ("sweep", SWEEP_FILE, "sweep.json"),
@@ -166,20 +167,27 @@ pub fn claim_folder(dir: &Path, text: &str, file: &str, replace: bool) -> Result
 
 /// [`claim_folder`] for any kind of file: `(kind, record, results)` name the kind (`sweep`), the
 /// record file (`sweep.ron`) and the results file whose `kind` field holds the text in a folder
-/// written before records existed (`sweep.json`).
+/// written before records existed (`sweep.json`). Returns whether the folder held another
+/// record, replaced (only with `replace`).
 pub fn claim_record(
     dir: &Path,
     (kind, name, results): (&'static str, &'static str, &str),
     text: &str,
     file: &str,
     replace: bool,
-) -> Result<(), ShardError> {
+) -> Result<bool, ShardError> {
     let path = dir.join(name);
     let other = || ShardError::OtherSweep {
         dir: dir.display().to_string(),
         file: file.to_owned(),
         kind,
         record: name,
+    };
+    let write = |path: &Path| {
+        record(path, text.as_bytes()).map_err(|e| ShardError::Io {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })
     };
     let recorded = std::fs::read_to_string(&path).ok().or_else(|| {
         let meta = std::fs::read_to_string(dir.join(results)).ok()?;
@@ -189,17 +197,11 @@ pub fn claim_record(
     match recorded {
         Some(recorded) if recorded != text && replace => {
             let _ = std::fs::remove_file(dir.join(SHARDS_FILE));
-            record(&path, text.as_bytes()).map_err(|e| ShardError::Io {
-                path: path.display().to_string(),
-                reason: e.to_string(),
-            })
+            write(&path).map(|()| true)
         }
         Some(recorded) if recorded != text => Err(other()),
-        Some(_) if path.exists() => Ok(()),
-        _ => record(&path, text.as_bytes()).map_err(|e| ShardError::Io {
-            path: path.display().to_string(),
-            reason: e.to_string(),
-        }),
+        Some(_) if path.exists() => Ok(false),
+        _ => write(&path).map(|()| false),
     }
 }
 
@@ -272,8 +274,8 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("shearbox-shard-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
-        claim_folder(&dir, "(a)", "a.ron", false).unwrap();
-        claim_folder(&dir, "(a)", "a.ron", false).unwrap();
+        assert!(!claim_folder(&dir, "(a)", "a.ron", false).unwrap());
+        assert!(!claim_folder(&dir, "(a)", "a.ron", false).unwrap());
         let e = claim_folder(&dir, "(b)", "b.ron", false).unwrap_err();
         assert!(matches!(e, ShardError::OtherSweep { .. }), "{e}");
         claim_count(&dir, Shard { index: 1, count: 3 }).unwrap();
@@ -281,8 +283,8 @@ mod tests {
         let e = claim_count(&dir, Shard { index: 0, count: 4 }).unwrap_err();
         assert!(e.to_string().contains("3 shares"), "{e}");
         // A plain sweep of an edited file takes the folder over, with a fresh split.
-        claim_folder(&dir, "(b)", "b.ron", true).unwrap();
-        claim_folder(&dir, "(b)", "b.ron", false).unwrap();
+        assert!(claim_folder(&dir, "(b)", "b.ron", true).unwrap());
+        assert!(!claim_folder(&dir, "(b)", "b.ron", false).unwrap());
         claim_count(&dir, Shard { index: 0, count: 4 }).unwrap();
         std::fs::remove_dir_all(&dir).unwrap();
     }

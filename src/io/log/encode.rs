@@ -209,6 +209,7 @@ impl Bytes<'_> {
 /// Check a `/state` message's magic, version and length; its particle count.
 fn check_state(data: &[u8]) -> Result<usize, LogError> {
     let bad = |why: String| LogError::Corrupt {
+        path: None,
         reason: format!("a /state message {why}"),
     };
     if data.len() < STATE_HEADER || data[..4] != STATE_MAGIC {
@@ -314,6 +315,7 @@ pub fn decode_snapshot(data: &[u8]) -> Result<(f64, Snapshot), LogError> {
             },
             k => {
                 return Err(LogError::Corrupt {
+                    path: None,
                     reason: format!("a /state message has contact kind {k} for particle {p}"),
                 });
             }
@@ -331,6 +333,7 @@ pub fn decode_snapshot(data: &[u8]) -> Result<(f64, Snapshot), LogError> {
     let at = records + ENGINE_PARTICLE * n;
     let order: Vec<u32> = (0..n).map(|k| b.u32(at + 4 * k)).collect();
     let corrupt = || LogError::Corrupt {
+        path: None,
         reason: "a /state message's cell order is not every particle once, cell by cell".into(),
     };
     snap.next = Snapshot::successors(&order, &snap.cells).ok_or_else(corrupt)?;
@@ -375,6 +378,7 @@ pub fn encode_collision(c: &CollisionFrame) -> [u8; COLLISION_BYTES] {
 pub fn decode_collision(data: &[u8]) -> Result<CollisionFrame, LogError> {
     if data.len() != COLLISION_BYTES {
         return Err(LogError::Corrupt {
+            path: None,
             reason: format!(
                 "a /collisions message has {} bytes instead of {COLLISION_BYTES} (layout version {COLLISION_VERSION}; version 1 had 16)",
                 data.len()

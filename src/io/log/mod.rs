@@ -100,8 +100,10 @@ pub enum LogError {
         missing: String,
     },
     /// A message that does not decode.
-    #[error("corrupt log: {reason}")]
+    #[error("corrupt log{}: {reason}", path.as_deref().map(|p| format!(" {p}")).unwrap_or_default())]
     Corrupt {
+        /// The log, where the reader knows it (see [`LogError::in_file`]).
+        path: Option<String>,
         /// What is wrong.
         reason: String,
     },
@@ -135,6 +137,17 @@ impl LogError {
     /// Whether the user can fix this (exit code 2); a failed verification is not (exit code 1).
     pub fn is_user_error(&self) -> bool {
         !matches!(self, LogError::Mismatch { .. })
+    }
+
+    /// This error with the log it was found in named, where it does not name one yet.
+    pub fn in_file(self, path: &Path) -> Self {
+        match self {
+            LogError::Corrupt { path: None, reason } => LogError::Corrupt {
+                path: Some(path.display().to_string()),
+                reason,
+            },
+            other => other,
+        }
     }
 }
 
