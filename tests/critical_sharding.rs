@@ -76,7 +76,7 @@ fn an_unfinished_folder_is_not_collected() {
     let o = critical(&file, &out, &["--collect"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("holds no search to collect"),
+        stderr(&o).contains("holds no protocol to collect"),
         "{}",
         stderr(&o)
     );

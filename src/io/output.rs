@@ -90,15 +90,12 @@ pub fn partial_path(path: &Path) -> PathBuf {
 /// place of `path` or of its temporary name is an error that names it.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = partial_path(path);
-    let folder = |p: &Path| std::fs::symlink_metadata(p).is_ok_and(|m| m.is_dir());
-    let in_the_way = if folder(path) {
-        Some("it is a folder".to_owned())
-    } else if folder(&tmp) {
-        Some(format!("its temporary file {} is a folder", tmp.display()))
-    } else {
-        None
-    };
-    if let Some(why) = in_the_way {
+    if let Some(folder) = folder_in_the_way(path) {
+        let why = if folder == path {
+            "it is a folder".to_owned()
+        } else {
+            format!("its temporary file {} is a folder", folder.display())
+        };
         return Err(std::io::Error::new(std::io::ErrorKind::IsADirectory, why));
     }
     let written = write_synced(&tmp, bytes).and_then(|()| std::fs::rename(&tmp, path));
@@ -106,6 +103,14 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         let _ = std::fs::remove_file(&tmp);
     }
     written
+}
+
+/// The folder, if one stands at `target` or at its temporary name, where a file is to be
+/// written: renaming over it would fail after the data were written.
+fn folder_in_the_way(target: &Path) -> Option<PathBuf> {
+    [target.to_path_buf(), partial_path(target)]
+        .into_iter()
+        .find(|p| std::fs::symlink_metadata(p).is_ok_and(|m| m.is_dir()))
 }
 
 fn write_synced(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
@@ -210,17 +215,15 @@ impl Folder {
     /// temporary name: a commit of those names can then rename every file into place. A run
     /// calls this before its work, so that a folder in the way costs no computing time.
     pub fn clear_for(&self, names: &[&str]) -> Result<(), OutputError> {
-        for name in names {
-            let target = self.path.join(name);
-            for p in [partial_path(&target), target] {
-                if std::fs::symlink_metadata(&p).is_ok_and(|m| m.is_dir()) {
-                    return Err(OutputError::InTheWay {
-                        path: p.display().to_string(),
-                    });
-                }
-            }
+        match names
+            .iter()
+            .find_map(|name| folder_in_the_way(&self.path.join(name)))
+        {
+            Some(folder) => Err(OutputError::InTheWay {
+                path: folder.display().to_string(),
+            }),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// Write every `(name, bytes)` of `files` into the folder as one set: all are written under

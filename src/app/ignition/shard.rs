@@ -23,10 +23,15 @@ use super::Passage;
 use super::plan::{Key, plan};
 use super::protocol::{Control, Ensemble, Outcome, ProtocolError, ensemble, run_one, write};
 use super::spec::Spec;
-use crate::app::sweep::shard::{Shard, assign, claim_count, claim_record, imbalance, record};
+use crate::app::sweep::shard::{
+    Record, Shard, assign, check_collectable, claim_count, claim_record, imbalance, record,
+};
 
 /// The file in a protocol's folder that records the protocol its runs belong to.
 pub const PROTOCOL_FILE: &str = "protocol.ron";
+
+/// How a protocol's folder records its protocol file (see [`Record`]).
+const PROTOCOL_RECORD: Record = ("protocol", PROTOCOL_FILE, "critical.json");
 
 /// Where the passage of run `seed` of ensemble `key` is kept.
 fn unit_path(out: &Path, key: &Key, seed: u64) -> PathBuf {
@@ -128,8 +133,7 @@ fn claim(spec: &Spec, out: &Path, shard: Option<Shard>) -> Result<(), ProtocolEr
         path: out.display().to_string(),
         reason,
     })?;
-    let record = ("protocol", PROTOCOL_FILE, "critical.json");
-    claim_record(out, record, &spec.text, spec.origin(), false)
+    claim_record(out, PROTOCOL_RECORD, &spec.text, spec.origin(), false)
         .map_err(|e| ProtocolError::Claimed(e.to_string()))?;
     if let Some(s) = shard {
         claim_count(out, s).map_err(|e| ProtocolError::Claimed(e.to_string()))?;
@@ -207,15 +211,7 @@ pub fn collect(
     threads: usize,
 ) -> Result<Result<(Outcome, Vec<PathBuf>), String>, ProtocolError> {
     let started = Instant::now();
-    if ![PROTOCOL_FILE, "critical.json"]
-        .iter()
-        .any(|name| out.join(name).is_file())
-    {
-        return Err(ProtocolError::Claimed(format!(
-            "{} holds no search to collect (no {PROTOCOL_FILE}); run the protocol's shares into it first",
-            out.display()
-        )));
-    }
+    check_collectable(out, PROTOCOL_RECORD).map_err(|e| ProtocolError::Claimed(e.to_string()))?;
     claim(spec, out, None)?;
     let now = progress(spec, out)?;
     if !now.runs.is_empty() {

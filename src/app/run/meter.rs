@@ -76,8 +76,9 @@ pub(super) struct Meter<'a> {
     bar: Option<indicatif::ProgressBar>,
     /// Collisions already added to a shared counter.
     reported: u64,
-    /// Why the run stopped by itself, and what to tell the user.
-    halt: Option<(Halt, String)>,
+    /// Why the run stopped, and the warning to give the user (none where the caller tells
+    /// them: a stop signal).
+    halt: Option<(Halt, Option<String>)>,
     window: Window,
     /// Highest temperature seen (initial, or a closed bin's), for the expected collision rate.
     temperature: f64,
@@ -156,8 +157,7 @@ impl<'a> Meter<'a> {
             return false;
         }
         if self.control.stop.load(Ordering::Relaxed) {
-            // The caller tells the user (the signal's name, the run that failed).
-            self.halt_with(Halt::Signal, String::new());
+            self.halt.get_or_insert((Halt::Signal, None));
             return false;
         }
         true
@@ -223,7 +223,7 @@ impl<'a> Meter<'a> {
     }
 
     fn halt_with(&mut self, halt: Halt, why: String) {
-        self.halt.get_or_insert((halt, why));
+        self.halt.get_or_insert((halt, Some(why)));
     }
 
     /// Clear the bar and count the last collisions; why the run stopped by itself, if it did,
@@ -236,10 +236,7 @@ impl<'a> Meter<'a> {
             b.finish_and_clear();
         }
         match self.halt {
-            Some((halt, why)) => (
-                Some(halt),
-                Some(why).filter(|w| !w.is_empty()).into_iter().collect(),
-            ),
+            Some((halt, why)) => (Some(halt), why.into_iter().collect()),
             None => (None, Vec::new()),
         }
     }

@@ -256,6 +256,7 @@ fn reduce(sc: &Scenario, flow: &Flow, extra: serde_json::Value, runs: &[Measurem
     let wall: f64 = runs.iter().map(|r| r.wall_seconds).sum();
     let peak = super::peak_memory();
     let state_bytes = runs.iter().map(|r| r.state_bytes).max().unwrap_or(0);
+    // Sums start at +0.0: an empty `f64` sum is -0.0, which a summary would print as such.
     let mut summary = json!({
         "version": env!("CARGO_PKG_VERSION"),
         "seed": sc.seed,

@@ -170,18 +170,8 @@ pub fn run(sweep: &Sweep, out: &Path, control: &SweepControl) -> Result<SweepRep
             folder
         }
         Part::All | Part::Collect => {
-            let holds_sweep = [shard::SWEEP_FILE, "sweep.json"]
-                .iter()
-                .any(|name| out.join(name).is_file());
-            if control.part == Part::Collect && !holds_sweep {
-                return Err(OutputError::Claimed {
-                    message: format!(
-                        "{} holds no sweep to collect (no {}); run the sweep's shares into it first",
-                        out.display(),
-                        shard::SWEEP_FILE
-                    ),
-                }
-                .into());
+            if control.part == Part::Collect {
+                shard::check_collectable(out, shard::SWEEP_RECORD).map_err(OutputError::from)?;
             }
             let folder = run::prepare_output(out)?;
             let replace = control.part == Part::All;

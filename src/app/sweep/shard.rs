@@ -52,6 +52,18 @@ pub enum ShardError {
         /// The record file in the folder.
         record: &'static str,
     },
+    /// A collect step into a folder that records no sweep or protocol: no share ran there.
+    #[error(
+        "{dir} holds no {kind} to collect (no {record}); run the {kind}'s shares into it first"
+    )]
+    Unclaimed {
+        /// The folder.
+        dir: String,
+        /// What kind of file: `sweep` or `protocol`.
+        kind: &'static str,
+        /// The record file it lacks.
+        record: &'static str,
+    },
     /// Tasks of one folder disagree on the number of shares.
     #[error(
         "{dir} is split into {recorded} shares ({SHARDS_FILE}), not {given}; give every task of one folder the same N"
@@ -149,6 +161,36 @@ pub fn record(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         .inspect_err(|_| drop(std::fs::remove_file(&tmp)))
 }
 
+/// How a folder records the input file its results belong to: `(kind, record, results)`, the
+/// kind (`sweep`), the record file (`sweep.ron`) and the results file whose `kind` field holds
+/// the text in a folder written before records existed (`sweep.json`).
+pub type Record = (&'static str, &'static str, &'static str);
+
+/// A sweep folder's [`Record`].
+pub const SWEEP_RECORD: Record = ("sweep", SWEEP_FILE, "sweep.json");
+
+/// The text of the input file `dir` records, if it records one.
+fn recorded(dir: &Path, (kind, name, results): Record) -> Option<String> {
+    std::fs::read_to_string(dir.join(name)).ok().or_else(|| {
+        let meta = std::fs::read_to_string(dir.join(results)).ok()?;
+        let value: serde_json::Value = serde_json::from_str(&meta).ok()?;
+        value[kind].as_str().map(str::to_owned)
+    })
+}
+
+/// Refuse to collect from `dir` unless it records an input file (some share ran there), before
+/// anything is created.
+pub fn check_collectable(dir: &Path, record: Record) -> Result<(), ShardError> {
+    match recorded(dir, record) {
+        Some(_) => Ok(()),
+        None => Err(ShardError::Unclaimed {
+            dir: dir.display().to_string(),
+            kind: record.0,
+            record: record.1,
+        }),
+    }
+}
+
 /// Check that `dir` holds results of the sweep file `text` (shown as `file`) or none, and
 /// record it there if it holds none yet; with `replace`, record it in any case (a plain sweep
 /// may follow an edited file: it reruns the points that changed, and a split of the old file
@@ -156,26 +198,19 @@ pub fn record(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 /// in its `sweep.json`. Returns whether the folder held another sweep's results, which this
 /// one now takes over.
 pub fn claim_folder(dir: &Path, text: &str, file: &str, replace: bool) -> Result<bool, ShardError> {
-    claim_record(
-        dir,
-        ("sweep", SWEEP_FILE, "sweep.json"),
-        text,
-        file,
-        replace,
-    )
+    claim_record(dir, SWEEP_RECORD, text, file, replace)
 }
 
-/// [`claim_folder`] for any kind of file: `(kind, record, results)` name the kind (`sweep`), the
-/// record file (`sweep.ron`) and the results file whose `kind` field holds the text in a folder
-/// written before records existed (`sweep.json`). Returns whether the folder held another
-/// record, replaced (only with `replace`).
+/// [`claim_folder`] for any kind of file, recorded as `record` says. Returns whether the folder
+/// held another record, replaced (only with `replace`).
 pub fn claim_record(
     dir: &Path,
-    (kind, name, results): (&'static str, &'static str, &str),
+    record: Record,
     text: &str,
     file: &str,
     replace: bool,
 ) -> Result<bool, ShardError> {
+    let (kind, name, _) = record;
     let path = dir.join(name);
     let other = || ShardError::OtherSweep {
         dir: dir.display().to_string(),
@@ -184,16 +219,12 @@ pub fn claim_record(
         record: name,
     };
     let write = |path: &Path| {
-        record(path, text.as_bytes()).map_err(|e| ShardError::Io {
+        self::record(path, text.as_bytes()).map_err(|e| ShardError::Io {
             path: path.display().to_string(),
             reason: e.to_string(),
         })
     };
-    let recorded = std::fs::read_to_string(&path).ok().or_else(|| {
-        let meta = std::fs::read_to_string(dir.join(results)).ok()?;
-        let value: serde_json::Value = serde_json::from_str(&meta).ok()?;
-        value[kind].as_str().map(str::to_owned)
-    });
+    let recorded = recorded(dir, record);
     match recorded {
         Some(recorded) if recorded != text && replace => {
             let _ = std::fs::remove_file(dir.join(SHARDS_FILE));
