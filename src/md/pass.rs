@@ -117,6 +117,8 @@ impl Simulation {
     /// [`Simulation::scan`] on a grid without shear; `STRAIGHT` without drag (see
     /// [`Pass::pair`]).
     fn scan_fixed<const STRAIGHT: bool>(&mut self, p: usize, scope: Scope) {
+        // A grid has streaming layers exactly under shear, so `STRAIGHT` is free flight here.
+        debug_assert!(self.setup.flow.shear == 0.0);
         let pass = Pass::new(p, self.now, &self.setup, &self.particles, &self.collisions);
         let grid = &self.grid;
         let mut plan = self.plans[p];
@@ -134,7 +136,7 @@ impl Simulation {
                 grid.warm_runs(block.runs(), pass.particles);
             }
             grid.visit_occupied(&grid.block_occupancy(&block), |q| {
-                fresh |= pass.pair::<STRAIGHT>(&mut plan, q, &zero, XImage::Given);
+                fresh |= pass.pair::<STRAIGHT, STRAIGHT>(&mut plan, q, &zero, XImage::Given);
             });
         } else {
             let hood = &mut self.hood;
@@ -144,7 +146,8 @@ impl Simulation {
                 let shift = pass.setup.bx.image_at_offset(nb.image, 0.0);
                 for &head in grid.heads(nb.first, nb.end) {
                     for q in grid.chain(head) {
-                        fresh |= pass.pair::<STRAIGHT>(&mut plan, q, &shift, XImage::Given);
+                        fresh |=
+                            pass.pair::<STRAIGHT, STRAIGHT>(&mut plan, q, &shift, XImage::Given);
                     }
                 }
             }
@@ -175,7 +178,8 @@ impl Simulation {
                 for &(first, end) in patch.runs() {
                     for &head in grid.heads(first + offset, end + offset) {
                         for q in grid.chain(head) {
-                            fresh |= pass.pair::<STRAIGHT>(&mut plan, q, &zero, XImage::Nearest);
+                            fresh |=
+                                pass.pair::<STRAIGHT, false>(&mut plan, q, &zero, XImage::Nearest);
                         }
                     }
                 }
@@ -196,7 +200,7 @@ impl Simulation {
                 let shift = pass.setup.bx.image_at_offset(nb.image, delta);
                 for &head in grid.heads(nb.first, nb.end) {
                     for q in grid.chain(head) {
-                        fresh |= pass.pair::<STRAIGHT>(&mut plan, q, &shift, nb.x);
+                        fresh |= pass.pair::<STRAIGHT, false>(&mut plan, q, &shift, nb.x);
                     }
                 }
             }
@@ -258,9 +262,11 @@ impl<'a> Pass<'a> {
     /// collision count [`Pass::stamped`] then puts into the plan once the scan is done.
     /// Inlined into each of the scan's loops, so that the interior one folds the zero
     /// displacement away. `STRAIGHT` (no drag) goes to [`Pass::straight_pair`] unless every
-    /// x-image is to be tried.
+    /// x-image is to be tried; with `FREE` (neither drag nor shear) that takes the partner's
+    /// flight as the straight line, which is what [`crate::physics::trajectory::Flow::advance`]
+    /// computes then, without asking the flow which case it is.
     #[inline(always)]
-    pub(super) fn pair<const STRAIGHT: bool>(
+    pub(super) fn pair<const STRAIGHT: bool, const FREE: bool>(
         &self,
         plan: &mut Plan,
         q: usize,
@@ -269,7 +275,7 @@ impl<'a> Pass<'a> {
     ) -> bool {
         let (t, setup) = (self.t, self.setup);
         if STRAIGHT && x != XImage::Every {
-            return self.straight_pair(plan, q, shift, x);
+            return self.straight_pair::<FREE>(plan, q, shift, x);
         }
         if q == self.p {
             return false;
@@ -320,7 +326,13 @@ impl<'a> Pass<'a> {
     /// ever spares a contact search that would find nothing, and this quadratic costs no more
     /// than the screen's own.
     #[inline(always)]
-    fn straight_pair(&self, plan: &mut Plan, q: usize, shift: &Vec3, x: XImage) -> bool {
+    fn straight_pair<const FREE: bool>(
+        &self,
+        plan: &mut Plan,
+        q: usize,
+        shift: &Vec3,
+        x: XImage,
+    ) -> bool {
         let (t, setup) = (self.t, self.setup);
         let other = &self.particles[q];
         let end = min_num(plan.full_at(), other.full_at);
@@ -331,7 +343,11 @@ impl<'a> Pass<'a> {
                 .screen
                 .nearest_x_image((&other.r, &other.c, age), &shift);
         }
-        let (rq, cq) = setup.flow.advance(&other.r, &other.c, age);
+        let (rq, cq) = if FREE {
+            (other.r + age * other.c, other.c)
+        } else {
+            setup.flow.advance(&other.r, &other.c, age)
+        };
         let dr = self.rp - rq - shift;
         let dc = self.cp - cq;
         let sigma2 = setup.sigma * setup.sigma;

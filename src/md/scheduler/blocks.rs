@@ -77,7 +77,12 @@ impl Blocks {
     /// File `e` under its block.
     #[inline]
     fn place(&mut self, e: Entry) {
-        let b = self.block(e.time);
+        self.place_in(self.block(e.time), e);
+    }
+
+    /// File `e` under block `b`, its block.
+    #[inline(always)]
+    fn place_in(&mut self, b: u64, e: Entry) {
         if b <= self.current {
             self.near.push(Reverse(e));
         } else if b - self.current < self.ring.len() as u64 {
@@ -152,7 +157,21 @@ impl Blocks {
 
     /// Drops stale entries off the served heap, moving on through the blocks as it empties, and
     /// returns the live minimum, if any.
+    #[inline(always)]
     fn live_top(&mut self) -> Option<Entry> {
+        // Most pops find a live entry on top: that much is inlined, the rest is not.
+        if self.tuned
+            && let Some(&Reverse(top)) = self.near.peek()
+            && self.live(&top)
+        {
+            return Some(top);
+        }
+        self.live_top_on()
+    }
+
+    /// [`Blocks::live_top`] past a stale or missing top.
+    #[inline(never)]
+    fn live_top_on(&mut self) -> Option<Entry> {
         if !self.tuned {
             self.tune();
         }
@@ -275,12 +294,17 @@ impl Calendar for Blocks {
         if wrapped {
             self.drop_slot(slot);
         }
-        self.place(Entry {
-            time: Time::new(time),
-            // Lossless: `with_slots` checked that every slot fits in `u32`.
-            slot: slot as u32,
-            stamp,
-        });
+        // The block of `Time::new(time)`, whose `get` is `time` again.
+        let b = (time * self.inverse) as u64;
+        self.place_in(
+            b,
+            Entry {
+                time: Time::new(time),
+                // Lossless: `with_slots` checked that every slot fits in `u32`.
+                slot: slot as u32,
+                stamp,
+            },
+        );
         self.stored += 1;
         // As in `LazyHeap`: a sweep after >= 3 * slots stale entries bounds memory at
         // amortised O(1) per schedule.

@@ -61,25 +61,32 @@ impl Ring {
     }
 
     /// Add `entry` to list `b % len`.
-    #[inline]
+    #[inline(always)]
     pub(super) fn push(&mut self, b: u64, entry: Entry) {
         let list = (b & (self.heads.len() as u64 - 1)) as usize;
         let node = Node {
             entry,
             next: self.heads[list],
         };
+        // Once the arena has grown to what is held at most, a freed node always waits.
         let at = if self.free != NIL {
             let at = self.free;
             self.free = self.nodes[at as usize].next;
             self.nodes[at as usize] = node;
             at
         } else {
-            let at = u32::try_from(self.nodes.len()).expect("fewer than 2^32 calendar entries");
-            memory::push(&mut self.nodes, node);
-            at
+            self.grow(node)
         };
         self.heads[list] = at;
         self.held += 1;
+    }
+
+    /// `node` in a new node at the arena's end, its index returned.
+    #[inline(never)]
+    fn grow(&mut self, node: Node) -> u32 {
+        let at = u32::try_from(self.nodes.len()).expect("fewer than 2^32 calendar entries");
+        memory::push(&mut self.nodes, node);
+        at
     }
 
     /// Ask for what [`Ring::push`] onto list `b % len` writes: the list's entry and the node
