@@ -166,7 +166,8 @@ impl Flow {
     /// Propagate `(r0, C0)` by `t`; works for a particle or for a pair separation.
     #[inline(always)]
     pub fn advance(&self, r0: &Vec3, c0: &Vec3, t: f64) -> (Vec3, Vec3) {
-        if self.shear == 0.0 && self.drag == Drag::None {
+        // The drag first: one integer compare decides for every flight under drag.
+        if matches!(self.drag, Drag::None) && self.shear == 0.0 {
             // The general form's zero terms add exactly and its unit decay multiplies exactly:
             // the same bits, without the arithmetic.
             return (r0 + t * c0, *c0);
