@@ -133,6 +133,21 @@ impl Plan {
     pub fn next(&self) -> f64 {
         min_num(self.full_at(), self.transit_t)
     }
+
+    /// The transit search's outcome: the next transit, or none before its horizon.
+    #[inline(always)]
+    fn take_exit(&mut self, exit: Exit) {
+        match exit {
+            Exit::Transit(tr) => {
+                self.transit_t = tr.time;
+                self.transit = (tr.axis, tr.dir);
+            }
+            Exit::NotBefore(u) => {
+                self.transit_t = f64::INFINITY;
+                self.horizon_t = self.horizon_t.min(u);
+            }
+        }
+    }
 }
 
 /// The longest distance a particle's horizon covers at its peculiar speed: `HORIZON_SPACINGS`
@@ -542,21 +557,15 @@ impl Simulation {
         let t = self.now;
         let me = &self.particles[p];
         let plan = &mut self.plans[p];
-        match self.grid.exit(
-            &self.setup.flow,
-            self.grid.cell_of(p),
-            (&me.r, &me.c, me.t),
-            t,
-            plan.horizon_t,
-        ) {
-            Exit::Transit(tr) => {
-                plan.transit_t = tr.time;
-                plan.transit = (tr.axis, tr.dir);
-            }
-            Exit::NotBefore(u) => {
-                plan.transit_t = f64::INFINITY;
-                plan.horizon_t = plan.horizon_t.min(u);
-            }
+        let (grid, flow, cell) = (&self.grid, &self.setup.flow, self.grid.cell_of(p));
+        let state = (&me.r, &me.c, me.t);
+        // The free flight's exit is written from its own registers: merged with the others',
+        // the axis and direction went through the stack as two bytes read back as one word,
+        // which waits for both stores to land.
+        if let Some(exit) = grid.free_exit(flow, cell, state, t, plan.horizon_t) {
+            plan.take_exit(exit);
+        } else {
+            plan.take_exit(grid.exit(flow, cell, state, t, plan.horizon_t));
         }
     }
 

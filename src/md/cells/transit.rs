@@ -61,12 +61,27 @@ impl Grid {
         if self.layers().is_some() {
             return self.exit_streaming(flow, c, (r0, c0, t0), t_from, t_end);
         }
-        let (lo, hi) = self.faces(c);
-        if flow.drag == Drag::None && flow.shear == 0.0 {
-            return straight_exit((lo, hi), (r0, c0, t0), t_from, t_end);
+        if let Some(exit) = self.free_exit(flow, c, (r0, c0, t0), t_from, t_end) {
+            return exit;
         }
+        let (lo, hi) = self.faces(c);
         let best = yz_exit(flow, (lo, hi), (r0, c0, t0), t_from, t_end);
         x_exit_after(flow, (r0, c0, t0), (lo.x, hi.x, 0.0), t_from, best)
+    }
+
+    /// [`Grid::exit`] of free flight (neither drag nor shear, so a grid without streaming
+    /// layers); `None` for any other flow.
+    #[inline(always)]
+    pub fn free_exit(
+        &self,
+        flow: &Flow,
+        c: usize,
+        state: (&Vec3, &Vec3, f64),
+        t_from: f64,
+        t_end: f64,
+    ) -> Option<Exit> {
+        (flow.drag == Drag::None && flow.shear == 0.0)
+            .then(|| straight_exit(self.faces(c), state, t_from, t_end))
     }
 
     /// [`Grid::exit`] under shear: the x faces are placed in the period of the position at
@@ -166,8 +181,12 @@ fn straight_exit(
     let (ty, tz, tx) = (crossing(1), crossing(2), crossing(0));
     let time = ty.min(tz).min(tx);
     if time <= t_end {
-        let axis = select_unpredictable(ty == time, 1, select_unpredictable(tz == time, 2, 0));
-        let dir = select_unpredictable(c0[axis as usize] > 0.0, 1, -1);
+        // The direction by the same selects as the axis, not by a load of the velocity the
+        // axis picks, which would wait on them.
+        let sign = |i: usize| select_unpredictable(c0[i] > 0.0, 1, -1);
+        let (y, z) = (ty == time, tz == time);
+        let axis = select_unpredictable(y, 1, select_unpredictable(z, 2, 0));
+        let dir = select_unpredictable(y, sign(1), select_unpredictable(z, sign(2), sign(0)));
         Exit::Transit(Transit { time, axis, dir })
     } else {
         Exit::NotBefore(t_end)
