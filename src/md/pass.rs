@@ -121,7 +121,10 @@ impl Simulation {
         debug_assert!(self.setup.flow.shear == 0.0);
         let pass = Pass::new(p, self.now, &self.setup, &self.particles, &self.collisions);
         let grid = &self.grid;
-        let mut plan = self.plans[p];
+        let prefetching = self.prefetching();
+        // In place: a copy would read the transit just written as a wider word than it was
+        // stored in, which waits for the store to land.
+        let plan = &mut self.plans[p];
         let mut fresh = false;
         let cell = grid.cell_of(p);
         let entered = match scope {
@@ -132,11 +135,11 @@ impl Simulation {
             // Interior (most cells): no displacement, known here once for all runs, and no list
             // of runs to fill.
             let zero = Vec3::zeros();
-            if self.prefetching() {
+            if prefetching {
                 grid.warm_runs(block.runs(), pass.particles);
             }
             grid.visit_occupied(&grid.block_occupancy(&block), |q| {
-                fresh |= pass.pair::<STRAIGHT, STRAIGHT>(&mut plan, q, &zero, XImage::Given);
+                fresh |= pass.pair::<STRAIGHT, STRAIGHT>(plan, q, &zero, XImage::Given);
             });
         } else {
             let hood = &mut self.hood;
@@ -146,20 +149,22 @@ impl Simulation {
                 let shift = pass.setup.bx.image_at_offset(nb.image, 0.0);
                 for &head in grid.heads(nb.first, nb.end) {
                     for q in grid.chain(head) {
-                        fresh |=
-                            pass.pair::<STRAIGHT, STRAIGHT>(&mut plan, q, &shift, XImage::Given);
+                        fresh |= pass.pair::<STRAIGHT, STRAIGHT>(plan, q, &shift, XImage::Given);
                     }
                 }
             }
         }
-        self.plans[p] = pass.stamped(plan, fresh);
+        pass.stamp(plan, fresh);
     }
 
     /// [`Simulation::scan`] under shear; `STRAIGHT` without drag (see [`Pass::pair`]).
     fn scan_streaming<const STRAIGHT: bool>(&mut self, p: usize, scope: Scope) {
         let pass = Pass::new(p, self.now, &self.setup, &self.particles, &self.collisions);
         let grid = &self.grid;
-        let mut plan = self.plans[p];
+        let prefetching = self.prefetching();
+        // In place: a copy would read the transit just written as a wider word than it was
+        // stored in, which waits for the store to land.
+        let plan = &mut self.plans[p];
         let mut fresh = false;
         let cell = grid.cell_of(p);
         let patched = match scope {
@@ -170,7 +175,7 @@ impl Simulation {
         if patched {
             // Inside the grid in y and z: no displacement, the nearest x-image.
             let (patch, zero) = (&self.patch, Vec3::zeros());
-            if self.prefetching() {
+            if prefetching {
                 grid.warm_runs(patch.every_run(), pass.particles);
             }
             for m in 0..patch.zrows() {
@@ -178,8 +183,7 @@ impl Simulation {
                 for &(first, end) in patch.runs() {
                     for &head in grid.heads(first + offset, end + offset) {
                         for q in grid.chain(head) {
-                            fresh |=
-                                pass.pair::<STRAIGHT, false>(&mut plan, q, &zero, XImage::Nearest);
+                            fresh |= pass.pair::<STRAIGHT, false>(plan, q, &zero, XImage::Nearest);
                         }
                     }
                 }
@@ -200,12 +204,12 @@ impl Simulation {
                 let shift = pass.setup.bx.image_at_offset(nb.image, delta);
                 for &head in grid.heads(nb.first, nb.end) {
                     for q in grid.chain(head) {
-                        fresh |= pass.pair::<STRAIGHT, false>(&mut plan, q, &shift, nb.x);
+                        fresh |= pass.pair::<STRAIGHT, false>(plan, q, &shift, nb.x);
                     }
                 }
             }
         }
-        self.plans[p] = pass.stamped(plan, fresh);
+        pass.stamp(plan, fresh);
     }
 }
 
@@ -246,20 +250,19 @@ impl<'a> Pass<'a> {
         }
     }
 
-    /// `plan` with the partner's collision count of a collision found by this pass (`fresh`,
+    /// Put into `plan` the partner's collision count of a collision found by this pass (`fresh`,
     /// see [`Pass::pair`]): read once, for the contact the scan kept, instead of for every
     /// contact it found.
     #[inline(always)]
-    fn stamped(&self, mut plan: Plan, fresh: bool) -> Plan {
+    fn stamp(&self, plan: &mut Plan, fresh: bool) {
         if fresh && let Interaction::Collision { partner, stamp } = &mut plan.contact {
             *stamp = self.collisions[*partner as usize];
         }
-        plan
     }
 
     /// Improve `plan` (`p`'s) by the contact with `q`, seen through an image displaced by
     /// `shift`, its x-image chosen as `x` says; `true` if that made `q` the partner, whose
-    /// collision count [`Pass::stamped`] then puts into the plan once the scan is done.
+    /// collision count [`Pass::stamp`] then puts into the plan once the scan is done.
     /// Inlined into each of the scan's loops, so that the interior one folds the zero
     /// displacement away. `STRAIGHT` (no drag) goes to [`Pass::straight_pair`] unless every
     /// x-image is to be tried; with `FREE` (neither drag nor shear) that takes the partner's
@@ -360,7 +363,7 @@ impl<'a> Pass<'a> {
     }
 
     /// Make `q` the partner of `plan`'s collision at `time`, its count left for
-    /// [`Pass::stamped`] (asked for now); `true`, for [`Pass::pair`] to return.
+    /// [`Pass::stamp`] (asked for now); `true`, for [`Pass::pair`] to return.
     #[inline(always)]
     fn partnered(&self, plan: &mut Plan, q: usize, time: f64) -> bool {
         plan.contact_t = time;
