@@ -162,8 +162,7 @@ impl Simulation {
         let pass = Pass::new(p, self.now, &self.setup, &self.particles, &self.collisions);
         let grid = &self.grid;
         let prefetching = self.prefetching();
-        // In place: a copy would read the transit just written as a wider word than it was
-        // stored in, which waits for the store to land.
+        // In place, as in `scan_fixed`.
         let plan = &mut self.plans[p];
         let mut fresh = false;
         let cell = grid.cell_of(p);

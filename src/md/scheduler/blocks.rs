@@ -65,8 +65,15 @@ pub struct Blocks {
 impl Blocks {
     #[inline]
     fn block(&self, time: Time) -> u64 {
-        // Saturating: times beyond 2^64 blocks all land in the last block (in `far`).
-        (time.get() * self.inverse) as u64
+        self.block_of(time.get())
+    }
+
+    /// The block of `time`, as of its encoded [`Time`] (whose `get` is `time` again).
+    #[inline]
+    fn block_of(&self, time: f64) -> u64 {
+        // Saturating: times beyond 2^64 blocks all land in the last block (in `far`); NaN and
+        // negative times in block 0.
+        (time * self.inverse) as u64
     }
 
     #[inline]
@@ -294,10 +301,8 @@ impl Calendar for Blocks {
         if wrapped {
             self.drop_slot(slot);
         }
-        // The block of `Time::new(time)`, whose `get` is `time` again.
-        let b = (time * self.inverse) as u64;
         self.place_in(
-            b,
+            self.block_of(time),
             Entry {
                 time: Time::new(time),
                 // Lossless: `with_slots` checked that every slot fits in `u32`.
@@ -357,8 +362,8 @@ impl Calendar for Blocks {
         if !self.ahead {
             return;
         }
-        // Saturating as in `block`: NaN, negative and far times fall outside the ring.
-        let b = (time * self.inverse) as u64;
+        // NaN, negative and far times fall outside the ring.
+        let b = self.block_of(time);
         if b > self.current && b - self.current < self.ring.len() as u64 {
             self.ring.warm_push(b);
         }
